@@ -1,0 +1,73 @@
+//! BSDFs: how light scatters at a surface.
+//!
+//! # Contract (every variant)
+//! - Directions are in the local shading frame (z = shading normal) and both point
+//!   away from the surface: `wi` towards where the light path came from (the camera
+//!   side), `wo` the scattered direction.
+//! - `eval(ctx, wi, wo)` returns f(wi, wo) * |cos theta_o|. It is zero for pairs that
+//!   only a delta lobe connects, and for sides a one-sided BSDF does not scatter to.
+//! - `pdf(ctx, wi, wo)` is the solid-angle density with which `sample` picks `wo`,
+//!   counting only non-delta lobes (zero if `wo` can only come from a delta lobe).
+//! - `sample(ctx, wi, u1, u2)` returns `None` when the path ends (absorbed, or `wi`
+//!   on a side the BSDF does not handle). Otherwise `weight` = f * |cos theta_o| / pdf
+//!   (for a delta lobe: the lobe's throughput, e.g. the Fresnel term), `pdf` the density
+//!   of the sampled lobe(s) (1 by convention for a delta lobe, where `delta` is set),
+//!   and `eta` the relative index of refraction crossed (1 for reflection).
+//! - No method ever returns NaN or a negative value for finite inputs.
+
+pub mod diffuse;
+pub mod twosided;
+
+use crate::math::{Spectrum, Vec2, Vec3};
+pub use diffuse::Diffuse;
+pub use twosided::TwoSided;
+
+/// What a BSDF may look up: the hit's uv for textures.
+#[derive(Debug, Clone, Copy)]
+pub struct ShadingCtx {
+    pub uv: Vec2,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct BsdfSample {
+    pub wo: Vec3,
+    pub weight: Spectrum,
+    pub pdf: f32,
+    pub eta: f32,
+    pub delta: bool,
+}
+
+#[derive(Debug, Clone)]
+pub enum Bsdf {
+    Diffuse(Diffuse),
+    TwoSided(TwoSided),
+}
+
+/// Forward a method call to whichever variant this is (static dispatch, no vtable).
+macro_rules! forward {
+    ($self:ident, $b:ident => $e:expr) => {
+        match $self {
+            Bsdf::Diffuse($b) => $e,
+            Bsdf::TwoSided($b) => $e,
+        }
+    };
+}
+
+impl Bsdf {
+    #[inline]
+    pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
+        forward!(self, b => b.eval(ctx, wi, wo))
+    }
+    #[inline]
+    pub fn pdf(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> f32 {
+        forward!(self, b => b.pdf(ctx, wi, wo))
+    }
+    #[inline]
+    pub fn sample(&self, ctx: &ShadingCtx, wi: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
+        forward!(self, b => b.sample(ctx, wi, u1, u2))
+    }
+    /// True if some lobe is not a delta (so light sampling can contribute).
+    pub fn has_smooth(&self) -> bool {
+        forward!(self, b => b.has_smooth())
+    }
+}

@@ -1,0 +1,83 @@
+//! Light sources.
+//!
+//! # Contract
+//! - `sample(geom, r, u)` picks a point (or direction) on the light as seen from the
+//!   receiver at `r` and returns a [`LightSample`]: `value` is the radiance arriving
+//!   at `r` along `wi` (for a delta light, intensity / distance^2), `pdf` its
+//!   solid-angle density (1 for delta lights, flagged `delta`). `None` or a zero
+//!   `value` means this sample carries no light (e.g. the back of an area light).
+//! - `pdf_hit` is the solid-angle density with which `sample` would have produced the
+//!   point a ray hit, so that BSDF sampling can be weighted against light sampling.
+
+pub mod area;
+pub mod constant;
+pub mod point;
+
+use crate::math::{Spectrum, Vec2, Vec3};
+use crate::shape::{Geometry, Hit};
+pub use area::AreaLight;
+pub use constant::ConstantLight;
+pub use point::PointLight;
+
+#[derive(Debug, Clone, Copy)]
+pub struct LightSample {
+    /// Point on the light; for infinite lights a direction-only sample (`dist` infinite).
+    pub p: Vec3,
+    /// Surface normal at `p` for area lights (shadow rays are offset off it).
+    pub n: Option<Vec3>,
+    /// Unit direction from the receiver towards the light.
+    pub wi: Vec3,
+    pub dist: f32,
+    pub value: Spectrum,
+    pub pdf: f32,
+    pub delta: bool,
+}
+
+#[derive(Debug, Clone)]
+pub enum Emitter {
+    Area(AreaLight),
+    Point(PointLight),
+    Constant(ConstantLight),
+}
+
+impl Emitter {
+    pub fn sample(&self, geom: &Geometry, r: Vec3, u: Vec2) -> Option<LightSample> {
+        match self {
+            Emitter::Area(a) => a.sample(geom, r, u),
+            Emitter::Point(p) => p.sample(r),
+            Emitter::Constant(c) => c.sample(u),
+        }
+    }
+    /// Radiance leaving a hit point of this (area) light towards `toward` (unit, world).
+    pub fn eval_hit(&self, hit: &Hit, toward: Vec3) -> Spectrum {
+        match self {
+            Emitter::Area(a) => a.eval(hit, toward),
+            _ => Spectrum::ZERO,
+        }
+    }
+    pub fn pdf_hit(&self, geom: &Geometry, r: Vec3, hit: &Hit) -> f32 {
+        match self {
+            Emitter::Area(a) => a.pdf(geom, r, hit),
+            _ => 0.0,
+        }
+    }
+    /// Radiance arriving from direction `d` (unit, world) for environment lights.
+    pub fn eval_env(&self, d: Vec3) -> Spectrum {
+        match self {
+            Emitter::Constant(c) => c.eval(d),
+            _ => Spectrum::ZERO,
+        }
+    }
+    pub fn pdf_env(&self, d: Vec3) -> f32 {
+        match self {
+            Emitter::Constant(c) => c.pdf(d),
+            _ => 0.0,
+        }
+    }
+    pub fn is_delta(&self) -> bool {
+        matches!(self, Emitter::Point(_))
+    }
+    pub fn is_environment(&self) -> bool {
+        matches!(self, Emitter::Constant(_))
+    }
+}

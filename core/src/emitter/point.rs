@@ -1,0 +1,37 @@
+//! An isotropic point light.
+//!
+//! ```xml
+//! <emitter type="point">
+//!     <point name="position" x="0" y="5" z="0"/>   <!-- or a to_world translation -->
+//!     <rgb name="intensity" value="10"/>           <!-- W/sr; default 1 -->
+//! </emitter>
+//! ```
+
+use super::LightSample;
+use crate::math::{Spectrum, Vec3};
+
+#[derive(Debug, Clone)]
+pub struct PointLight {
+    pub position: Vec3,
+    pub intensity: Spectrum,
+}
+
+impl PointLight {
+    pub fn sample(&self, r: Vec3) -> Option<LightSample> {
+        let to = self.position - r;
+        let d2 = to.length_squared();
+        if !(d2 > 0.0) {
+            return None;
+        }
+        let dist = d2.sqrt();
+        Some(LightSample {
+            p: self.position,
+            n: None,
+            wi: to / dist,
+            dist,
+            value: self.intensity / d2,
+            pdf: 1.0,
+            delta: true,
+        })
+    }
+}

@@ -1,0 +1,139 @@
+//! Reading textures and writing renders: OpenEXR (linear float) and PNG (sRGB, clamped).
+
+use crate::error::{Error, Result};
+use crate::math::Spectrum;
+use std::path::Path;
+
+/// A linear RGB image, row 0 at the top.
+#[derive(Debug, Clone)]
+pub struct RgbImage {
+    pub width: usize,
+    pub height: usize,
+    pub data: Vec<Spectrum>,
+}
+
+impl RgbImage {
+    pub fn new(width: usize, height: usize) -> Self {
+        RgbImage { width, height, data: vec![Spectrum::ZERO; width * height] }
+    }
+    #[inline]
+    pub fn get(&self, x: usize, y: usize) -> Spectrum {
+        self.data[y * self.width + x]
+    }
+}
+
+pub fn srgb_to_linear(v: f32) -> f32 {
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+pub fn linear_to_srgb(v: f32) -> f32 {
+    if v <= 0.0031308 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// Decode an image file by its extension. `raw` skips the sRGB decoding of 8/16-bit data.
+pub fn decode(bytes: &[u8], path: &Path, raw: bool) -> Result<RgbImage> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    match ext.as_str() {
+        "exr" => read_exr_bytes(bytes, path),
+        "png" | "jpg" | "jpeg" | "hdr" => {
+            let fmt = match ext.as_str() {
+                "png" => image::ImageFormat::Png,
+                "hdr" => image::ImageFormat::Hdr,
+                _ => image::ImageFormat::Jpeg,
+            };
+            let img = image::load_from_memory_with_format(bytes, fmt).map_err(|e| Error::file(path, e))?;
+            let float_data = matches!(img, image::DynamicImage::ImageRgb32F(_) | image::DynamicImage::ImageRgba32F(_));
+            let rgb = img.to_rgb32f();
+            let (w, h) = (rgb.width() as usize, rgb.height() as usize);
+            let decode = !raw && !float_data;
+            let data = rgb
+                .pixels()
+                .map(|p| {
+                    let c = Spectrum::new(p[0], p[1], p[2]);
+                    if decode {
+                        Spectrum::new(srgb_to_linear(c.x), srgb_to_linear(c.y), srgb_to_linear(c.z))
+                    } else {
+                        c
+                    }
+                })
+                .collect();
+            Ok(RgbImage { width: w, height: h, data })
+        }
+        other => Err(Error::file(path, format!("unsupported image format '.{other}' (png, jpg, exr, hdr)"))),
+    }
+}
+
+fn read_exr_bytes(bytes: &[u8], path: &Path) -> Result<RgbImage> {
+    use exr::prelude::*;
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgba_channels(
+            |res, _| RgbImage::new(res.width(), res.height()),
+            |img: &mut RgbImage, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+                let w = img.width;
+                img.data[pos.y() * w + pos.x()] = Spectrum::new(r, g, b);
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(|e| crate::error::Error::file(path, format!("cannot read EXR: {e}")))?;
+    Ok(image.layer_data.channel_data.pixels)
+}
+
+pub fn read_exr(path: &Path) -> Result<RgbImage> {
+    let bytes = std::fs::read(path).map_err(|e| Error::file(path, e))?;
+    read_exr_bytes(&bytes, path)
+}
+
+/// Write to a temporary file beside `path`, then rename, so readers never see half a file.
+fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> std::result::Result<(), String>) -> Result<()> {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    write(&tmp).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::file(path, e)
+    })?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::file(path, e))
+}
+
+pub fn write_exr(path: &Path, img: &RgbImage) -> Result<()> {
+    write_atomically(path, |tmp| {
+        let w = img.width;
+        exr::prelude::write_rgb_file(tmp, img.width, img.height, |x, y| {
+            let c = img.data[y * w + x];
+            (c.x, c.y, c.z)
+        })
+        .map_err(|e| e.to_string())
+    })
+}
+
+pub fn write_png(path: &Path, img: &RgbImage) -> Result<()> {
+    let mut buf = Vec::with_capacity(img.width * img.height * 3);
+    for c in &img.data {
+        for v in [c.x, c.y, c.z] {
+            let v = if v.is_finite() { v } else { 0.0 };
+            buf.push((linear_to_srgb(v.clamp(0.0, 1.0)) * 255.0 + 0.5) as u8);
+        }
+    }
+    let out = image::RgbImage::from_raw(img.width as u32, img.height as u32, buf).expect("buffer size");
+    write_atomically(path, |tmp| out.save_with_format(tmp, image::ImageFormat::Png).map_err(|e| e.to_string()))
+}
+
+/// Write by the extension of `path`: `.exr` or `.png`.
+pub fn write_image(path: &Path, img: &RgbImage) -> Result<()> {
+    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("exr") => write_exr(path, img),
+        Some("png") => write_png(path, img),
+        _ => Err(Error::Params(format!("{}: output must end in .exr or .png", path.display()))),
+    }
+}

@@ -1,0 +1,57 @@
+//! Integrators: estimate the radiance arriving along a camera ray.
+//!
+//! They are few and called once per camera sample, so a trait object is fine.
+
+pub mod direct;
+pub mod path;
+
+use crate::bsdf::{Bsdf, ShadingCtx};
+use crate::math::{Frame, Spectrum, Vec3};
+use crate::sampler::SampleStream;
+use crate::scene::{IntegratorKind, Scene};
+use crate::shape::{Hit, Ray};
+
+/// Ray counts, kept per thread and summed at the end.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Counters {
+    pub rays: u64,
+    pub shadow_rays: u64,
+}
+
+pub trait Integrator: Send + Sync {
+    /// Radiance along `ray`. May return a non-finite value; the caller discards it.
+    fn li(&self, scene: &Scene, ray: Ray, s: &mut SampleStream, c: &mut Counters) -> Spectrum;
+}
+
+pub fn create(scene: &Scene) -> Box<dyn Integrator> {
+    let spec = &scene.integrator;
+    match spec.kind {
+        IntegratorKind::Path => Box::new(path::PathIntegrator {
+            max_depth: spec.max_depth,
+            rr_depth: spec.rr_depth,
+            hide_emitters: spec.hide_emitters,
+        }),
+        IntegratorKind::Direct => Box::new(direct::DirectIntegrator {
+            emitter_samples: spec.emitter_samples,
+            bsdf_samples: spec.bsdf_samples,
+            hide_emitters: spec.hide_emitters,
+        }),
+    }
+}
+
+/// A surface hit prepared for shading: its BSDF, local frame and incident direction.
+pub struct ShadingPoint<'a> {
+    pub hit: Hit,
+    pub frame: Frame,
+    pub wi: Vec3,
+    pub ctx: ShadingCtx,
+    pub bsdf: &'a Bsdf,
+}
+
+impl<'a> ShadingPoint<'a> {
+    pub fn new(scene: &'a Scene, hit: Hit, ray_d: Vec3) -> Self {
+        let frame = Frame::from_normal_tangent(hit.ns, hit.dpdu);
+        let wi = frame.to_local(-ray_d);
+        ShadingPoint { hit, frame, wi, ctx: ShadingCtx { uv: hit.uv }, bsdf: scene.bsdf_of(&hit) }
+    }
+}

@@ -1,0 +1,157 @@
+//! `path`: unidirectional path tracing with next-event estimation, combined with BSDF
+//! sampling by deterministic multi-sample MIS (power heuristic, beta = 2).
+//!
+//! At every vertex whose BSDF has a non-delta lobe: one shadow ray to each point
+//! light (weight 1), one to a point on ONE area light picked uniformly (its selection
+//! probability is part of the light pdf in both weights), one to an importance-sampled
+//! direction of the environment. The BSDF continuation that reaches an area light or
+//! escapes to the environment is weighted against that same light pdf. Delta lobes
+//! skip light sampling and take weight 1. Russian roulette from `rr_depth` on with
+//! survival min(0.95, max channel of the throughput).
+//!
+//! ```xml
+//! <integrator type="path">
+//!     <integer name="max_depth" value="-1"/>      <!-- -1: unlimited (capped at 64) -->
+//!     <integer name="rr_depth" value="3"/>
+//!     <boolean name="hide_emitters" value="false"/>
+//! </integrator>
+//! ```
+
+use super::{Counters, Integrator, ShadingPoint};
+use crate::math::{is_black, max_component, power_heuristic, Spectrum};
+use crate::sampler::SampleStream;
+use crate::scene::Scene;
+use crate::shape::Ray;
+
+pub struct PathIntegrator {
+    pub max_depth: u32,
+    pub rr_depth: u32,
+    pub hide_emitters: bool,
+}
+
+impl Integrator for PathIntegrator {
+    fn li(&self, scene: &Scene, mut ray: Ray, s: &mut SampleStream, c: &mut Counters) -> Spectrum {
+        let mut radiance = Spectrum::ZERO;
+        let mut beta = Spectrum::ONE;
+        let mut depth = 0u32;
+        // The previous vertex: its position and the pdf / delta-ness of the sampled lobe.
+        let mut prev_p = ray.o;
+        let mut prev_pdf = 0.0f32;
+        let mut prev_delta = true;
+        let n_area = scene.area_lights.len();
+        loop {
+            c.rays += 1;
+            let Some(hit) = scene.intersect(&ray) else {
+                if let Some(env) = scene.environment.map(|e| &scene.emitters[e as usize]) {
+                    if !(self.hide_emitters && depth == 0) {
+                        let le = env.eval_env(ray.d);
+                        let w = if prev_delta { 1.0 } else { power_heuristic(prev_pdf, env.pdf_env(ray.d)) };
+                        radiance += beta * le * w;
+                    }
+                }
+                break;
+            };
+            if let Some(em) = scene.emitter_of(&hit) {
+                if !(self.hide_emitters && depth == 0) {
+                    let le = em.eval_hit(&hit, -ray.d);
+                    if !is_black(le) {
+                        let w = if prev_delta {
+                            1.0
+                        } else {
+                            let pdf_light = em.pdf_hit(&scene.geometry, prev_p, &hit) / n_area as f32;
+                            power_heuristic(prev_pdf, pdf_light)
+                        };
+                        radiance += beta * le * w;
+                    }
+                }
+            }
+            if depth + 1 >= self.max_depth {
+                break;
+            }
+            let sp = ShadingPoint::new(scene, hit, ray.d);
+            let (p, ng) = (hit.p, hit.ng);
+
+            if sp.bsdf.has_smooth() {
+                // Point lights: every one, weight 1.
+                for &li in &scene.delta_lights {
+                    let u = s.next_2d();
+                    if let Some(ls) = scene.emitters[li as usize].sample(&scene.geometry, p, u) {
+                        radiance += beta * self.shade_light(scene, &sp, &ls, 1.0, c);
+                    }
+                }
+                // One area light, chosen uniformly.
+                let u_sel = s.next_1d();
+                let u = s.next_2d();
+                if n_area > 0 {
+                    let k = ((u_sel * n_area as f32) as usize).min(n_area - 1);
+                    let em = &scene.emitters[scene.area_lights[k] as usize];
+                    if let Some(ls) = em.sample(&scene.geometry, p, u) {
+                        radiance += beta * self.shade_light(scene, &sp, &ls, 1.0 / n_area as f32, c);
+                    }
+                }
+                // The environment.
+                let u = s.next_2d();
+                if let Some(env) = scene.environment {
+                    if let Some(ls) = scene.emitters[env as usize].sample(&scene.geometry, p, u) {
+                        radiance += beta * self.shade_light(scene, &sp, &ls, 1.0, c);
+                    }
+                }
+            }
+
+            let u1 = s.next_1d();
+            let u2 = s.next_2d();
+            let Some(bs) = sp.bsdf.sample(&sp.ctx, sp.wi, u1, u2) else { break };
+            if is_black(bs.weight) || !(bs.pdf > 0.0) {
+                break;
+            }
+            let wo = sp.frame.to_world(bs.wo);
+            beta *= bs.weight;
+            prev_p = p;
+            prev_pdf = bs.pdf;
+            prev_delta = bs.delta;
+            ray = scene.geometry.spawn_ray(p, ng, wo);
+            depth += 1;
+
+            if depth >= self.rr_depth {
+                let q = max_component(beta).min(0.95);
+                if !(s.next_1d() < q) {
+                    break;
+                }
+                beta /= q;
+            }
+        }
+        radiance
+    }
+}
+
+impl PathIntegrator {
+    /// Contribution of one light sample: f * Le / (selection * pdf), MIS-weighted
+    /// against BSDF sampling unless the light is a delta.
+    fn shade_light(
+        &self,
+        scene: &Scene,
+        sp: &ShadingPoint,
+        ls: &crate::emitter::LightSample,
+        selection: f32,
+        c: &mut Counters,
+    ) -> Spectrum {
+        if is_black(ls.value) {
+            return Spectrum::ZERO;
+        }
+        let wo = sp.frame.to_local(ls.wi);
+        let f = sp.bsdf.eval(&sp.ctx, sp.wi, wo);
+        if is_black(f) {
+            return Spectrum::ZERO;
+        }
+        c.shadow_rays += 1;
+        if !scene.visible(sp.hit.p, sp.hit.ng, ls) {
+            return Spectrum::ZERO;
+        }
+        if ls.delta {
+            return f * ls.value;
+        }
+        let pdf_light = ls.pdf * selection;
+        let w = power_heuristic(pdf_light, sp.bsdf.pdf(&sp.ctx, sp.wi, wo));
+        f * ls.value * (w / pdf_light)
+    }
+}

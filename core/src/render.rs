@@ -1,0 +1,118 @@
+//! Rendering a rectangle of the image over a range of sample indices into a [`Block`].
+//!
+//! This is the one function every mode uses: `kestrel` renders the whole image with
+//! it, farm workers render work units with it, so their images agree bit for bit.
+
+use crate::film::{Block, Rect};
+use crate::integrator::{Counters, Integrator};
+use crate::math::Vec2;
+use crate::sampler::SampleStream;
+use crate::scene::Scene;
+use rayon::prelude::*;
+use std::ops::Range;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+
+#[derive(Debug, Default, Clone, Copy)]
+pub struct RenderStats {
+    pub samples: u64,
+    pub rays: u64,
+    pub shadow_rays: u64,
+    /// Samples whose radiance was NaN or infinite: counted, never splatted.
+    pub nonfinite: u64,
+}
+
+impl RenderStats {
+    pub fn add(&mut self, o: &RenderStats) {
+        self.samples += o.samples;
+        self.rays += o.rays;
+        self.shadow_rays += o.shadow_rays;
+        self.nonfinite += o.nonfinite;
+    }
+}
+
+/// Render `tile` (image pixels) for sample indices `samples`, on the calling thread.
+/// The block covers the tile plus the filter margin, clipped to the image.
+pub fn render_tile(
+    scene: &Scene,
+    integ: &dyn Integrator,
+    tile: Rect,
+    samples: Range<u64>,
+    seed: u64,
+) -> (Block, RenderStats) {
+    let crop = scene.film.crop;
+    let filter = scene.film.filter;
+    let mut block = Block::new(tile.expand_clip(filter.margin(), crop.w, crop.h));
+    let mut stats = RenderStats::default();
+    let mut c = Counters::default();
+    for y in tile.y0..tile.y0 + tile.h {
+        for x in tile.x0..tile.x0 + tile.w {
+            let pixel = y as u64 * crop.w as u64 + x as u64;
+            for si in samples.clone() {
+                let mut s = SampleStream::new(seed, pixel, si);
+                let pos = Vec2::new(x as f32, y as f32) + s.next_2d();
+                let aperture = s.next_2d();
+                let ray = scene.camera.sample_ray(scene.film_position(pos), aperture);
+                let l = integ.li(scene, ray, &mut s, &mut c);
+                stats.samples += 1;
+                if l.is_finite() {
+                    block.splat(&filter, pos, l);
+                } else {
+                    stats.nonfinite += 1;
+                }
+            }
+        }
+    }
+    stats.rays = c.rays;
+    stats.shadow_rays = c.shadow_rays;
+    (block, stats)
+}
+
+/// Split a rectangle into tiles of at most `size` x `size`, row by row.
+pub fn tiles(rect: Rect, size: u32) -> Vec<Rect> {
+    let size = size.max(1);
+    let mut out = Vec::new();
+    let mut y = rect.y0;
+    while y < rect.y0 + rect.h {
+        let h = size.min(rect.y0 + rect.h - y);
+        let mut x = rect.x0;
+        while x < rect.x0 + rect.w {
+            let w = size.min(rect.x0 + rect.w - x);
+            out.push(Rect { x0: x, y0: y, w, h });
+            x += w;
+        }
+        y += h;
+    }
+    out
+}
+
+/// Render `rect` for `samples` in parallel on rayon's pool. `progress` is called with
+/// the number of samples finished so far (from worker threads).
+pub fn render_rect(
+    scene: &Scene,
+    integ: &dyn Integrator,
+    rect: Rect,
+    samples: Range<u64>,
+    seed: u64,
+    progress: &(dyn Fn(u64) + Sync),
+) -> (Block, RenderStats) {
+    let crop = scene.film.crop;
+    let out = Mutex::new(Block::new(rect.expand_clip(scene.film.filter.margin(), crop.w, crop.h)));
+    let total = Mutex::new(RenderStats::default());
+    let done = AtomicU64::new(0);
+    tiles(rect, 16).into_par_iter().for_each(|t| {
+        let (b, st) = render_tile(scene, integ, t, samples.clone(), seed);
+        // Exact integer sums: the order tiles arrive in cannot change the result.
+        out.lock().unwrap().merge(&b);
+        total.lock().unwrap().add(&st);
+        let d = done.fetch_add(st.samples, Ordering::Relaxed) + st.samples;
+        progress(d);
+    });
+    (out.into_inner().unwrap(), total.into_inner().unwrap())
+}
+
+/// The whole image for the scene's own sample count.
+pub fn render_image(scene: &Scene, integ: &dyn Integrator, progress: &(dyn Fn(u64) + Sync)) -> (Block, RenderStats) {
+    let crop = scene.film.crop;
+    render_rect(scene, integ, Rect { x0: 0, y0: 0, w: crop.w, h: crop.h }, 0..scene.spp as u64, scene.seed, progress)
+}

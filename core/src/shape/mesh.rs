@@ -1,0 +1,81 @@
+//! Triangle meshes: what `obj`, `ply`, `rectangle` and `cube` become after loading.
+
+use crate::math::{DMat4, Vec2, Vec3};
+
+#[derive(Debug, Clone, Default)]
+pub struct Mesh {
+    pub positions: Vec<Vec3>,
+    /// Per-vertex shading normals; `None` means flat shading with face normals.
+    pub normals: Option<Vec<Vec3>>,
+    pub uvs: Option<Vec<Vec2>>,
+    pub indices: Vec<[u32; 3]>,
+}
+
+impl Mesh {
+    /// Apply `to_world` to positions (and normals by the inverse transpose).
+    pub fn transform(&mut self, m: &DMat4) {
+        for p in self.positions.iter_mut() {
+            *p = m.transform_point3(p.as_dvec3()).as_vec3();
+        }
+        if let Some(ns) = self.normals.as_mut() {
+            let nt = m.inverse().transpose();
+            for n in ns.iter_mut() {
+                *n = nt.transform_vector3(n.as_dvec3()).normalize_or_zero().as_vec3();
+            }
+        }
+        // A mirroring transform turns the winding, and with it the face normals, inside out;
+        // Mitsuba keeps the winding as it is, and so do we.
+    }
+
+    pub fn tri(&self, i: usize) -> [Vec3; 3] {
+        let [a, b, c] = self.indices[i];
+        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
+    }
+
+    pub fn tri_area(&self, i: usize) -> f32 {
+        let [a, b, c] = self.tri(i);
+        0.5 * (b - a).cross(c - a).length()
+    }
+
+    /// Drop triangles that are degenerate or not finite; they can never be hit and would
+    /// only poison the BVH. Returns how many were dropped.
+    pub fn drop_degenerate(&mut self) -> usize {
+        let before = self.indices.len();
+        let pos = &self.positions;
+        self.indices.retain(|&[a, b, c]| {
+            let (a, b, c) = (pos[a as usize], pos[b as usize], pos[c as usize]);
+            a.is_finite() && b.is_finite() && c.is_finite() && (b - a).cross(c - a).length_squared() > 0.0
+        });
+        before - self.indices.len()
+    }
+
+    /// Mitsuba's smooth normals for meshes without them: angle-weighted face normals.
+    pub fn recompute_vertex_normals(&mut self) {
+        let mut acc = vec![Vec3::ZERO; self.positions.len()];
+        for &[a, b, c] in &self.indices {
+            let idx = [a as usize, b as usize, c as usize];
+            let p = idx.map(|i| self.positions[i]);
+            let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+            if n == Vec3::ZERO {
+                continue;
+            }
+            for k in 0..3 {
+                let e1 = (p[(k + 1) % 3] - p[k]).normalize_or_zero();
+                let e2 = (p[(k + 2) % 3] - p[k]).normalize_or_zero();
+                let angle = e1.dot(e2).clamp(-1.0, 1.0).acos();
+                acc[idx[k]] += n * angle;
+            }
+        }
+        let normals = acc.into_iter().map(|n| n.normalize_or(Vec3::Z)).collect();
+        self.normals = Some(normals);
+    }
+
+    pub fn flip_normals(&mut self) {
+        for t in self.indices.iter_mut() {
+            t.swap(1, 2);
+        }
+        if let Some(ns) = self.normals.as_mut() {
+            ns.iter_mut().for_each(|n| *n = -*n);
+        }
+    }
+}

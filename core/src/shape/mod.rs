@@ -1,0 +1,387 @@
+//! Shapes and the acceleration structure over all of them.
+//!
+//! Meshes (`obj`, `ply`, `rectangle`, `cube`) are triangles in one obvhs CWBVH,
+//! analytic `sphere` and `disk` primitives sit in the same tree as boxes.
+
+pub mod cube;
+pub mod disk;
+pub mod mesh;
+pub mod obj;
+pub mod ply;
+pub mod rectangle;
+pub mod sphere;
+
+use crate::math::{warp, Vec2, Vec3, Vec3A};
+use disk::Disk;
+use mesh::Mesh;
+use obvhs::{aabb::Aabb, cwbvh::CwBvh, ray::RayHit, BvhBuildParams};
+use sphere::Sphere;
+
+#[derive(Debug, Clone)]
+pub enum ShapeGeom {
+    Mesh(Mesh),
+    Sphere(Sphere),
+    Disk(Disk),
+}
+
+#[derive(Debug, Clone)]
+pub struct Shape {
+    pub geom: ShapeGeom,
+    pub bsdf: u32,
+    pub emitter: Option<u32>,
+    /// Cumulative triangle areas, only for mesh emitters (sampling by area).
+    pub area_cdf: Vec<f32>,
+    pub area: f32,
+}
+
+impl Shape {
+    pub fn new(geom: ShapeGeom, bsdf: u32, emitter: Option<u32>) -> Self {
+        let mut s = Shape { geom, bsdf, emitter, area_cdf: Vec::new(), area: 0.0 };
+        s.area = match &s.geom {
+            ShapeGeom::Mesh(m) => (0..m.indices.len()).map(|i| m.tri_area(i) as f64).sum::<f64>() as f32,
+            ShapeGeom::Sphere(sp) => sp.area(),
+            ShapeGeom::Disk(d) => d.area,
+        };
+        if emitter.is_some() {
+            if let ShapeGeom::Mesh(m) = &s.geom {
+                let mut acc = 0.0f64;
+                s.area_cdf = (0..m.indices.len())
+                    .map(|i| {
+                        acc += m.tri_area(i) as f64;
+                        acc as f32
+                    })
+                    .collect();
+            }
+        }
+        s
+    }
+
+    /// Sample a point on the shape for a receiver at `r`: (point, normal, solid-angle pdf).
+    pub fn sample_direction(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32)> {
+        let (p, n) = match &self.geom {
+            ShapeGeom::Sphere(s) => return s.sample_direction(r, u),
+            ShapeGeom::Disk(d) => (d.sample_position(u), d.normal),
+            ShapeGeom::Mesh(m) => {
+                let total = *self.area_cdf.last()?;
+                let target = u.x * total;
+                let i = self.area_cdf.partition_point(|&c| c <= target).min(self.area_cdf.len() - 1);
+                let lo = if i == 0 { 0.0 } else { self.area_cdf[i - 1] };
+                let w = self.area_cdf[i] - lo;
+                let ux = if w > 0.0 { ((target - lo) / w).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.5 };
+                let b = warp::square_to_uniform_triangle(Vec2::new(ux, u.y));
+                let [a, bb, c] = m.tri(i);
+                let p = a * (1.0 - b.x - b.y) + bb * b.x + c * b.y;
+                let ng = (bb - a).cross(c - a).normalize_or_zero();
+                let n = match &m.normals {
+                    Some(ns) => {
+                        let [ia, ib, ic] = m.indices[i];
+                        let sn = (ns[ia as usize] * (1.0 - b.x - b.y) + ns[ib as usize] * b.x + ns[ic as usize] * b.y)
+                            .normalize_or(ng);
+                        // Face normal oriented like the shading normal (Mitsuba's convention).
+                        if sn.dot(ng) < 0.0 {
+                            -ng
+                        } else {
+                            ng
+                        }
+                    }
+                    None => ng,
+                };
+                (p, n)
+            }
+        };
+        let to = p - r;
+        let d2 = to.length_squared();
+        let cos = (to.dot(n)).abs() / d2.sqrt();
+        if !(cos > 0.0) || !(d2 > 0.0) {
+            return None;
+        }
+        Some((p, n, d2 / (cos * self.area)))
+    }
+
+    /// Solid-angle pdf of [`Self::sample_direction`] producing point `p` (normal `n`).
+    pub fn pdf_direction(&self, r: Vec3, p: Vec3, n: Vec3) -> f32 {
+        if let ShapeGeom::Sphere(s) = &self.geom {
+            return s.pdf_direction(r, p, n);
+        }
+        let to = p - r;
+        let d2 = to.length_squared();
+        let cos = to.dot(n).abs() / d2.sqrt();
+        if !(cos > 0.0) {
+            return 0.0;
+        }
+        d2 / (cos * self.area)
+    }
+}
+
+/// A ray with its valid interval.
+#[derive(Debug, Clone, Copy)]
+pub struct Ray {
+    pub o: Vec3,
+    pub d: Vec3,
+    pub tmin: f32,
+    pub tmax: f32,
+}
+
+impl Ray {
+    pub fn new(o: Vec3, d: Vec3) -> Self {
+        Ray { o, d, tmin: 0.0, tmax: f32::INFINITY }
+    }
+    pub fn at(&self, t: f32) -> Vec3 {
+        self.o + self.d * t
+    }
+}
+
+/// Where a ray met a surface.
+#[derive(Debug, Clone, Copy)]
+pub struct Hit {
+    pub t: f32,
+    pub p: Vec3,
+    /// Geometric normal (orientation as stored: winding or flip_normals).
+    pub ng: Vec3,
+    /// Shading normal.
+    pub ns: Vec3,
+    pub uv: Vec2,
+    pub dpdu: Vec3,
+    pub shape: u32,
+}
+
+#[derive(Clone, Copy)]
+struct PrimRef {
+    shape: u32,
+    index: u32,
+}
+
+pub struct Geometry {
+    pub shapes: Vec<Shape>,
+    prims: Vec<PrimRef>,
+    /// Triangle corners by primitive (zero for analytic ones), for cache-friendly tests.
+    tri_verts: Vec<[Vec3A; 3]>,
+    bvh: CwBvh,
+    pub bounds_min: Vec3,
+    pub bounds_max: Vec3,
+    /// Absolute floor of the ray offset, from the scene's extent.
+    offset_floor: f32,
+}
+
+/// Möller-Trumbore; returns (t, b1, b2) for t in (tmin, tmax).
+#[inline]
+fn intersect_tri(v: &[Vec3A; 3], o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(f32, f32, f32)> {
+    let e1 = v[1] - v[0];
+    let e2 = v[2] - v[0];
+    let pv = d.cross(e2);
+    let det = e1.dot(pv);
+    if det == 0.0 || !det.is_finite() {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let tv = o - v[0];
+    let b1 = tv.dot(pv) * inv;
+    if !(0.0..=1.0).contains(&b1) {
+        return None;
+    }
+    let qv = tv.cross(e1);
+    let b2 = d.dot(qv) * inv;
+    if b2 < 0.0 || b1 + b2 > 1.0 {
+        return None;
+    }
+    let t = e2.dot(qv) * inv;
+    if t > tmin && t < tmax {
+        Some((t, b1, b2))
+    } else {
+        None
+    }
+}
+
+impl Geometry {
+    pub fn build(shapes: Vec<Shape>) -> Self {
+        let mut prims = Vec::new();
+        let mut tri_verts = Vec::new();
+        let mut aabbs = Vec::new();
+        for (si, s) in shapes.iter().enumerate() {
+            match &s.geom {
+                ShapeGeom::Mesh(m) => {
+                    for i in 0..m.indices.len() {
+                        let t = m.tri(i).map(Vec3A::from);
+                        prims.push(PrimRef { shape: si as u32, index: i as u32 });
+                        aabbs.push(Aabb::from_points(&t));
+                        tri_verts.push(t);
+                    }
+                }
+                ShapeGeom::Sphere(sp) => {
+                    let r = Vec3A::splat(sp.radius);
+                    let c = Vec3A::from(sp.center);
+                    prims.push(PrimRef { shape: si as u32, index: 0 });
+                    aabbs.push(Aabb::new(c - r, c + r));
+                    tri_verts.push([Vec3A::ZERO; 3]);
+                }
+                ShapeGeom::Disk(d) => {
+                    let pts: Vec<Vec3A> = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                        .iter()
+                        .map(|&(x, y)| Vec3A::from(d.to_world.transform_point3(Vec3::new(x, y, 0.0))))
+                        .collect();
+                    prims.push(PrimRef { shape: si as u32, index: 0 });
+                    aabbs.push(Aabb::from_points(&pts));
+                    tri_verts.push([Vec3A::ZERO; 3]);
+                }
+            }
+        }
+        let mut bmin = Vec3::splat(f32::INFINITY);
+        let mut bmax = Vec3::splat(f32::NEG_INFINITY);
+        for a in &aabbs {
+            bmin = bmin.min(Vec3::from(a.min));
+            bmax = bmax.max(Vec3::from(a.max));
+        }
+        if aabbs.is_empty() {
+            bmin = Vec3::ZERO;
+            bmax = Vec3::ZERO;
+        }
+        let mut t = std::time::Duration::ZERO;
+        let bvh = if aabbs.is_empty() {
+            CwBvh::default()
+        } else {
+            obvhs::cwbvh::builder::build_cwbvh(&aabbs, BvhBuildParams::medium_build(), &mut t)
+        };
+        let extent = (bmax - bmin).max_element().max(bmax.abs().max_element()).max(bmin.abs().max_element());
+        Geometry { shapes, prims, tri_verts, bvh, bounds_min: bmin, bounds_max: bmax, offset_floor: extent * 1e-7 }
+    }
+
+    pub fn prim_count(&self) -> usize {
+        self.prims.len()
+    }
+
+    #[inline]
+    fn prim_t(&self, pid: usize, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
+        let pr = self.prims[pid];
+        let s = &self.shapes[pr.shape as usize];
+        match &s.geom {
+            ShapeGeom::Mesh(_) => {
+                intersect_tri(&self.tri_verts[pid], o, d, tmin, tmax).map(|h| h.0).unwrap_or(f32::INFINITY)
+            }
+            ShapeGeom::Sphere(sp) => sp.intersect(o.into(), d.into(), tmin, tmax),
+            ShapeGeom::Disk(dk) => dk.intersect(o.into(), d.into(), tmin, tmax),
+        }
+    }
+
+    fn obvhs_ray(ray: &Ray) -> obvhs::ray::Ray {
+        obvhs::ray::Ray::new(Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin, ray.tmax)
+    }
+
+    /// Closest hit along the ray.
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        if self.prims.is_empty() {
+            return None;
+        }
+        let r = Self::obvhs_ray(ray);
+        let mut hit = RayHit::none();
+        let (o, d, tmin) = (r.origin, r.direction, ray.tmin);
+        let found = self.bvh.ray_traverse(r, &mut hit, |rr, id| {
+            let pid = self.bvh.primitive_indices[id] as usize;
+            self.prim_t(pid, o, d, tmin, rr.tmax)
+        });
+        if !found {
+            return None;
+        }
+        let pid = self.bvh.primitive_indices[hit.primitive_id as usize] as usize;
+        Some(self.hit_record(pid, ray, hit.t))
+    }
+
+    /// True if anything blocks the ray inside (tmin, tmax).
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        if self.prims.is_empty() {
+            return false;
+        }
+        let r = Self::obvhs_ray(ray);
+        let (o, d, tmin, tmax) = (r.origin, r.direction, ray.tmin, ray.tmax);
+        !self.bvh.ray_traverse_miss(r, |_, id| {
+            let pid = self.bvh.primitive_indices[id] as usize;
+            self.prim_t(pid, o, d, tmin, tmax)
+        })
+    }
+
+    fn hit_record(&self, pid: usize, ray: &Ray, t: f32) -> Hit {
+        let pr = self.prims[pid];
+        let s = &self.shapes[pr.shape as usize];
+        match &s.geom {
+            ShapeGeom::Mesh(m) => {
+                let v = &self.tri_verts[pid];
+                let (_, b1, b2) = intersect_tri(v, ray.o.into(), ray.d.into(), f32::NEG_INFINITY, f32::INFINITY)
+                    .unwrap_or((t, 1.0 / 3.0, 1.0 / 3.0));
+                let b0 = 1.0 - b1 - b2;
+                let [a, b, c] = v.map(Vec3::from);
+                // Interpolated from the vertices: far more precise than o + t d for offsets.
+                let p = a * b0 + b * b1 + c * b2;
+                let e1 = b - a;
+                let e2 = c - a;
+                let ng = e1.cross(e2).normalize_or(Vec3::Z);
+                let [ia, ib, ic] = m.indices[pr.index as usize].map(|i| i as usize);
+                let (uv, dpdu) = match &m.uvs {
+                    Some(uv) => {
+                        let (ua, ub, uc) = (uv[ia], uv[ib], uv[ic]);
+                        let uvp = ua * b0 + ub * b1 + uc * b2;
+                        let du1 = ub - ua;
+                        let du2 = uc - ua;
+                        let det = du1.x * du2.y - du1.y * du2.x;
+                        let dpdu = if det.abs() > 1e-20 { (e1 * du2.y - e2 * du1.y) / det } else { e1 };
+                        (uvp, dpdu)
+                    }
+                    None => (Vec2::new(b1, b2), e1),
+                };
+                let ns = match &m.normals {
+                    Some(ns) => (ns[ia] * b0 + ns[ib] * b1 + ns[ic] * b2).normalize_or(ng),
+                    None => ng,
+                };
+                // Mitsuba orients the geometric normal like the shading normal.
+                let ng = if ns.dot(ng) < 0.0 { -ng } else { ng };
+                Hit { t, p, ng, ns, uv, dpdu, shape: pr.shape }
+            }
+            ShapeGeom::Sphere(sp) => {
+                let p0 = ray.at(t);
+                // Re-project onto the sphere to cancel the error of o + t d.
+                let n = (p0 - sp.center).normalize_or(Vec3::Z);
+                let p = sp.center + n * sp.radius;
+                let ng = sp.normal_at(p);
+                let (uv, dpdu) = sp.uv_at(p);
+                Hit { t, p, ng, ns: ng, uv, dpdu, shape: pr.shape }
+            }
+            ShapeGeom::Disk(dk) => {
+                let p0 = ray.at(t);
+                let mut l = dk.to_local.transform_point3(p0);
+                l.z = 0.0;
+                let p = dk.to_world.transform_point3(l);
+                let (uv, dpdu) = dk.uv_at(p);
+                Hit { t, p, ng: dk.normal, ns: dk.normal, uv, dpdu, shape: pr.shape }
+            }
+        }
+    }
+
+    /// Offset scale for a point: relative to its magnitude (float error grows with |p|),
+    /// with a floor tied to the scene's size so points near the origin are safe too.
+    #[inline]
+    pub fn offset_eps(&self, p: Vec3) -> f32 {
+        p.abs().max_element() * 3e-6 + self.offset_floor
+    }
+
+    /// A ray leaving surface point `p` (geometric normal `ng`) in direction `d`.
+    pub fn spawn_ray(&self, p: Vec3, ng: Vec3, d: Vec3) -> Ray {
+        let eps = self.offset_eps(p);
+        let off = if d.dot(ng) >= 0.0 { ng * eps } else { -ng * eps };
+        Ray::new(p + off, d)
+    }
+
+    /// A shadow ray between two surface points, offset at both ends.
+    pub fn spawn_ray_to(&self, p: Vec3, ng: Vec3, target: Vec3, target_n: Option<Vec3>) -> Ray {
+        let d0 = target - p;
+        let eps = self.offset_eps(p);
+        let o = p + if d0.dot(ng) >= 0.0 { ng * eps } else { -ng * eps };
+        let t = match target_n {
+            Some(n) => {
+                let e = self.offset_eps(target);
+                target + if (o - target).dot(n) >= 0.0 { n * e } else { -n * e }
+            }
+            None => target,
+        };
+        let d = t - o;
+        let dist = d.length();
+        Ray { o, d: d / dist, tmin: 0.0, tmax: dist * (1.0 - 1e-5) }
+    }
+}

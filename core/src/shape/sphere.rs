@@ -1,0 +1,126 @@
+//! An analytic sphere, so that a sphere light is sampled by the solid angle it subtends.
+//!
+//! ```xml
+//! <shape type="sphere">
+//!     <point name="center" x="0" y="0" z="0"/>
+//!     <float name="radius" value="1"/>
+//!     <transform name="to_world"> ... </transform>   <!-- translation and uniform scale -->
+//!     <boolean name="flip_normals" value="false"/>
+//! </shape>
+//! ```
+
+use crate::math::{warp, Frame, Vec2, Vec3, PI};
+
+#[derive(Debug, Clone)]
+pub struct Sphere {
+    pub center: Vec3,
+    pub radius: f32,
+    pub flip: bool,
+}
+
+impl Sphere {
+    /// Ray parameter of the nearest hit beyond `tmin` (computed in f64: spheres far from
+    /// the origin or very small lose the root to cancellation in f32).
+    pub fn intersect(&self, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
+        let oc = (o - self.center).as_dvec3();
+        let d = d.as_dvec3();
+        let a = d.length_squared();
+        let b = oc.dot(d);
+        let r = self.radius as f64;
+        // Hearn-Baker form of the discriminant: stable when the ray passes far from the centre.
+        let l = oc - d * (b / a);
+        let disc = r * r - l.length_squared();
+        if disc < 0.0 {
+            return f32::INFINITY;
+        }
+        let q = -b - b.signum() * (a * disc).sqrt();
+        let (t0, t1) = if q == 0.0 { (0.0, 0.0) } else { (q / a, (oc.length_squared() - r * r) / q) };
+        let (near, far) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
+        for t in [near, far] {
+            let t = t as f32;
+            if t > tmin && t < tmax {
+                return t;
+            }
+        }
+        f32::INFINITY
+    }
+
+    pub fn normal_at(&self, p: Vec3) -> Vec3 {
+        let n = (p - self.center).normalize_or(Vec3::Z);
+        if self.flip {
+            -n
+        } else {
+            n
+        }
+    }
+
+    /// Mitsuba's sphere uv: (phi / 2pi, theta / pi) in the local frame.
+    pub fn uv_at(&self, p: Vec3) -> (Vec2, Vec3) {
+        let l = (p - self.center) / self.radius;
+        let mut phi = l.y.atan2(l.x);
+        if phi < 0.0 {
+            phi += 2.0 * PI;
+        }
+        let theta = l.z.clamp(-1.0, 1.0).acos();
+        let dpdu = Vec3::new(-l.y, l.x, 0.0) * (2.0 * PI * self.radius);
+        (Vec2::new(phi / (2.0 * PI), theta / PI), dpdu)
+    }
+
+    pub fn area(&self) -> f32 {
+        4.0 * PI * self.radius * self.radius
+    }
+
+    /// Sample a point as seen from `r`: uniform in the subtended cone when outside,
+    /// uniform by area when inside. Returns (point, normal, solid-angle pdf).
+    pub fn sample_direction(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32)> {
+        let dc = self.center - r;
+        let dist2 = dc.length_squared();
+        let r2 = self.radius * self.radius;
+        if dist2 > r2 * (1.0 + 1e-4) {
+            let dist = dist2.sqrt();
+            let sin2 = r2 / dist2;
+            // 1 - cos via the identity 1 - sqrt(1 - x) = x / (1 + sqrt(1 - x)), exact for tiny cones.
+            let one_minus_cos = sin2 / (1.0 + (1.0 - sin2).sqrt());
+            let cos_max = 1.0 - one_minus_cos;
+            let local = warp::square_to_uniform_cone(u, cos_max);
+            let frame = Frame::from_normal(dc / dist);
+            let d = frame.to_world(local).normalize();
+            // Where the sampled direction meets the sphere (clamped to the tangent point).
+            let b = dc.dot(d);
+            let l2 = (dc - d * b).length_squared();
+            let t = b - (r2 - l2).max(0.0).sqrt();
+            let p = r + d * t;
+            let pdf = 1.0 / (2.0 * PI * one_minus_cos);
+            Some((p, self.normal_at(p), pdf))
+        } else {
+            let n = warp::square_to_uniform_sphere(u);
+            let p = self.center + n * self.radius;
+            let to = p - r;
+            let d2 = to.length_squared();
+            let nn = if self.flip { -n } else { n };
+            let cos = (to.normalize_or_zero().dot(nn)).abs();
+            if cos <= 0.0 || d2 <= 0.0 {
+                return None;
+            }
+            Some((p, nn, d2 / (cos * self.area())))
+        }
+    }
+
+    pub fn pdf_direction(&self, r: Vec3, p: Vec3, n: Vec3) -> f32 {
+        let dc = self.center - r;
+        let dist2 = dc.length_squared();
+        let r2 = self.radius * self.radius;
+        if dist2 > r2 * (1.0 + 1e-4) {
+            let sin2 = r2 / dist2;
+            let one_minus_cos = sin2 / (1.0 + (1.0 - sin2).sqrt());
+            1.0 / (2.0 * PI * one_minus_cos)
+        } else {
+            let to = p - r;
+            let cos = to.normalize_or_zero().dot(n).abs();
+            if cos <= 0.0 {
+                return 0.0;
+            }
+            to.length_squared() / (cos * self.area())
+        }
+    }
+}

@@ -1,0 +1,76 @@
+//! Image textures (PNG, JPEG, OpenEXR, Radiance HDR).
+//!
+//! ```xml
+//! <texture type="bitmap" name="reflectance">
+//!     <string name="filename" value="wood.png"/>
+//!     <string name="filter_type" value="bilinear"/>   <!-- or "nearest" -->
+//!     <string name="wrap_mode" value="repeat"/>       <!-- "mirror", "clamp" -->
+//!     <boolean name="raw" value="false"/>             <!-- true: no sRGB decoding -->
+//!     <transform name="to_uv"> ... </transform>
+//! </texture>
+//! ```
+//! uv (0, 0) is the top-left of the image, as in Mitsuba (whose mesh loaders flip v).
+//! 8- and 16-bit images are sRGB-decoded unless `raw`; float images are linear.
+
+use crate::math::{Mat3, Spectrum, Vec2};
+use std::sync::Arc;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Wrap {
+    Repeat,
+    Mirror,
+    Clamp,
+}
+
+#[derive(Debug, Clone)]
+pub struct Bitmap {
+    pub image: Arc<crate::imageio::RgbImage>,
+    pub bilinear: bool,
+    pub wrap: Wrap,
+    pub to_uv: Mat3,
+}
+
+fn wrap(i: i64, n: i64, mode: Wrap) -> usize {
+    (match mode {
+        Wrap::Clamp => i.clamp(0, n - 1),
+        Wrap::Repeat => i.rem_euclid(n),
+        Wrap::Mirror => {
+            let p = i.rem_euclid(2 * n);
+            if p < n {
+                p
+            } else {
+                2 * n - 1 - p
+            }
+        }
+    }) as usize
+}
+
+impl Bitmap {
+    fn texel(&self, x: i64, y: i64) -> Spectrum {
+        let (w, h) = (self.image.width as i64, self.image.height as i64);
+        self.image.get(wrap(x, w, self.wrap), wrap(y, h, self.wrap))
+    }
+
+    pub fn eval(&self, uv: Vec2) -> Spectrum {
+        let p = self.to_uv.transform_point2(uv);
+        let (w, h) = (self.image.width as f32, self.image.height as f32);
+        if !p.is_finite() {
+            return Spectrum::ZERO;
+        }
+        if !self.bilinear {
+            return self.texel((p.x * w).floor() as i64, (p.y * h).floor() as i64);
+        }
+        let x = p.x * w - 0.5;
+        let y = p.y * h - 0.5;
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let (x0, y0) = (x0 as i64, y0 as i64);
+        let a = self.texel(x0, y0) * (1.0 - fx) + self.texel(x0 + 1, y0) * fx;
+        let b = self.texel(x0, y0 + 1) * (1.0 - fx) + self.texel(x0 + 1, y0 + 1) * fx;
+        a * (1.0 - fy) + b * fy
+    }
+
+    pub fn max_value(&self) -> f32 {
+        self.image.data.iter().fold(0.0f32, |m, v| m.max(v.max_element()))
+    }
+}

@@ -1,0 +1,303 @@
+//! Scene parsing: every feature, and every error naming file:line:col.
+
+use kestrel_core::shape::ShapeGeom;
+use kestrel_core::{load_file, load_str, LoadOptions, Scene};
+use std::path::Path;
+
+const SENSOR: &str = r#"<sensor type="perspective"><float name="fov" value="45"/>
+  <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="6"/></film></sensor>"#;
+
+fn scene(body: &str) -> String {
+    format!("<scene version=\"3.0.0\">\n{SENSOR}\n{body}\n</scene>")
+}
+
+fn load(xml: &str) -> kestrel_core::Result<Scene> {
+    load_str(xml, Path::new("t.xml"), &LoadOptions::default())
+}
+
+fn load_with(xml: &str, params: &[(&str, &str)]) -> kestrel_core::Result<Scene> {
+    let opts = LoadOptions {
+        params: params.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
+        ..Default::default()
+    };
+    load_str(xml, Path::new("t.xml"), &opts)
+}
+
+fn err(xml: &str) -> String {
+    match load(xml) {
+        Ok(_) => panic!("expected an error for:\n{xml}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn sphere(s: &Scene, i: usize) -> (glam::Vec3, f32) {
+    match &s.geometry.shapes[i].geom {
+        ShapeGeom::Sphere(sp) => (sp.center, sp.radius),
+        other => panic!("not a sphere: {other:?}"),
+    }
+}
+
+#[test]
+fn defaults_substitution_and_overrides() {
+    let xml = r#"<scene version="3.0.0">
+    <default name="spp" value="7"/>
+    <default name="w" value="9"/>
+    <sensor type="perspective"><float name="fov" value="45"/>
+      <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
+      <film type="hdrfilm"><integer name="width" value="$w"/><integer name="height" value="3"/></film></sensor>
+    </scene>"#;
+    let s = load(xml).unwrap();
+    assert_eq!((s.spp, s.film.width), (7, 9));
+    let s = load_with(xml, &[("spp", "11")]).unwrap();
+    assert_eq!((s.spp, s.film.width), (11, 9));
+}
+
+#[test]
+fn undefined_parameter_is_an_error_at_its_element() {
+    let e = err(&scene(r#"<shape type="sphere"><float name="radius" value="$r"/></shape>"#));
+    assert!(e.starts_with("t.xml:4:22:") && e.contains("$r is not defined"), "{e}");
+}
+
+#[test]
+fn include_and_path() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("parts")).unwrap();
+    std::fs::write(
+        dir.path().join("parts/ball.xml"),
+        r#"<scene version="3.0.0"><shape type="sphere"><float name="radius" value="$r"/></shape></scene>"#,
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("main.xml"),
+        scene(r#"<default name="r" value="2.5"/><path value="parts"/><include filename="ball.xml"/>"#),
+    )
+    .unwrap();
+    let s = load_file(&dir.path().join("main.xml"), &LoadOptions::default()).unwrap();
+    assert_eq!(sphere(&s, 0).1, 2.5);
+    assert!(s.files.iter().any(|f| f.ends_with("parts/ball.xml")), "{:?}", s.files);
+    // A missing include names the file and the element.
+    std::fs::write(dir.path().join("bad.xml"), scene(r#"<include filename="nope.xml"/>"#)).unwrap();
+    let e = load_file(&dir.path().join("bad.xml"), &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("bad.xml:4:1:") && e.contains("nope.xml") && e.contains("not found"), "{e}");
+}
+
+#[test]
+fn include_cycle_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("a.xml"), r#"<scene version="3.0.0"><include filename="a.xml"/></scene>"#).unwrap();
+    let e = load_file(&dir.path().join("a.xml"), &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("cycle"), "{e}");
+}
+
+#[test]
+fn refs_named_unnamed_and_missing() {
+    let s = load(&scene(
+        r#"<bsdf type="diffuse" id="grey"><rgb name="reflectance" value="0.25"/></bsdf>
+        <shape type="sphere"><ref id="grey"/></shape>
+        <shape type="sphere"><ref name="bsdf" id="grey"/></shape>"#,
+    ))
+    .unwrap();
+    assert_eq!(s.geometry.shapes[0].bsdf, s.geometry.shapes[1].bsdf, "a referenced BSDF is built once");
+    let e = err(&scene(r#"<shape type="sphere"><ref id="nothing"/></shape>"#));
+    assert!(e.starts_with("t.xml:4:22:") && e.contains("no object has this id"), "{e}");
+    let e = err(&scene(r#"<bsdf type="diffuse" id="a"/><bsdf type="diffuse" id="a"/>"#));
+    assert!(e.starts_with("t.xml:4:30:") && e.contains("already used at t.xml:4:1"), "{e}");
+}
+
+#[test]
+fn unknown_things_are_errors_with_location() {
+    let e = err(&scene(r#"<shape type="teapot"/>"#));
+    assert!(e.starts_with("t.xml:4:1:") && e.contains("unknown shape type 'teapot'"), "{e}");
+    let e = err(&scene("<shape type=\"sphere\">\n  <float name=\"radius\" value=\"1\"/>\n  <float name=\"radiuss\" value=\"2\"/>\n</shape>"));
+    assert!(e.starts_with("t.xml:6:3:") && e.contains("'radiuss'") && e.contains("not used"), "{e}");
+    let e = err(&scene(r#"<shape type="sphere"><bsdf type="velvet"/></shape>"#));
+    assert!(e.starts_with("t.xml:4:22:") && e.contains("'velvet'"), "{e}");
+    let e = err(&scene(r#"<medium type="homogeneous"/>"#));
+    assert!(e.starts_with("t.xml:4:1:") && e.contains("not supported"), "{e}");
+    let e = err(&scene(r#"<shape type="sphere"><blob/></shape>"#));
+    assert!(e.starts_with("t.xml:4:22:") && e.contains("unknown element <blob>"), "{e}");
+    let e = err(&scene(r#"<integrator type="bdpt"/>"#));
+    assert!(e.starts_with("t.xml:4:1:") && e.contains("unknown integrator 'bdpt'"), "{e}");
+}
+
+#[test]
+fn malformed_xml_reports_position() {
+    let e = err("<scene version=\"3.0.0\">\n  <shape type=\"sphere\">\n</scene>");
+    assert!(e.starts_with("t.xml:3:") && e.contains("malformed XML"), "{e}");
+    let e = err("<scene version=\"3.0.0\">\n<shape type=\"sphere\"/>");
+    assert!(e.starts_with("t.xml:1:1:") && e.contains("never closed"), "{e}");
+    let e = err("<scene>\n</scene>");
+    assert!(e.starts_with("t.xml:1:1:") && e.contains("version"), "{e}");
+    let e = err("<scene version=\"3.0.0\">\nstray text\n</scene>");
+    assert!(e.starts_with("t.xml:1:24:") && e.contains("unexpected text"), "{e}");
+}
+
+#[test]
+fn bad_numbers_are_errors() {
+    let e = err(&scene(r#"<shape type="sphere"><float name="radius" value="nan"/></shape>"#));
+    assert!(e.starts_with("t.xml:4:22:") && e.contains("not a finite number"), "{e}");
+    let e = err(&scene(r#"<shape type="sphere"><float name="radius" value="-1"/></shape>"#));
+    assert!(e.starts_with("t.xml:4:1:") && e.contains("radius must be positive"), "{e}");
+    let e = err(&scene(r#"<shape type="sphere"><integer name="radius" value="1.5"/></shape>"#));
+    assert!(e.starts_with("t.xml:4:22:") && e.contains("not an integer"), "{e}");
+    let e = err(&scene(r#"<shape type="sphere"><rgb name="radius" value="1"/></shape>"#));
+    assert!(e.contains("must be <float>"), "{e}");
+}
+
+#[test]
+fn property_types() {
+    let s = load(&scene(
+        r#"<shape type="sphere"><point name="center" x="1" y="2" z="3"/><float name="radius" value="0.5"/>
+             <boolean name="flip_normals" value="true"/>
+             <bsdf type="diffuse"><spectrum name="reflectance" value="0.3"/></bsdf></shape>
+           <shape type="sphere"><point name="center" value="4, 5, 6"/><integer name="radius" value="2"/>
+             <bsdf type="diffuse"><rgb name="reflectance" value="0.1 0.2 0.3"/></bsdf></shape>
+           <emitter type="point"><vector name="position" value="0, 9, 0"/><spectrum name="intensity" value="400:1, 700:1"/></emitter>"#,
+    ))
+    .unwrap();
+    assert_eq!(sphere(&s, 0), (glam::Vec3::new(1.0, 2.0, 3.0), 0.5));
+    assert_eq!(sphere(&s, 1), (glam::Vec3::new(4.0, 5.0, 6.0), 2.0));
+    let ShapeGeom::Sphere(sp) = &s.geometry.shapes[0].geom else { unreachable!() };
+    assert!(sp.flip);
+    let kestrel_core::emitter::Emitter::Point(p) = &s.emitters[0] else { panic!() };
+    // Emission spectra are converted without D65 (Mitsuba 3.9.1: 1.19969, 0.949521, 0.903443).
+    assert!((p.intensity - glam::Vec3::new(1.19969, 0.949521, 0.903443)).abs().max_element() < 2e-4);
+}
+
+#[test]
+fn transforms_compose_in_document_order() {
+    // translate, then scale: the centre moves to 1, then doubles to 2.
+    let s = load(&scene(
+        r#"<shape type="sphere"><transform name="to_world"><translate x="1"/><scale value="2"/></transform></shape>
+           <shape type="sphere"><transform name="to_world"><scale value="2"/><translate x="1"/></transform></shape>
+           <shape type="sphere"><transform name="to_world"><translate y="1"/><rotate z="1" angle="90"/></transform></shape>
+           <shape type="sphere"><transform name="to_world"><matrix value="1 0 0 5  0 1 0 6  0 0 1 7  0 0 0 1"/></transform></shape>"#,
+    ))
+    .unwrap();
+    let close = |a: glam::Vec3, b: [f32; 3]| (a - glam::Vec3::from(b)).abs().max_element() < 1e-6;
+    assert!(close(sphere(&s, 0).0, [2.0, 0.0, 0.0]) && sphere(&s, 0).1 == 2.0);
+    assert!(close(sphere(&s, 1).0, [1.0, 0.0, 0.0]));
+    assert!(close(sphere(&s, 2).0, [-1.0, 0.0, 0.0]), "{:?}", sphere(&s, 2).0);
+    assert!(close(sphere(&s, 3).0, [5.0, 6.0, 7.0]));
+    let e =
+        err(&scene(r#"<shape type="sphere"><transform name="to_world"><matrix value="1 2 3"/></transform></shape>"#));
+    assert!(e.starts_with("t.xml:4:49:") && e.contains("16"), "{e}");
+    let e = err(&scene(r#"<shape type="sphere"><transform name="to_world"><shear/></transform></shape>"#));
+    assert!(e.contains("unknown transform operation <shear>"), "{e}");
+}
+
+#[test]
+fn lookat_frames_like_mitsuba() {
+    let s = load(
+        r#"<scene version="3.0.0"><sensor type="perspective"><float name="fov" value="90"/>
+        <transform name="to_world"><lookat origin="0, 0, 5" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/></film></sensor></scene>"#,
+    )
+    .unwrap();
+    let centre = s.camera.sample_ray(glam::Vec2::splat(0.5), glam::Vec2::ZERO);
+    assert!((centre.d - glam::Vec3::new(0.0, 0.0, -1.0)).length() < 1e-6);
+    // The left edge of the image looks towards -x (Mitsuba: camera +x is image-left).
+    let left = s.camera.sample_ray(glam::Vec2::new(0.0, 0.5), glam::Vec2::ZERO);
+    assert!(left.d.x < -0.7, "{:?}", left.d);
+    let top = s.camera.sample_ray(glam::Vec2::new(0.5, 0.0), glam::Vec2::ZERO);
+    assert!(top.d.y > 0.7, "{:?}", top.d);
+}
+
+#[test]
+fn version_1_files_are_upgraded() {
+    let xml = r#"<scene version="0.5.0">
+      <integrator type="path"><integer name="maxDepth" value="5"/></integrator>
+      <sensor type="perspective"><float name="fov" value="45"/>
+        <transform name="toWorld"><lookAt origin="0,0,5" target="0,0,0" up="0,1,0"/></transform>
+        <sampler type="independent"><integer name="sampleCount" value="3"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/></film></sensor>
+    </scene>"#;
+    let s = load(xml).unwrap();
+    assert_eq!((s.spp, s.integrator.max_depth), (3, 5));
+    assert!((s.camera.to_world.w_axis.z - 5.0).abs() < 1e-6);
+    // In a 3.x file the camelCase name is simply unknown.
+    let e = err(&xml.replace("0.5.0", "3.0.0"));
+    assert!(e.contains("'sampleCount'") && e.contains("not used"), "{e}");
+    assert_eq!(kestrel_core::xml::to_snake_case("intIOR"), "int_ior");
+    assert_eq!(kestrel_core::xml::to_snake_case("specularReflectance"), "specular_reflectance");
+}
+
+#[test]
+fn sensor_and_film_parameters() {
+    let s = load(
+        r#"<scene version="3.0.0"><sensor type="perspective"><float name="fov" value="30"/><string name="fov_axis" value="y"/>
+        <float name="near_clip" value="0.5"/>
+        <film type="hdrfilm"><integer name="width" value="200"/><integer name="height" value="100"/>
+          <integer name="crop_offset_x" value="10"/><integer name="crop_width" value="50"/>
+          <string name="pixel_format" value="rgb"/><rfilter type="box"/></film></sensor></scene>"#,
+    )
+    .unwrap();
+    assert_eq!((s.film.crop.x0, s.film.crop.w, s.film.crop.h), (10, 50, 100));
+    // fov 30 along y with aspect 2: tan(x/2) = 2 tan(15 deg).
+    assert!((s.camera.tan_half_x - 2.0 * 15f32.to_radians().tan()).abs() < 1e-5);
+    assert_eq!(s.camera.near_clip, 0.5);
+    let e = err(
+        r#"<scene version="3.0.0"><sensor type="perspective"><film type="hdrfilm"><integer name="width" value="4"/>
+        <integer name="crop_width" value="9"/></film></sensor></scene>"#,
+    );
+    assert!(e.contains("does not fit"), "{e}");
+    let e = err(r#"<scene version="3.0.0"><sensor type="orthographic"/></scene>"#);
+    assert!(e.starts_with("t.xml:1:24:") && e.contains("orthographic"), "{e}");
+    let e = err(r#"<scene version="3.0.0"></scene>"#);
+    assert!(e.contains("no <sensor>"), "{e}");
+}
+
+#[test]
+fn integrator_override_keeps_understood_parameters() {
+    let xml = scene(
+        r#"<integrator type="path"><integer name="max_depth" value="3"/><integer name="rr_depth" value="2"/></integrator>"#,
+    );
+    let s = load(&xml).unwrap();
+    assert_eq!((s.integrator.max_depth, s.integrator.rr_depth), (3, 2));
+    let opts = LoadOptions { integrator: Some("direct".into()), ..Default::default() };
+    let s = load_str(&xml, Path::new("t.xml"), &opts).unwrap();
+    assert_eq!((s.integrator.emitter_samples, s.integrator.bsdf_samples), (1, 0));
+    let opts = LoadOptions { integrator: Some("direct_bsdf".into()), ..Default::default() };
+    let s = load_str(&xml, Path::new("t.xml"), &opts).unwrap();
+    assert_eq!((s.integrator.emitter_samples, s.integrator.bsdf_samples), (0, 1));
+    let opts = LoadOptions { integrator: Some("bogus".into()), ..Default::default() };
+    assert!(load_str(&xml, Path::new("t.xml"), &opts).unwrap_err().to_string().contains("unknown integrator 'bogus'"));
+    // Mitsuba's direct with both counts is the MIS-combined estimator.
+    let s =
+        load(&scene(r#"<integrator type="direct"><integer name="shading_samples" value="2"/></integrator>"#)).unwrap();
+    assert_eq!((s.integrator.emitter_samples, s.integrator.bsdf_samples), (2, 2));
+    let s = load(&scene(r#"<integrator type="path"/>"#)).unwrap();
+    assert_eq!(s.integrator.max_depth, 64, "unlimited depth is capped at 64");
+}
+
+#[test]
+fn meshes_from_files() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("tri.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvt 1 1\nf 1/1 2/2 4/4 3/3\n",
+    )
+    .unwrap();
+    std::fs::write(dir.path().join("s.xml"), scene(r#"<shape type="obj"><string name="filename" value="tri.obj"/><boolean name="face_normals" value="true"/></shape>
+      <shape type="ply"><string name="filename" value="missing.ply"/></shape>"#)).unwrap();
+    let e = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("s.xml:5:25:") && e.contains("missing.ply"), "{e}");
+    std::fs::write(
+        dir.path().join("s.xml"),
+        scene(r#"<shape type="obj"><string name="filename" value="tri.obj"/></shape>"#),
+    )
+    .unwrap();
+    let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap();
+    let ShapeGeom::Mesh(m) = &s.geometry.shapes[0].geom else { panic!() };
+    assert_eq!(m.indices.len(), 2, "the quad is fanned into two triangles");
+    assert!(m.normals.is_some(), "smooth normals are computed when the file has none");
+    assert_eq!(m.uvs.as_ref().unwrap()[0], glam::Vec2::new(0.0, 1.0), "v is flipped");
+    std::fs::write(dir.path().join("bad.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
+    std::fs::write(
+        dir.path().join("s.xml"),
+        scene(r#"<shape type="obj"><string name="filename" value="bad.obj"/></shape>"#),
+    )
+    .unwrap();
+    let e = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("s.xml:4:1:") && e.contains("bad.obj"), "{e}");
+}
