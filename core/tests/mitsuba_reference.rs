@@ -14,3 +14,25 @@ fn shared_cornell_box_matches_mitsuba() {
     println!("{cmp}");
     assert!(cmp.passed(), "{cmp}");
 }
+
+#[test]
+fn own_cornell_box_matches_mitsuba_and_a_wrong_image_does_not() {
+    let scene = workspace().join("data/scenes/cornell/cornell.xml");
+    let (mean, var) = render_runs(&scene, &[("res", "128")], None, 64, 8);
+    let reference = workspace().join("data/references/cornell_128.exr");
+    let cmp = against_reference(&mean, &var, 8, &reference);
+    println!("{cmp}");
+    assert!(cmp.passed(), "{cmp}");
+    // The test has teeth: the same render mirrored left-right, or 3% too dark, fails.
+    let mut mirrored = mean.clone();
+    for y in 0..mean.height {
+        for x in 0..mean.width {
+            mirrored.data[y * mean.width + x] = mean.data[y * mean.width + (mean.width - 1 - x)];
+        }
+    }
+    assert!(!against_reference(&mirrored, &var, 8, &reference).passed());
+    let mut darker = mean.clone();
+    darker.data.iter_mut().for_each(|p| *p *= 0.97);
+    let cmp = against_reference(&darker, &var, 8, &reference);
+    assert!(!cmp.passed(), "a 3% bias must be caught: {cmp}");
+}
