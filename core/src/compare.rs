@@ -91,7 +91,10 @@ pub fn compare(
     for i in 0..am.data.len() {
         for c in 0..3 {
             let (x, y) = (am.data[i][c] as f64, rm.data[i][c] as f64);
-            let (vx, vy) = (av.data[i][c].max(0.0) as f64, rv.data[i][c].max(0.0) as f64);
+            // Float32 films leave rounding jitter of ~1e-6 relative even on noiseless
+            // pixels; a floor of (2e-6 |value|)^2 keeps that from counting as bias.
+            let floor = |v: f64| (2e-6 * v.abs()).powi(2);
+            let (vx, vy) = (av.data[i][c].max(0.0) as f64 + floor(x), rv.data[i][c].max(0.0) as f64 + floor(y));
             sum_d[c] += x - y;
             sum_v[c] += vx + vy;
             sum_a[c] += x;

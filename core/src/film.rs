@@ -8,44 +8,121 @@
 
 use crate::math::{Spectrum, Vec2};
 
-/// Reconstruction filters with Mitsuba's radii and formulas.
+/// The shape of a reconstruction filter, with Mitsuba's radii and formulas.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Filter {
+pub enum FilterKind {
     /// `box`: radius 0.5, weight 1.
-    Box { radius: f32 },
+    Box,
     /// `tent`: radius 1 by default, 1 - |x| / radius.
-    Tent { radius: f32 },
+    Tent,
     /// `gaussian`: stddev 0.5 by default, radius 4 stddev, shifted to reach 0 at the radius.
-    Gaussian { stddev: f32, radius: f32 },
+    Gaussian { stddev: f32 },
+}
+
+/// Entries of the discretised filter, as Mitsuba's `MI_FILTER_RESOLUTION`.
+const FILTER_RESOLUTION: usize = 31;
+
+/// Mitsuba 3.9.1's discretised gaussian (`eval_discretized(i * 4 stddev / 31)`). Its
+/// exp is approximate (about 1e-3 off in the tail); edge pixels follow the table, so
+/// kestrel takes these values rather than its own exp, to give the same expected image.
+#[allow(clippy::excessive_precision)]
+const MITSUBA_GAUSSIAN_TABLE: [f32; FILTER_RESOLUTION] = [
+    9.992471337e-01,
+    9.909945130e-01,
+    9.666379094e-01,
+    9.273498654e-01,
+    8.749833107e-01,
+    8.119309545e-01,
+    7.409480214e-01,
+    6.649566293e-01,
+    5.868499875e-01,
+    5.093141198e-01,
+    4.346830845e-01,
+    3.648362160e-01,
+    3.011452556e-01,
+    2.444678247e-01,
+    1.951834857e-01,
+    1.532613188e-01,
+    1.183473691e-01,
+    8.985792100e-02,
+    6.707049906e-02,
+    4.919951782e-02,
+    3.545692191e-02,
+    2.509557456e-02,
+    1.743470319e-02,
+    1.187970955e-02,
+    7.922288962e-03,
+    5.156394094e-03,
+    3.252941882e-03,
+    1.969256904e-03,
+    1.121652080e-03,
+    5.745846429e-04,
+    2.207871439e-04,
+];
+
+/// A reconstruction filter as Mitsuba's image block applies it: not the formula itself
+/// but a table of it at `i * radius / 31`, looked up by truncation. The table is part
+/// of what the image means (it shapes edges), so kestrel uses the same one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Filter {
+    pub kind: FilterKind,
+    radius: f32,
+    table: [f32; FILTER_RESOLUTION + 1],
+    scale: f32,
 }
 
 impl Filter {
-    pub fn radius(&self) -> f32 {
-        match *self {
-            Filter::Box { radius } | Filter::Tent { radius } | Filter::Gaussian { radius, .. } => radius,
+    pub fn new(kind: FilterKind, radius: f32) -> Self {
+        let mut f =
+            Filter { kind, radius, table: [0.0; FILTER_RESOLUTION + 1], scale: FILTER_RESOLUTION as f32 / radius };
+        for i in 0..FILTER_RESOLUTION {
+            f.table[i] = match kind {
+                // Mitsuba's table: the same for every stddev as a function of x / stddev.
+                FilterKind::Gaussian { .. } => MITSUBA_GAUSSIAN_TABLE[i],
+                _ => f.eval_exact(radius * i as f32 / FILTER_RESOLUTION as f32),
+            };
         }
+        f
     }
-    #[inline]
-    pub fn eval(&self, x: f32) -> f32 {
+    pub fn box_filter() -> Self {
+        Self::new(FilterKind::Box, 0.5)
+    }
+    pub fn tent(radius: f32) -> Self {
+        Self::new(FilterKind::Tent, radius)
+    }
+    pub fn gaussian(stddev: f32) -> Self {
+        Self::new(FilterKind::Gaussian { stddev }, 4.0 * stddev)
+    }
+    pub fn radius(&self) -> f32 {
+        self.radius
+    }
+    /// The filter's formula.
+    pub fn eval_exact(&self, x: f32) -> f32 {
         let x = x.abs();
-        match *self {
-            Filter::Box { radius } => {
-                if x <= radius {
+        match self.kind {
+            FilterKind::Box => {
+                if x <= self.radius {
                     1.0
                 } else {
                     0.0
                 }
             }
-            Filter::Tent { radius } => (1.0 - x / radius).max(0.0),
-            Filter::Gaussian { stddev, radius } => {
+            FilterKind::Tent => (1.0 - x / self.radius).max(0.0),
+            FilterKind::Gaussian { stddev } => {
                 let alpha = -1.0 / (2.0 * stddev * stddev);
-                ((alpha * x * x).exp() - (alpha * radius * radius).exp()).max(0.0)
+                ((alpha * x * x).exp() - (alpha * self.radius * self.radius).exp()).max(0.0)
             }
         }
     }
+    /// The weight a splat at offset `x` gets (the discretised filter).
+    #[inline]
+    pub fn eval(&self, x: f32) -> f32 {
+        let i = ((x.abs() * self.scale) as usize).min(FILTER_RESOLUTION);
+        self.table[i]
+    }
     /// Pixels a tile must extend by so that every splat of its samples lands inside.
     pub fn margin(&self) -> u32 {
-        (self.radius() - 0.5).max(0.0).ceil() as u32
+        (self.radius - 0.5).max(0.0).ceil() as u32
     }
 }
 
@@ -184,31 +261,40 @@ mod tests {
 
     #[test]
     fn mitsuba_filter_shapes() {
-        let t = Filter::Tent { radius: 1.0 };
-        assert_eq!(t.eval(0.0), 1.0);
-        assert_eq!(t.eval(0.5), 0.5);
-        assert_eq!(t.eval(1.0), 0.0);
-        let g = Filter::Gaussian { stddev: 0.5, radius: 2.0 };
-        assert!(g.eval(2.0) == 0.0 && g.eval(0.0) > 0.99 && g.eval(1.0) > 0.0);
+        let t = Filter::tent(1.0);
+        // Mitsuba 3.9.1 eval_discretized: 1, 0.96774 (0.05), 0.51613 (0.5), 0.12903 (0.9), 0 (1).
+        for (x, v) in [(0.0, 1.0), (0.05, 0.96774), (0.5, 0.51613), (0.9, 0.12903), (1.0, 0.0)] {
+            assert!((t.eval(x) - v).abs() < 1e-5, "tent({x}) = {}", t.eval(x));
+        }
+        let g = Filter::gaussian(0.5);
+        for (x, v) in [(0.125, 0.99099), (0.5, 0.66496), (1.0, 0.15326), (1.95, 0.00022), (2.0, 0.0)] {
+            assert!((g.eval(x) - v).abs() < 1e-5, "gaussian({x}) = {}", g.eval(x));
+        }
+        // ... and the table is within Mitsuba's exp error of the formula.
+        for i in 0..FILTER_RESOLUTION {
+            let x = 2.0 * i as f32 / FILTER_RESOLUTION as f32;
+            assert!((g.eval(x) - g.eval_exact(x)).abs() < 1e-3, "{x}");
+        }
         assert_eq!(g.margin(), 2);
-        assert_eq!(Filter::Box { radius: 0.5 }.margin(), 0);
+        assert_eq!(Filter::box_filter().margin(), 0);
         assert_eq!(t.margin(), 1);
     }
 
     #[test]
     fn splats_weights_sum_like_the_filter() {
-        let f = Filter::Tent { radius: 1.0 };
+        let f = Filter::tent(1.0);
         let mut b = Block::new(Rect { x0: 0, y0: 0, w: 4, h: 4 });
         b.splat(&f, Vec2::new(1.75, 2.25), Spectrum::ONE);
         let total: f64 = b.data.iter().map(|p| from_fixed(p[3])).sum();
-        // Tent weights at offsets 0.25 / 0.75 in x and 0.25 / 0.75 in y.
-        let expect = (0.75f64 + 0.25) * (0.75 + 0.25);
-        assert!((total - expect).abs() < 1e-9, "{total}");
+        // Discretised tent weights at offsets 0.25 / 0.75 in x and in y.
+        let w = |x: f64| 1.0 - (x * 31.0).floor() / 31.0;
+        let expect = (w(0.25) + w(0.75)) * (w(0.25) + w(0.75));
+        assert!((total - expect).abs() < 1e-6, "{total} vs {expect}");
     }
 
     #[test]
     fn merge_in_pieces_is_bit_identical() {
-        let f = Filter::Gaussian { stddev: 0.5, radius: 2.0 };
+        let f = Filter::gaussian(0.5);
         let full_rect = Rect { x0: 0, y0: 0, w: 9, h: 7 };
         let samples: Vec<(Vec2, Spectrum)> = (0..500)
             .map(|i| {

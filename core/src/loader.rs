@@ -330,15 +330,17 @@ impl<'a> Builder<'a> {
                 )))
             }
         };
+        let shape_index = self.shapes.len() as u32;
+        let emitter_node = p.object("emitter")?;
         let bsdf = match p.object("bsdf")? {
             Some(bn) => self.bsdf(bn)?,
             None => {
-                self.bsdfs.push(Bsdf::Diffuse(Diffuse { reflectance: Texture::Constant(Spectrum::splat(0.5)) }));
+                // Mitsuba's default: diffuse 0.5, but black on emitters.
+                let albedo = if emitter_node.is_some() { 0.0 } else { 0.5 };
+                self.bsdfs.push(Bsdf::Diffuse(Diffuse { reflectance: Texture::Constant(Spectrum::splat(albedo)) }));
                 (self.bsdfs.len() - 1) as u32
             }
         };
-        let shape_index = self.shapes.len() as u32;
-        let emitter_node = p.object("emitter")?;
         p.finish()?;
         let emitter = match emitter_node {
             Some(en) => {
@@ -530,7 +532,7 @@ impl<'a> Builder<'a> {
                 width: 768,
                 height: 576,
                 crop: Rect { x0: 0, y0: 0, w: 768, h: 576 },
-                filter: Filter::Gaussian { stddev: 0.5, radius: 2.0 },
+                filter: Filter::gaussian(0.5),
             },
         };
         let (spp, seed) = match p.object("sampler")? {
@@ -622,12 +624,9 @@ impl<'a> Builder<'a> {
             Some(f) => {
                 let fp = Plugin::new(f, self.ids);
                 let filt = match fp.ty()? {
-                    "box" => Filter::Box { radius: 0.5 },
-                    "tent" => Filter::Tent { radius: fp.float_or("radius", 1.0)? },
-                    "gaussian" => {
-                        let s = fp.float_or("stddev", 0.5)?;
-                        Filter::Gaussian { stddev: s, radius: 4.0 * s }
-                    }
+                    "box" => Filter::box_filter(),
+                    "tent" => Filter::tent(fp.float_or("radius", 1.0)?),
+                    "gaussian" => Filter::gaussian(fp.float_or("stddev", 0.5)?),
                     o => return Err(fp.err(format!("unknown rfilter '{o}' (kestrel has: box, tent, gaussian)"))),
                 };
                 if !(filt.radius() > 0.0 && filt.radius() <= 7.5) {
@@ -636,7 +635,7 @@ impl<'a> Builder<'a> {
                 fp.finish()?;
                 filt
             }
-            None => Filter::Gaussian { stddev: 0.5, radius: 2.0 },
+            None => Filter::gaussian(0.5),
         };
         p.finish()?;
         Ok(FilmSpec { width, height, crop: Rect { x0: cx as u32, y0: cy as u32, w: cw as u32, h: ch as u32 }, filter })

@@ -9,7 +9,6 @@ use crate::math::Spectrum;
 const CIE_MIN: f32 = 360.0;
 const CIE_MAX: f32 = 830.0;
 const CIE_Y_NORMALIZATION: f64 = 0.009367658735689113;
-const CIE_D65_NORMALIZATION: f64 = 0.010101273599490354;
 
 /// Parse `value="0.5"` (uniform) or `value="400:0.1, 500:0.2, ..."`.
 pub fn parse_spectrum(value: &str, loc: &Loc) -> Result<Spectrum> {
@@ -107,8 +106,8 @@ pub fn spectrum_list_to_srgb(wavelengths: &[f32], values: &[f32], bounded: bool,
             acc[c] += (xyz[c] * v) as f64;
         }
     }
-    let norm = if with_d65 { CIE_D65_NORMALIZATION } else { CIE_Y_NORMALIZATION };
-    let scale = (CIE_MAX - CIE_MIN) as f64 / steps as f64 * norm;
+    // The D65 table is scaled to about 1, so both cases normalise by the Y integral.
+    let scale = (CIE_MAX - CIE_MIN) as f64 / steps as f64 * CIE_Y_NORMALIZATION;
     let rgb = xyz_to_srgb([acc[0] * scale, acc[1] * scale, acc[2] * scale]);
     if bounded {
         rgb.clamp(Spectrum::ZERO, Spectrum::ONE)

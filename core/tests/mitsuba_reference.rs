@@ -36,3 +36,14 @@ fn own_cornell_box_matches_mitsuba_and_a_wrong_image_does_not() {
     let cmp = against_reference(&darker, &var, 8, &reference);
     assert!(!cmp.passed(), "a 3% bias must be caught: {cmp}");
 }
+
+/// Thin lens, crop window, gaussian filter, bitmap and checkerboard uv conventions,
+/// obj/rectangle/disk/sphere shapes, point, constant and area lights, a spectrum list.
+#[test]
+fn features_scene_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/features/features.xml");
+    let (mean, var) = render_runs(&scene, &[], None, 64, 8);
+    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/features.exr"));
+    println!("{cmp}");
+    assert!(cmp.passed(), "{cmp}");
+}
