@@ -75,12 +75,14 @@ impl Filter {
     pub fn new(kind: FilterKind, radius: f32) -> Self {
         let mut f =
             Filter { kind, radius, table: [0.0; FILTER_RESOLUTION + 1], scale: FILTER_RESOLUTION as f32 / radius };
-        for i in 0..FILTER_RESOLUTION {
-            f.table[i] = match kind {
-                // Mitsuba's table: the same for every stddev as a function of x / stddev.
-                FilterKind::Gaussian { .. } => MITSUBA_GAUSSIAN_TABLE[i],
-                _ => f.eval_exact(radius * i as f32 / FILTER_RESOLUTION as f32),
-            };
+        match kind {
+            // Mitsuba's table: the same for every stddev as a function of x / stddev.
+            FilterKind::Gaussian { .. } => f.table[..FILTER_RESOLUTION].copy_from_slice(&MITSUBA_GAUSSIAN_TABLE),
+            _ => {
+                for i in 0..FILTER_RESOLUTION {
+                    f.table[i] = f.eval_exact(radius * i as f32 / FILTER_RESOLUTION as f32);
+                }
+            }
         }
         f
     }
