@@ -1,7 +1,12 @@
 //! Building a [`Scene`] from the XML tree, plugin by plugin, with Mitsuba 3's
 //! parameter names and defaults.
 
-use crate::bsdf::{Bsdf, Diffuse, TwoSided};
+use crate::bsdf::fresnel::{lookup_conductor, lookup_ior};
+use crate::bsdf::microfacet::{Microfacet, MicrofacetType};
+use crate::bsdf::{
+    Bsdf, Conductor, Dielectric, Diffuse, Plastic, RoughConductor, RoughDielectric, RoughPlastic, ThinDielectric,
+    TwoSided,
+};
 use crate::camera::{fov_x_degrees, Camera};
 use crate::emitter::{AreaLight, ConstantLight, Emitter, PointLight};
 use crate::error::{Error, Result};
@@ -158,6 +163,37 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
         integrator,
         files: resolver.accessed(),
     })
+}
+
+/// An index of refraction: a number or one of Mitsuba's names.
+fn ior(p: &Plugin, name: &str, default: &str) -> Result<f32> {
+    let v = match p.string(name) {
+        Ok(Some((s, loc))) => lookup_ior(s).ok_or_else(|| {
+            Error::at(loc, format!("unknown {name} '{s}' (a number, or a name such as bk7, water, air)"))
+        })?,
+        Ok(None) => p.float(name)?.unwrap_or_else(|| lookup_ior(default).unwrap()),
+        Err(_) => p.float(name)?.unwrap(),
+    };
+    if !(v > 0.0) {
+        return Err(p.err(format!("{name} must be positive, got {v}")));
+    }
+    Ok(v)
+}
+
+/// A conductor's complex IOR: `material` or `eta` + `k` (default "none", F = 1).
+fn conductor_ior(p: &Plugin) -> Result<(Spectrum, Spectrum)> {
+    let material = p.string("material")?;
+    let eta = p.color("eta")?;
+    let k = p.color("k")?;
+    match (material, eta, k) {
+        (Some(_), Some(_), _) | (Some(_), _, Some(_)) => {
+            Err(p.err("give either 'material' or 'eta' and 'k', not both"))
+        }
+        (Some((m, loc)), None, None) => lookup_conductor(m)
+            .ok_or_else(|| Error::at(loc, format!("unknown conductor material '{m}' (e.g. Ag, Al, Au, Cu, Cr, none)"))),
+        (None, None, None) => Ok(lookup_conductor("none").unwrap()),
+        (None, e, k) => Ok((e.unwrap_or(Spectrum::ZERO), k.unwrap_or(Spectrum::ONE))),
+    }
 }
 
 fn integrator_spec(
@@ -444,10 +480,108 @@ impl<'a> Builder<'a> {
                 }
                 Bsdf::TwoSided(TwoSided { sides: Box::new(sides) })
             }
-            other => return Err(p.err(format!("unknown or unsupported BSDF type '{other}'"))),
+            "conductor" => {
+                let (eta, k) = conductor_ior(&p)?;
+                Bsdf::Conductor(Conductor {
+                    eta,
+                    k,
+                    specular_reflectance: self.texture_param(&p, "specular_reflectance", 1.0, true)?,
+                })
+            }
+            "roughconductor" => {
+                let (kind, alpha_u, alpha_v, sample_visible) = self.microfacet_params(&p)?;
+                let (eta, k) = conductor_ior(&p)?;
+                let specular_reflectance = self.texture_param(&p, "specular_reflectance", 1.0, true)?;
+                Bsdf::RoughConductor(RoughConductor {
+                    kind,
+                    alpha_u,
+                    alpha_v,
+                    sample_visible,
+                    eta,
+                    k,
+                    specular_reflectance,
+                })
+            }
+            "dielectric" | "thindielectric" | "roughdielectric" => {
+                let eta = ior(&p, "int_ior", "bk7")? / ior(&p, "ext_ior", "air")?;
+                let specular_reflectance = self.texture_param(&p, "specular_reflectance", 1.0, true)?;
+                let specular_transmittance = self.texture_param(&p, "specular_transmittance", 1.0, true)?;
+                match p.ty()? {
+                    "dielectric" => Bsdf::Dielectric(Dielectric { eta, specular_reflectance, specular_transmittance }),
+                    "thindielectric" => {
+                        Bsdf::ThinDielectric(ThinDielectric { eta, specular_reflectance, specular_transmittance })
+                    }
+                    _ => {
+                        let (kind, alpha_u, alpha_v, sample_visible) = self.microfacet_params(&p)?;
+                        Bsdf::RoughDielectric(RoughDielectric {
+                            kind,
+                            alpha_u,
+                            alpha_v,
+                            sample_visible,
+                            eta,
+                            specular_reflectance,
+                            specular_transmittance,
+                        })
+                    }
+                }
+            }
+            "plastic" | "roughplastic" => {
+                let eta = ior(&p, "int_ior", "polypropylene")? / ior(&p, "ext_ior", "air")?;
+                let diffuse = self.texture_param(&p, "diffuse_reflectance", 0.5, true)?;
+                let specular = self.texture_param(&p, "specular_reflectance", 1.0, true)?;
+                let nonlinear = p.bool_or("nonlinear", false)?;
+                if p.ty()? == "plastic" {
+                    Bsdf::Plastic(Plastic::new(eta, diffuse, specular, nonlinear))
+                } else {
+                    let (kind, alpha_u, alpha_v, sample_visible) = self.microfacet_params(&p)?;
+                    let (Texture::Constant(au), Texture::Constant(av)) = (&alpha_u, &alpha_v) else {
+                        return Err(p.err("roughplastic takes a constant alpha (its tables are precomputed)"));
+                    };
+                    if au != av {
+                        return Err(p.err("roughplastic is isotropic: give 'alpha', not alpha_u / alpha_v"));
+                    }
+                    let distr = Microfacet::new(kind, au.x, av.x, sample_visible);
+                    Bsdf::RoughPlastic(Box::new(RoughPlastic::new(distr, eta, diffuse, specular, nonlinear)))
+                }
+            }
+            other => {
+                return Err(p.err(format!(
+                "unknown BSDF type '{other}' (kestrel has: diffuse, twosided, conductor, roughconductor, dielectric, \
+                 thindielectric, roughdielectric, plastic, roughplastic)"
+            )))
+            }
         };
         p.finish()?;
         Ok(b)
+    }
+
+    /// distribution, alpha (or alpha_u and alpha_v), sample_visible.
+    fn microfacet_params(&mut self, p: &Plugin<'a>) -> Result<(MicrofacetType, Texture, Texture, bool)> {
+        let kind = match p.string_or("distribution", "beckmann")? {
+            "beckmann" => MicrofacetType::Beckmann,
+            "ggx" => MicrofacetType::Ggx,
+            o => return Err(p.err(format!("distribution '{o}' (use beckmann or ggx)"))),
+        };
+        let alpha = p.texture("alpha")?;
+        let au = p.texture("alpha_u")?;
+        let av = p.texture("alpha_v")?;
+        let (au, av) = match (alpha, au, av) {
+            (Some(a), None, None) => {
+                let t = self.texture(a, false)?;
+                (t.clone(), t)
+            }
+            (None, Some(u), Some(v)) => (self.texture(u, false)?, self.texture(v, false)?),
+            (None, None, None) => (Texture::Constant(Spectrum::splat(0.1)), Texture::Constant(Spectrum::splat(0.1))),
+            _ => return Err(p.err("give either 'alpha' or both 'alpha_u' and 'alpha_v'")),
+        };
+        for t in [&au, &av] {
+            if let Texture::Constant(c) = t {
+                if !(c.min_element() >= 0.0) {
+                    return Err(p.err(format!("roughness must not be negative, got {}", c.x)));
+                }
+            }
+        }
+        Ok((kind, au, av, p.bool_or("sample_visible", true)?))
     }
 
     /// A texture-valued parameter with a constant default. `bounded`: reflectance-like.

@@ -15,11 +15,27 @@
 //!   and `eta` the relative index of refraction crossed (1 for reflection).
 //! - No method ever returns NaN or a negative value for finite inputs.
 
+pub mod conductor;
+pub mod dielectric;
 pub mod diffuse;
+pub mod fresnel;
+pub mod microfacet;
+pub mod plastic;
+pub mod roughconductor;
+pub mod roughdielectric;
+pub mod roughplastic;
+pub mod thindielectric;
 pub mod twosided;
 
 use crate::math::{Spectrum, Vec2, Vec3};
+pub use conductor::Conductor;
+pub use dielectric::Dielectric;
 pub use diffuse::Diffuse;
+pub use plastic::Plastic;
+pub use roughconductor::RoughConductor;
+pub use roughdielectric::RoughDielectric;
+pub use roughplastic::RoughPlastic;
+pub use thindielectric::ThinDielectric;
 pub use twosided::TwoSided;
 
 /// What a BSDF may look up: the hit's uv for textures.
@@ -41,6 +57,13 @@ pub struct BsdfSample {
 pub enum Bsdf {
     Diffuse(Diffuse),
     TwoSided(TwoSided),
+    Conductor(Conductor),
+    RoughConductor(RoughConductor),
+    Dielectric(Dielectric),
+    ThinDielectric(ThinDielectric),
+    RoughDielectric(RoughDielectric),
+    Plastic(Plastic),
+    RoughPlastic(Box<RoughPlastic>),
 }
 
 /// Forward a method call to whichever variant this is (static dispatch, no vtable).
@@ -49,6 +72,13 @@ macro_rules! forward {
         match $self {
             Bsdf::Diffuse($b) => $e,
             Bsdf::TwoSided($b) => $e,
+            Bsdf::Conductor($b) => $e,
+            Bsdf::RoughConductor($b) => $e,
+            Bsdf::Dielectric($b) => $e,
+            Bsdf::ThinDielectric($b) => $e,
+            Bsdf::RoughDielectric($b) => $e,
+            Bsdf::Plastic($b) => $e,
+            Bsdf::RoughPlastic($b) => $e,
         }
     };
 }

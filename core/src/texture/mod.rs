@@ -31,6 +31,17 @@ impl Texture {
         let c = self.eval(uv);
         (c.x + c.y + c.z) / 3.0
     }
+    /// Average over the texture and the channels (Mitsuba's `mean()`), for sampling weights.
+    pub fn mean(&self) -> f32 {
+        match self {
+            Texture::Constant(c) => (c.x + c.y + c.z) / 3.0,
+            Texture::Bitmap(b) => {
+                let s: f64 = b.image.data.iter().map(|c| (c.x + c.y + c.z) as f64 / 3.0).sum();
+                (s / b.image.data.len().max(1) as f64) as f32
+            }
+            Texture::Checkerboard(c) => 0.5 * (c.color0.mean() + c.color1.mean()),
+        }
+    }
     pub fn max_value(&self) -> f32 {
         match self {
             Texture::Constant(c) => c.max_element(),

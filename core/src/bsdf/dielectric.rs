@@ -1,0 +1,53 @@
+//! A smooth dielectric interface (glass, water): specular reflection and refraction,
+//! chosen in proportion to the Fresnel reflectance.
+//!
+//! ```xml
+//! <bsdf type="dielectric">
+//!     <float name="int_ior" value="1.5"/>       <!-- or a name: "bk7" (default), "water", ... -->
+//!     <string name="ext_ior" value="air"/>      <!-- default "air" -->
+//!     <rgb name="specular_reflectance" value="1"/>
+//!     <rgb name="specular_transmittance" value="1"/>
+//! </bsdf>
+//! ```
+//! Transmitted radiance is scaled by 1 / eta^2 (solid angle compression).
+
+use super::fresnel::fresnel_dielectric;
+use super::{BsdfSample, ShadingCtx};
+use crate::math::{reflect, Spectrum, Vec2, Vec3};
+use crate::texture::Texture;
+
+#[derive(Debug, Clone)]
+pub struct Dielectric {
+    /// int_ior / ext_ior.
+    pub eta: f32,
+    pub specular_reflectance: Texture,
+    pub specular_transmittance: Texture,
+}
+
+impl Dielectric {
+    pub fn eval(&self, _: &ShadingCtx, _: Vec3, _: Vec3) -> Spectrum {
+        Spectrum::ZERO
+    }
+    pub fn pdf(&self, _: &ShadingCtx, _: Vec3, _: Vec3) -> f32 {
+        0.0
+    }
+    pub fn sample(&self, ctx: &ShadingCtx, wi: Vec3, u1: f32, _u2: Vec2) -> Option<BsdfSample> {
+        let (r, cos_t, eta_it, eta_ti) = fresnel_dielectric(wi.z, self.eta);
+        if u1 <= r {
+            Some(BsdfSample {
+                wo: reflect(wi),
+                weight: self.specular_reflectance.eval(ctx.uv),
+                pdf: r,
+                eta: 1.0,
+                delta: true,
+            })
+        } else {
+            let wo = Vec3::new(-eta_ti * wi.x, -eta_ti * wi.y, cos_t);
+            let weight = self.specular_transmittance.eval(ctx.uv) * (eta_ti * eta_ti);
+            Some(BsdfSample { wo, weight, pdf: 1.0 - r, eta: eta_it, delta: true })
+        }
+    }
+    pub fn has_smooth(&self) -> bool {
+        false
+    }
+}

@@ -1,0 +1,81 @@
+//! A rough conductor: Cook-Torrance microfacet reflection with conductor Fresnel.
+//!
+//! ```xml
+//! <bsdf type="roughconductor">
+//!     <string name="distribution" value="beckmann"/>  <!-- or "ggx" -->
+//!     <float name="alpha" value="0.1"/>               <!-- or alpha_u and alpha_v -->
+//!     <boolean name="sample_visible" value="true"/>
+//!     <string name="material" value="Cu"/>            <!-- or eta and k; default "none" -->
+//!     <rgb name="specular_reflectance" value="1"/>
+//! </bsdf>
+//! ```
+//! f cos = F(wi.m) D(m) G(wi, wo) / (4 cos_i), m the half vector.
+
+use super::fresnel::{fresnel_conductor, reflect_about};
+use super::microfacet::{Microfacet, MicrofacetType};
+use super::{BsdfSample, ShadingCtx};
+use crate::math::{Spectrum, Vec2, Vec3};
+use crate::texture::Texture;
+
+#[derive(Debug, Clone)]
+pub struct RoughConductor {
+    pub kind: MicrofacetType,
+    pub alpha_u: Texture,
+    pub alpha_v: Texture,
+    pub sample_visible: bool,
+    pub eta: Spectrum,
+    pub k: Spectrum,
+    pub specular_reflectance: Texture,
+}
+
+impl RoughConductor {
+    fn distr(&self, ctx: &ShadingCtx) -> Microfacet {
+        Microfacet::new(self.kind, self.alpha_u.eval_1(ctx.uv), self.alpha_v.eval_1(ctx.uv), self.sample_visible)
+    }
+    pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return Spectrum::ZERO;
+        }
+        let d = self.distr(ctx);
+        let h = (wi + wo).normalize();
+        let dv = d.eval(h);
+        if dv == 0.0 {
+            return Spectrum::ZERO;
+        }
+        let value = dv * d.g(wi, wo, h) / (4.0 * wi.z);
+        fresnel_conductor(wi.dot(h), self.eta, self.k) * self.specular_reflectance.eval(ctx.uv) * value
+    }
+    pub fn pdf(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> f32 {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return 0.0;
+        }
+        let d = self.distr(ctx);
+        let h = (wi + wo).normalize();
+        if d.sample_visible {
+            d.eval(h) * d.smith_g1(wi, h) / (4.0 * wi.z)
+        } else {
+            d.pdf(wi, h) / (4.0 * wo.dot(h))
+        }
+    }
+    pub fn sample(&self, ctx: &ShadingCtx, wi: Vec3, _u1: f32, u2: Vec2) -> Option<BsdfSample> {
+        if wi.z <= 0.0 {
+            return None;
+        }
+        let d = self.distr(ctx);
+        let (m, pdf_m) = d.sample(wi, u2);
+        let wo = reflect_about(wi, m);
+        if wo.z <= 0.0 || !(pdf_m > 0.0) {
+            return None;
+        }
+        let pdf = pdf_m / (4.0 * wo.dot(m));
+        let g = if d.sample_visible { d.smith_g1(wo, m) } else { d.g(wi, wo, m) * wi.dot(m) / (wi.z * m.z) };
+        let weight = fresnel_conductor(wi.dot(m), self.eta, self.k) * self.specular_reflectance.eval(ctx.uv) * g;
+        if !(pdf > 0.0) || !pdf.is_finite() {
+            return None;
+        }
+        Some(BsdfSample { wo, weight, pdf, eta: 1.0, delta: false })
+    }
+    pub fn has_smooth(&self) -> bool {
+        true
+    }
+}
