@@ -36,6 +36,8 @@ pub struct Comparison {
     /// Smallest per-pixel p-value and where (x, y, channel).
     pub min_p: f64,
     pub worst: (usize, usize, usize),
+    /// At the worst pixel: A, its variance, R, its variance.
+    pub worst_values: [f64; 4],
     pub per_test_alpha: f64,
     /// Global z per channel (image-wide mean difference over its standard error).
     pub global_z: [f64; 3],
@@ -54,13 +56,17 @@ impl std::fmt::Display for Comparison {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{}: {} of {} pixel tests failed (per-test alpha {:.2e}, min p {:.2e} at {:?}); global z {:.2?} (limit {}), mean ratio {:.4?}",
+            "{}: {} of {} pixel tests failed (per-test alpha {:.2e}, min p {:.2e} at {:?}: {:.4e} +- {:.2e} vs {:.4e} +- {:.2e}); global z {:.2?} (limit {}), mean ratio {:.4?}",
             if self.passed() { "PASS" } else { "FAIL" },
             self.pixels_failed,
             self.tests,
             self.per_test_alpha,
             self.min_p,
             self.worst,
+            self.worst_values[0],
+            self.worst_values[1].sqrt(),
+            self.worst_values[2],
+            self.worst_values[3].sqrt(),
             self.global_z,
             self.global_z_limit,
             self.mean_ratio
@@ -81,9 +87,11 @@ pub fn compare(
     assert_eq!((am.width, am.height), (rm.width, rm.height), "image sizes differ");
     let n = am.data.len() * 3;
     let per_test_alpha = 1.0 - (1.0 - alpha).powf(1.0 / n as f64);
+    let scale = rm.data.iter().map(|p| p.as_dvec3().element_sum()).sum::<f64>() / n as f64;
     let mut failed = 0;
     let mut min_p = 1.0f64;
     let mut worst = (0, 0, 0);
+    let mut worst_values = [0.0; 4];
     let mut sum_d = [0.0f64; 3];
     let mut sum_v = [0.0f64; 3];
     let mut sum_a = [0.0f64; 3];
@@ -92,8 +100,9 @@ pub fn compare(
         for c in 0..3 {
             let (x, y) = (am.data[i][c] as f64, rm.data[i][c] as f64);
             // Float32 films leave rounding jitter of ~1e-6 relative even on noiseless
-            // pixels; a floor of (2e-6 |value|)^2 keeps that from counting as bias.
-            let floor = |v: f64| (2e-6 * v.abs()).powi(2);
+            // pixels, and near-black pixels beside bright ones keep dust of ~1e-20; a floor
+            // of (2e-6 |value|)^2 + (1e-7 image mean)^2 keeps either from counting as bias.
+            let floor = |v: f64| (2e-6 * v.abs()).powi(2) + (1e-7 * scale).powi(2);
             let (vx, vy) = (av.data[i][c].max(0.0) as f64 + floor(x), rv.data[i][c].max(0.0) as f64 + floor(y));
             sum_d[c] += x - y;
             sum_v[c] += vx + vy;
@@ -101,13 +110,6 @@ pub fn compare(
             sum_r[c] += y;
             let p = if !x.is_finite() {
                 0.0
-            } else if vx + vy == 0.0 {
-                // Both noiseless (e.g. black background): they must agree closely.
-                if (x - y).abs() <= 1e-6 * y.abs().max(1e-6) {
-                    1.0
-                } else {
-                    0.0
-                }
             } else {
                 let t = (x - y).abs() / (vx + vy).sqrt();
                 let dof_den = vx * vx / (ka.max(2) - 1) as f64 + vy * vy / (kr.max(2) - 1) as f64;
@@ -118,6 +120,7 @@ pub fn compare(
             if p < min_p {
                 min_p = p;
                 worst = (i % am.width, i / am.width, c);
+                worst_values = [x, vx, y, vy];
             }
             if p < per_test_alpha {
                 failed += 1;
@@ -142,6 +145,7 @@ pub fn compare(
         tests: n,
         min_p,
         worst,
+        worst_values,
         per_test_alpha,
         global_z,
         mean_ratio,

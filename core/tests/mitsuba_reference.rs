@@ -47,3 +47,25 @@ fn features_scene_matches_mitsuba() {
     println!("{cmp}");
     assert!(cmp.passed(), "{cmp}");
 }
+
+#[test]
+fn shared_veach_mis_matches_mitsuba() {
+    let Some(shared) = shared_dir() else { return };
+    let scene = shared.join("scenes/veach-mis/scene.xml");
+    let params = [("integrator", "path"), ("resx", "192"), ("resy", "108")];
+    let (mean, var) = render_runs(&scene, &params, None, 64, 8);
+    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/veach-mis_192x108.exr"));
+    println!("{cmp}");
+    assert!(cmp.passed(), "{cmp}");
+}
+
+#[test]
+fn shared_veach_bidir_matches_mitsuba() {
+    let Some(shared) = shared_dir() else { return };
+    let scene = shared.join("scenes/veach-bidir/scene.xml");
+    let params = [("integrator", "path"), ("resx", "128"), ("resy", "128")];
+    let (mean, var) = render_runs(&scene, &params, None, 128, 8);
+    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/veach-bidir_128.exr"));
+    println!("{cmp}");
+    assert!(cmp.passed(), "{cmp}");
+}
