@@ -8,7 +8,7 @@ use crate::bsdf::{
     TwoSided,
 };
 use crate::camera::{fov_x_degrees, Camera};
-use crate::emitter::{AreaLight, ConstantLight, Emitter, PointLight};
+use crate::emitter::{AreaLight, ConstantLight, DirectionalLight, Emitter, Envmap, PointLight, SpotLight};
 use crate::error::{Error, Result};
 use crate::film::{Filter, Rect};
 use crate::math::{DMat4, Mat3, Spectrum, Vec3};
@@ -428,8 +428,51 @@ impl<'a> Builder<'a> {
                 let radiance = check(p.color("radiance")?.unwrap_or(Spectrum::ONE), "radiance")?;
                 Emitter::Constant(ConstantLight { radiance })
             }
+            ("spot", None) => {
+                let intensity = check(p.color("intensity")?.unwrap_or(Spectrum::ONE), "intensity")?;
+                let cutoff = p.float_or("cutoff_angle", 20.0)?;
+                let beam = p.float_or("beam_width", cutoff * 0.75)?;
+                if !(cutoff > 0.0 && cutoff <= 180.0 && beam >= 0.0 && beam <= cutoff) {
+                    return Err(p.err(format!("need 0 <= beam_width <= cutoff_angle <= 180, got {beam} and {cutoff}")));
+                }
+                let tw = p.transform("to_world")?.unwrap_or(DMat4::IDENTITY);
+                Emitter::Spot(SpotLight::new(tw.as_mat4(), intensity, cutoff, beam))
+            }
+            ("directional", None) => {
+                let irradiance = check(p.color("irradiance")?.unwrap_or(Spectrum::ONE), "irradiance")?;
+                let dir = p.point("direction")?;
+                let tw = p.transform("to_world")?;
+                let d = match (dir, tw) {
+                    (Some(_), Some(_)) => return Err(p.err("give either 'direction' or 'to_world', not both")),
+                    (Some(d), None) => d,
+                    (None, Some(m)) => m.transform_vector3(glam::DVec3::Z).as_vec3(),
+                    (None, None) => Vec3::Z,
+                };
+                let direction = d.try_normalize().ok_or_else(|| p.err("the direction must not be zero"))?;
+                Emitter::Directional(DirectionalLight { direction, irradiance })
+            }
+            ("envmap", None) => {
+                let (path, bytes) = self.read_asset(&p, "filename")?;
+                let img = crate::imageio::decode(&bytes, &path, false).map_err(|e| e.within(p.loc()))?;
+                if img.width < 2 || img.height < 3 {
+                    return Err(p.err("the environment map must be at least 2 x 3 pixels"));
+                }
+                if img.data.iter().any(|c| !c.is_finite() || c.min_element() < 0.0) {
+                    return Err(
+                        p.err(format!("{}: the environment map has negative or non-finite pixels", path.display()))
+                    );
+                }
+                let scale = p.float_or("scale", 1.0)?;
+                if !(scale >= 0.0) {
+                    return Err(p.err("scale must not be negative"));
+                }
+                let tw = p.transform("to_world")?.unwrap_or(DMat4::IDENTITY);
+                Emitter::Envmap(Box::new(Envmap::new(Arc::new(img), scale, tw.as_mat4())))
+            }
             (other, None) => {
-                return Err(p.err(format!("unknown emitter type '{other}' (kestrel has: area, point, constant)")))
+                return Err(p.err(format!(
+                    "unknown emitter type '{other}' (kestrel has: area, point, spot, directional, constant, envmap)"
+                )))
             }
         };
         p.finish()?;

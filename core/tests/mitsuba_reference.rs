@@ -69,3 +69,15 @@ fn shared_veach_bidir_matches_mitsuba() {
     println!("{cmp}");
     assert!(cmp.passed(), "{cmp}");
 }
+
+/// Every BSDF and emitter plugin at once: conductor, roughconductor (isotropic and
+/// anisotropic), dielectric, roughdielectric, thindielectric, plastic, roughplastic;
+/// envmap (rotated, scaled), spot and directional lights.
+#[test]
+fn materials_scene_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/materials/materials.xml");
+    let (mean, var) = render_runs(&scene, &[], None, 128, 8);
+    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/materials.exr"));
+    println!("{cmp}");
+    assert!(cmp.passed(), "{cmp}");
+}

@@ -52,14 +52,16 @@ pub fn fresnel_conductor(cos_i: f32, eta: Spectrum, k: Spectrum) -> Spectrum {
     Spectrum::new(f(eta.x, k.x), f(eta.y, k.y), f(eta.z, k.z))
 }
 
-/// Mitsuba's fit (Egan and Hilgeman) of the hemispherically averaged Fresnel reflectance.
+/// Mitsuba's fits of the hemispherically averaged Fresnel reflectance: Egan and
+/// Hilgeman (1973) for eta < 1, d'Eon and Irving (2011) for eta >= 1.
 pub fn fresnel_diffuse_reflectance(eta: f32) -> f32 {
     if eta < 1.0 {
-        let ie = 1.0 / eta;
-        let (ie2, ie3, ie4, ie5) = (ie * ie, ie * ie * ie, ie * ie * ie * ie, ie * ie * ie * ie * ie);
-        0.919317 - 3.4793 * ie + 6.75335 * ie2 - 7.80989 * ie3 + 4.98554 * ie4 - 1.36881 * ie5
+        -1.4399 * (eta * eta) + 0.7099 * eta + 0.6681 + 0.0636 / eta
     } else {
-        -9.23372 + eta * (22.2272 + eta * (-20.9292 + eta * (10.2291 + eta * (-2.54396 + eta * 0.254913))))
+        let ie = 1.0 / eta;
+        let (ie2, ie3) = (ie * ie, ie * ie * ie);
+        let (ie4, ie5) = (ie3 * ie, ie3 * ie * ie);
+        0.919317 - 3.4793 * ie + 6.75335 * ie2 - 7.80989 * ie3 + 4.98554 * ie4 - 1.36881 * ie5
     }
 }
 

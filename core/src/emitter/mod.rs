@@ -11,13 +11,19 @@
 
 pub mod area;
 pub mod constant;
+pub mod directional;
+pub mod envmap;
 pub mod point;
+pub mod spot;
 
 use crate::math::{Spectrum, Vec2, Vec3};
 use crate::shape::{Geometry, Hit};
 pub use area::AreaLight;
 pub use constant::ConstantLight;
+pub use directional::DirectionalLight;
+pub use envmap::Envmap;
 pub use point::PointLight;
+pub use spot::SpotLight;
 
 #[derive(Debug, Clone, Copy)]
 pub struct LightSample {
@@ -37,7 +43,10 @@ pub struct LightSample {
 pub enum Emitter {
     Area(AreaLight),
     Point(PointLight),
+    Spot(SpotLight),
+    Directional(DirectionalLight),
     Constant(ConstantLight),
+    Envmap(Box<Envmap>),
 }
 
 impl Emitter {
@@ -45,7 +54,10 @@ impl Emitter {
         match self {
             Emitter::Area(a) => a.sample(geom, r, u),
             Emitter::Point(p) => p.sample(r),
+            Emitter::Spot(p) => p.sample(r),
+            Emitter::Directional(d) => d.sample(),
             Emitter::Constant(c) => c.sample(u),
+            Emitter::Envmap(e) => e.sample(u),
         }
     }
     /// Radiance leaving a hit point of this (area) light towards `toward` (unit, world).
@@ -65,19 +77,21 @@ impl Emitter {
     pub fn eval_env(&self, d: Vec3) -> Spectrum {
         match self {
             Emitter::Constant(c) => c.eval(d),
+            Emitter::Envmap(e) => e.eval(d),
             _ => Spectrum::ZERO,
         }
     }
     pub fn pdf_env(&self, d: Vec3) -> f32 {
         match self {
             Emitter::Constant(c) => c.pdf(d),
+            Emitter::Envmap(e) => e.pdf(d),
             _ => 0.0,
         }
     }
     pub fn is_delta(&self) -> bool {
-        matches!(self, Emitter::Point(_))
+        matches!(self, Emitter::Point(_) | Emitter::Spot(_) | Emitter::Directional(_))
     }
     pub fn is_environment(&self) -> bool {
-        matches!(self, Emitter::Constant(_))
+        matches!(self, Emitter::Constant(_) | Emitter::Envmap(_))
     }
 }

@@ -1,0 +1,76 @@
+//! A spot light: a point light whose intensity falls off linearly in angle from
+//! `beam_width` to `cutoff_angle` around its local +z axis.
+//!
+//! ```xml
+//! <emitter type="spot">
+//!     <transform name="to_world"><lookat origin="0, 5, 0" target="0, 0, 0" up="0, 0, 1"/></transform>
+//!     <rgb name="intensity" value="10"/>          <!-- W/sr at the centre; default 1 -->
+//!     <float name="cutoff_angle" value="20"/>     <!-- degrees; default 20 -->
+//!     <float name="beam_width" value="15"/>       <!-- degrees; default 3/4 of cutoff -->
+//! </emitter>
+//! ```
+
+use super::LightSample;
+use crate::math::{Mat4, Spectrum, Vec3};
+
+#[derive(Debug, Clone)]
+pub struct SpotLight {
+    pub to_world: Mat4,
+    pub to_local: Mat4,
+    pub position: Vec3,
+    pub intensity: Spectrum,
+    pub cutoff: f32,
+    pub cos_cutoff: f32,
+    pub cos_beam: f32,
+    pub inv_transition: f32,
+}
+
+impl SpotLight {
+    pub fn new(to_world: Mat4, intensity: Spectrum, cutoff_deg: f32, beam_deg: f32) -> Self {
+        let (c, b) = (cutoff_deg.to_radians(), beam_deg.to_radians());
+        SpotLight {
+            to_local: to_world.inverse(),
+            position: to_world.transform_point3(Vec3::ZERO),
+            to_world,
+            intensity,
+            cutoff: c,
+            cos_cutoff: c.cos(),
+            cos_beam: b.cos(),
+            inv_transition: if c > b { 1.0 / (c - b) } else { 0.0 },
+        }
+    }
+    /// Mitsuba's falloff: 1 inside the beam, linear in angle to 0 at the cutoff.
+    pub fn falloff(&self, local: Vec3) -> f32 {
+        let ct = local.normalize_or_zero().z;
+        if ct <= self.cos_cutoff {
+            return 0.0;
+        }
+        if ct >= self.cos_beam {
+            1.0
+        } else {
+            ((self.cutoff - ct.clamp(-1.0, 1.0).acos()) * self.inv_transition).clamp(0.0, 1.0)
+        }
+    }
+    pub fn sample(&self, r: Vec3) -> Option<LightSample> {
+        let to = self.position - r;
+        let d2 = to.length_squared();
+        if !(d2 > 0.0) {
+            return None;
+        }
+        let dist = d2.sqrt();
+        let wi = to / dist;
+        let f = self.falloff(self.to_local.transform_vector3(-wi));
+        if f == 0.0 {
+            return None;
+        }
+        Some(LightSample {
+            p: self.position,
+            n: None,
+            wi,
+            dist,
+            value: self.intensity * (f / d2),
+            pdf: 1.0,
+            delta: true,
+        })
+    }
+}
