@@ -385,7 +385,9 @@ impl<'a> Builder<'a> {
             }
             None => None,
         };
-        self.shapes.push(Shape::new(geom, bsdf, emitter));
+        let mut shape = Shape::new(geom, bsdf, emitter);
+        shape.id = n.attr("id").map(str::to_string);
+        self.shapes.push(shape);
         Ok(())
     }
 

@@ -78,6 +78,20 @@ impl Scene {
         &self.bsdfs[self.geometry.shapes[hit.shape as usize].bsdf as usize]
     }
 
+    /// For each image pixel, the index of the shape its centre ray hits first (pinhole).
+    pub fn shape_mask(&self) -> Vec<Option<u32>> {
+        let crop = self.film.crop;
+        let mut out = Vec::with_capacity(crop.area() as usize);
+        for y in 0..crop.h {
+            for x in 0..crop.w {
+                let pos = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let ray = self.camera.sample_ray(self.film_position(pos), Vec2::splat(0.5));
+                out.push(self.intersect(&ray).map(|h| h.shape));
+            }
+        }
+        out
+    }
+
     /// Film position in [0,1]^2 of the full film for a position in crop pixels.
     pub fn film_position(&self, crop_pos: Vec2) -> Vec2 {
         Vec2::new(

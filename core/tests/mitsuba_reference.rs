@@ -81,3 +81,12 @@ fn materials_scene_matches_mitsuba() {
     println!("{cmp}");
     assert!(cmp.passed(), "{cmp}");
 }
+
+#[test]
+fn own_veach_mi_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/veach_mi/mi.xml");
+    let (mean, var) = render_runs(&scene, &[("resx", "192"), ("resy", "108")], None, 64, 8);
+    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/veach_mi_192x108.exr"));
+    println!("{cmp}");
+    assert!(cmp.passed(), "{cmp}");
+}

@@ -18,7 +18,7 @@
 //! hemispherical reflectance, both integrated at load time (as Mitsuba does).
 
 use super::fresnel::{fresnel_dielectric, reflect_about, refract_about};
-use super::microfacet::Microfacet;
+use super::microfacet::{Microfacet, MicrofacetType};
 use super::{BsdfSample, ShadingCtx};
 use crate::math::{warp, Spectrum, Vec2, Vec3, INV_PI};
 use crate::texture::Texture;
@@ -100,17 +100,48 @@ pub fn interface_albedo(distr: &Microfacet, wi: Vec3, eta: f32, transmit: bool) 
     sum
 }
 
-impl RoughPlastic {
-    pub fn new(distr: Microfacet, eta: f32, diffuse: Texture, specular: Texture, nonlinear: bool) -> Self {
-        let mut external = Box::new([0.0f32; TABLE_RES]);
-        let mut internal = 0.0f64;
-        for (i, t) in external.iter_mut().enumerate() {
+type Tables = (Box<[f32; TABLE_RES]>, f32);
+
+/// The coating's transmittance table and internal reflectance, computed once per
+/// (distribution, alpha, eta) in a process: they take ~1 s for Beckmann, whose visible
+/// normals are sampled by numerical inversion.
+fn tables(distr: &Microfacet, eta: f32) -> Tables {
+    use rayon::prelude::*;
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    static CACHE: OnceLock<Mutex<HashMap<(bool, u32, u32, bool, u32), Tables>>> = OnceLock::new();
+    let key = (
+        distr.kind == MicrofacetType::Ggx,
+        distr.alpha_u.to_bits(),
+        distr.alpha_v.to_bits(),
+        distr.sample_visible,
+        eta.to_bits(),
+    );
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(t) = cache.lock().unwrap().get(&key) {
+        return t.clone();
+    }
+    let rows: Vec<(f32, f64)> = (0..TABLE_RES)
+        .into_par_iter()
+        .map(|i| {
             let mu = (i as f32 / (TABLE_RES - 1) as f32).max(1e-6);
             let wi = Vec3::new((1.0 - mu * mu).max(0.0).sqrt(), 0.0, mu);
-            *t = interface_albedo(&distr, wi, eta, true) as f32;
-            internal += interface_albedo(&distr, wi, 1.0 / eta, false) * mu as f64;
-        }
-        let internal = (internal / TABLE_RES as f64 * 2.0) as f32;
+            (interface_albedo(distr, wi, eta, true) as f32, interface_albedo(distr, wi, 1.0 / eta, false) * mu as f64)
+        })
+        .collect();
+    let mut external = Box::new([0.0f32; TABLE_RES]);
+    for (e, r) in external.iter_mut().zip(&rows) {
+        *e = r.0;
+    }
+    let internal = (rows.iter().map(|r| r.1).sum::<f64>() / TABLE_RES as f64 * 2.0) as f32;
+    let t = (external, internal);
+    cache.lock().unwrap().insert(key, t.clone());
+    t
+}
+
+impl RoughPlastic {
+    pub fn new(distr: Microfacet, eta: f32, diffuse: Texture, specular: Texture, nonlinear: bool) -> Self {
+        let (external, internal) = tables(&distr, eta);
         let d_mean = diffuse.mean();
         let s_mean = specular.mean();
         RoughPlastic {
@@ -194,7 +225,6 @@ impl RoughPlastic {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bsdf::microfacet::MicrofacetType;
 
     #[test]
     fn smooth_limit_of_the_transmittance_is_fresnel() {

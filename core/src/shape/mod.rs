@@ -32,11 +32,13 @@ pub struct Shape {
     /// Cumulative triangle areas, only for mesh emitters (sampling by area).
     pub area_cdf: Vec<f32>,
     pub area: f32,
+    /// The `id` the scene file gave it, for naming image regions.
+    pub id: Option<String>,
 }
 
 impl Shape {
     pub fn new(geom: ShapeGeom, bsdf: u32, emitter: Option<u32>) -> Self {
-        let mut s = Shape { geom, bsdf, emitter, area_cdf: Vec::new(), area: 0.0 };
+        let mut s = Shape { geom, bsdf, emitter, area_cdf: Vec::new(), area: 0.0, id: None };
         s.area = match &s.geom {
             ShapeGeom::Mesh(m) => (0..m.indices.len()).map(|i| m.tri_area(i) as f64).sum::<f64>() as f32,
             ShapeGeom::Sphere(sp) => sp.area(),

@@ -1,0 +1,103 @@
+//! Estimators that must agree in expectation.
+//!
+//! With max_depth 2 the path tracer computes direct light only, so `path` (MIS of light
+//! and BSDF sampling), `direct` (light sampling only) and `direct_bsdf` (BSDF sampling
+//! only) estimate the same image: if the MIS weights of `path` did not sum to one, or a
+//! pdf were off, they would disagree. `direct_bsdf` cannot hit a point light (a delta
+//! light), so it is compared on the same scene without one.
+
+mod common;
+use common::*;
+use kestrel_core::compare::compare;
+use kestrel_core::film::Rect;
+use kestrel_core::integrator::{Counters, Integrator};
+use kestrel_core::math::Spectrum;
+use kestrel_core::render::render_tile;
+
+fn multi_light_scene(point_light: bool) -> String {
+    let point = if point_light {
+        r#"<emitter type="point"><point name="position" x="1.5" y="2.5" z="1"/><rgb name="intensity" value="3, 2.5, 2"/></emitter>
+           <emitter type="spot"><transform name="to_world"><lookat origin="-1.5, 3, 1" target="0, 0, 0" up="0, 1, 0"/></transform>
+             <rgb name="intensity" value="6"/><float name="cutoff_angle" value="30"/></emitter>"#
+    } else {
+        ""
+    };
+    format!(
+        r#"<scene version="3.0.0">
+        <integrator type="path"><integer name="max_depth" value="2"/></integrator>
+        <sensor type="perspective"><float name="fov" value="45"/>
+          <transform name="to_world"><lookat origin="0, 2.5, 5" target="0, 0.3, 0" up="0, 1, 0"/></transform>
+          <film type="hdrfilm"><integer name="width" value="48"/><integer name="height" value="36"/><rfilter type="box"/></film></sensor>
+        <emitter type="envmap"><string name="filename" value="{sky}"/><float name="scale" value="0.5"/></emitter>
+        {point}
+        <shape type="rectangle"><transform name="to_world"><scale value="4"/><rotate x="1" angle="-90"/></transform>
+          <bsdf type="diffuse"><rgb name="reflectance" value="0.6"/></bsdf></shape>
+        <shape type="sphere"><point name="center" x="-0.8" y="0.5" z="0"/><float name="radius" value="0.5"/>
+          <bsdf type="roughconductor"><float name="alpha" value="0.3"/><string name="material" value="Cu"/></bsdf></shape>
+        <shape type="sphere"><point name="center" x="0.8" y="0.5" z="0"/><float name="radius" value="0.5"/>
+          <bsdf type="roughplastic"><float name="alpha" value="0.2"/><rgb name="diffuse_reflectance" value="0.2, 0.5, 0.3"/></bsdf></shape>
+        <shape type="rectangle"><transform name="to_world"><scale x="0.6" y="0.3"/><rotate x="1" angle="60"/><translate y="2.2" z="-0.5"/></transform>
+          <emitter type="area"><rgb name="radiance" value="8, 7, 6"/></emitter></shape>
+        <shape type="sphere"><point name="center" x="1.8" y="1.4" z="-1"/><float name="radius" value="0.2"/>
+          <emitter type="area"><rgb name="radiance" value="20, 15, 8"/></emitter></shape>
+        </scene>"#,
+        sky = workspace().join("data/scenes/materials/sky.exr").display()
+    )
+}
+
+#[test]
+fn path_direct_and_direct_bsdf_agree_with_max_depth_2() {
+    let runs = 8;
+    let with_points = multi_light_scene(true);
+    let (p, pv) = render_runs_str(&with_points, Some("path"), 64, runs);
+    let (d, dv) = render_runs_str(&with_points, Some("direct"), 64, runs);
+    let cmp = compare((&p, &pv, runs as usize), (&d, &dv, runs as usize), 0.01, 1.0);
+    println!("path vs direct: {cmp}");
+    assert!(cmp.passed(), "path vs direct: {cmp}");
+
+    let area_only = multi_light_scene(false);
+    let (p, pv) = render_runs_str(&area_only, Some("path"), 64, runs);
+    let (b, bv) = render_runs_str(&area_only, Some("direct_bsdf"), 256, runs);
+    let cmp = compare((&p, &pv, runs as usize), (&b, &bv, runs as usize), 0.01, 1.0);
+    println!("path vs direct_bsdf: {cmp}");
+    assert!(cmp.passed(), "path vs direct_bsdf: {cmp}");
+    // And the test can tell them apart when they differ: with point lights, direct_bsdf
+    // misses them.
+    let (b2, bv2) = render_runs_str(&with_points, Some("direct_bsdf"), 64, runs);
+    let (d2, dv2) = render_runs_str(&with_points, Some("direct"), 64, runs);
+    assert!(!compare((&d2, &dv2, runs as usize), (&b2, &bv2, runs as usize), 0.01, 1.0).passed());
+}
+
+/// An integrator that returns NaN or infinity for some samples.
+struct Poisoned;
+impl Integrator for Poisoned {
+    fn li(
+        &self,
+        _: &kestrel_core::Scene,
+        ray: kestrel_core::shape::Ray,
+        s: &mut kestrel_core::sampler::SampleStream,
+        _: &mut Counters,
+    ) -> Spectrum {
+        let u = s.next_1d();
+        if u < 0.1 {
+            Spectrum::new(f32::NAN, 1.0, 1.0)
+        } else if u < 0.2 {
+            Spectrum::splat(f32::INFINITY)
+        } else {
+            Spectrum::splat(ray.d.y.abs())
+        }
+    }
+}
+
+#[test]
+fn non_finite_samples_are_counted_and_left_out() {
+    let scene =
+        kestrel_core::load_str(&multi_light_scene(false), std::path::Path::new("t.xml"), &Default::default()).unwrap();
+    let tile = Rect { x0: 0, y0: 0, w: 48, h: 36 };
+    let (block, stats) = render_tile(&scene, &Poisoned, tile, 0..16, 1);
+    assert_eq!(stats.samples, 48 * 36 * 16);
+    let frac = stats.nonfinite as f64 / stats.samples as f64;
+    assert!((frac - 0.2).abs() < 0.01, "{frac}");
+    let img = block.develop();
+    assert!(img.data.iter().all(|p| p.is_finite() && p.min_element() >= 0.0 && p.max_element() <= 1.0));
+}
