@@ -101,6 +101,8 @@ pub fn interface_albedo(distr: &Microfacet, wi: Vec3, eta: f32, transmit: bool) 
 }
 
 type Tables = (Box<[f32; TABLE_RES]>, f32);
+/// (is GGX, alpha_u bits, alpha_v bits, visible normals, eta bits).
+type TableKey = (bool, u32, u32, bool, u32);
 
 /// The coating's transmittance table and internal reflectance, computed once per
 /// (distribution, alpha, eta) in a process: they take ~1 s for Beckmann, whose visible
@@ -109,7 +111,7 @@ fn tables(distr: &Microfacet, eta: f32) -> Tables {
     use rayon::prelude::*;
     use std::collections::HashMap;
     use std::sync::{Mutex, OnceLock};
-    static CACHE: OnceLock<Mutex<HashMap<(bool, u32, u32, bool, u32), Tables>>> = OnceLock::new();
+    static CACHE: OnceLock<Mutex<HashMap<TableKey, Tables>>> = OnceLock::new();
     let key = (
         distr.kind == MicrofacetType::Ggx,
         distr.alpha_u.to_bits(),
