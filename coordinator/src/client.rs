@@ -1,0 +1,156 @@
+//! Client side of the farm: turning a scene into a job and a content-addressed bundle,
+//! submitting it, following it, fetching the image. Used by `kestrel-coord` and tests.
+
+use futures::StreamExt;
+use kestrel_proto::v1::farm_client::FarmClient;
+use kestrel_proto::v1::*;
+use kestrel_proto::{sha256_hex, CHUNK_BYTES};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use tonic::transport::Channel;
+
+#[derive(Debug, Clone, Default)]
+pub struct SubmitOptions {
+    pub scene: PathBuf,
+    pub defines: Vec<(String, String)>,
+    pub integrator: Option<String>,
+    pub spp: Option<u32>,
+    pub seed: Option<u64>,
+    pub tile: u32,
+    pub spp_per_unit: u32,
+    pub priority: i32,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    #[error(transparent)]
+    Scene(#[from] kestrel_core::Error),
+    #[error("{0}")]
+    Bundle(String),
+    #[error("coordinator: {0}")]
+    Rpc(String),
+    #[error("job {0} {1}")]
+    Job(String, String),
+}
+
+fn rpc(s: tonic::Status) -> ClientError {
+    ClientError::Rpc(s.message().to_string())
+}
+
+pub struct Prepared {
+    pub spec: JobSpec,
+    pub files: Vec<(BundleFile, Vec<u8>)>,
+}
+
+/// Load the scene here (so errors surface at submit, with file:line) and collect every
+/// file it read as a bundle, paths relative to the scene's folder.
+pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
+    let opts = kestrel_core::LoadOptions {
+        params: o.defines.clone(),
+        integrator: o.integrator.clone(),
+        spp: o.spp,
+        seed: o.seed,
+    };
+    let scene = kestrel_core::load_file(&o.scene, &opts)?;
+    let scene_dir = o.scene.parent().map(Path::to_path_buf).unwrap_or_default();
+    let root = std::fs::canonicalize(if scene_dir.as_os_str().is_empty() { Path::new(".") } else { &scene_dir })
+        .map_err(|e| ClientError::Bundle(format!("{}: {e}", scene_dir.display())))?;
+    let mut files = Vec::new();
+    let mut scene_path = String::new();
+    for f in &scene.files {
+        let abs = std::fs::canonicalize(f).map_err(|e| ClientError::Bundle(format!("{}: {e}", f.display())))?;
+        let rel = abs.strip_prefix(&root).map_err(|_| {
+            ClientError::Bundle(format!(
+                "{} is outside the scene's folder {}: a farm job ships only that folder",
+                f.display(),
+                root.display()
+            ))
+        })?;
+        let rel = rel
+            .to_str()
+            .ok_or_else(|| ClientError::Bundle(format!("{}: not a UTF-8 path", f.display())))?
+            .replace('\\', "/");
+        kestrel_proto::check_bundle_path(&rel).map_err(|e| ClientError::Bundle(e.to_string()))?;
+        let bytes = std::fs::read(&abs).map_err(|e| ClientError::Bundle(format!("{}: {e}", f.display())))?;
+        if abs == std::fs::canonicalize(&o.scene).unwrap_or_default() {
+            scene_path = rel.clone();
+        }
+        let bf = BundleFile { path: rel, sha256: sha256_hex(&bytes), size: bytes.len() as u64 };
+        files.push((bf, bytes));
+    }
+    let crop = scene.film.crop;
+    let spec = JobSpec {
+        scene_path,
+        defines: o.defines.iter().map(|(k, v)| Define { key: k.clone(), value: v.clone() }).collect(),
+        integrator: o.integrator.clone().unwrap_or_default(),
+        spp: o.spp.unwrap_or(0),
+        seed: o.seed,
+        tile_size: o.tile,
+        spp_per_unit: o.spp_per_unit,
+        priority: o.priority,
+        width: crop.w,
+        height: crop.h,
+        filter_margin: scene.film.filter.margin(),
+        resolved_spp: scene.spp,
+        resolved_seed: scene.seed,
+    };
+    Ok(Prepared { spec, files })
+}
+
+pub async fn connect(url: &str) -> Result<FarmClient<Channel>, ClientError> {
+    kestrel_worker::connect(url).await.map_err(|e| ClientError::Rpc(e.to_string()))
+}
+
+/// Send the job header, then every file in chunks. Returns the job id and unit count.
+pub async fn submit(client: &mut FarmClient<Channel>, p: Prepared) -> Result<(String, u32), ClientError> {
+    let header = SubmitHeader { job: Some(p.spec), files: p.files.iter().map(|(f, _)| f.clone()).collect() };
+    let mut msgs = vec![SubmitRequest { part: Some(submit_request::Part::Header(header)) }];
+    for (f, bytes) in p.files {
+        for c in bytes.chunks(CHUNK_BYTES) {
+            msgs.push(SubmitRequest {
+                part: Some(submit_request::Part::Chunk(FileChunk { sha256: f.sha256.clone(), data: c.to_vec() })),
+            });
+        }
+    }
+    let r = client.submit(futures::stream::iter(msgs)).await.map_err(rpc)?.into_inner();
+    Ok((r.job_id, r.units))
+}
+
+pub async fn job_status(client: &mut FarmClient<Channel>, job: &str) -> Result<JobStatus, ClientError> {
+    let r = client.status(StatusRequest { job_id: job.to_string() }).await.map_err(rpc)?.into_inner();
+    r.jobs.into_iter().next().ok_or_else(|| ClientError::Job(job.into(), "is unknown".into()))
+}
+
+/// Poll until the job ends; `progress` sees every status on the way.
+pub async fn wait(
+    client: &mut FarmClient<Channel>,
+    job: &str,
+    mut progress: impl FnMut(&JobStatus),
+) -> Result<JobStatus, ClientError> {
+    loop {
+        let s = job_status(client, job).await?;
+        progress(&s);
+        match s.state.as_str() {
+            "done" => return Ok(s),
+            "failed" => return Err(ClientError::Job(job.into(), format!("failed: {}", s.error))),
+            "cancelled" => return Err(ClientError::Job(job.into(), "was cancelled".into())),
+            _ => tokio::time::sleep(Duration::from_millis(100)).await,
+        }
+    }
+}
+
+pub async fn fetch_result(client: &mut FarmClient<Channel>, job: &str) -> Result<Vec<u8>, ClientError> {
+    let mut stream = client.result(ResultRequest { job_id: job.to_string() }).await.map_err(rpc)?.into_inner();
+    let mut out = Vec::new();
+    while let Some(c) = stream.next().await {
+        out.extend_from_slice(&c.map_err(rpc)?.data);
+    }
+    Ok(out)
+}
+
+/// Write a fetched EXR to `out`, converting to PNG when the name asks for it.
+pub fn write_output(exr: &[u8], out: &Path) -> Result<(), ClientError> {
+    let img = kestrel_core::imageio::decode(exr, Path::new("result.exr"), true)?;
+    kestrel_core::imageio::write_image(out, &img)?;
+    Ok(())
+}

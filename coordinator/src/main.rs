@@ -1,0 +1,266 @@
+//! `kestrel-coord serve | submit | status | result | cancel`
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use kestrel_coordinator::client::{self, SubmitOptions};
+use kestrel_coordinator::service::{serve, FarmService, Limits};
+use kestrel_coordinator::state::FarmConfig;
+use kestrel_coordinator::store::Store;
+use std::io::IsTerminal;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "kestrel-coord", version, about = "The kestrel render farm coordinator and its client")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Run the coordinator.
+    Serve {
+        /// Address to listen on (loopback by default; port 0 picks a free one).
+        #[arg(long, default_value = "127.0.0.1:7878")]
+        listen: SocketAddr,
+        /// Where scene files and finished images are kept.
+        #[arg(long, default_value = "kestrel-data")]
+        data_dir: PathBuf,
+        /// Seconds a lease lasts without a heartbeat.
+        #[arg(long, default_value_t = 60.0)]
+        lease_seconds: f64,
+        /// Attempts per unit before its job fails.
+        #[arg(long, default_value_t = 3)]
+        max_attempts: u32,
+        /// Largest scene bundle accepted, in bytes.
+        #[arg(long, default_value_t = 4 << 30)]
+        max_bundle_bytes: u64,
+        /// Largest width x height x spp a job may ask for.
+        #[arg(long, default_value_t = 1 << 40)]
+        max_samples: u64,
+    },
+    /// Submit a scene; with --wait, follow it and write the image.
+    Submit(SubmitArgs),
+    /// Jobs, workers and each worker's throughput.
+    Status {
+        job: Option<String>,
+        #[arg(long, default_value = "http://127.0.0.1:7878")]
+        coordinator: String,
+    },
+    /// Fetch a finished job's image.
+    Result {
+        job: String,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long, default_value = "http://127.0.0.1:7878")]
+        coordinator: String,
+    },
+    /// Cancel a job.
+    Cancel {
+        job: String,
+        #[arg(long, default_value = "http://127.0.0.1:7878")]
+        coordinator: String,
+    },
+}
+
+#[derive(clap::Args, Debug)]
+struct SubmitArgs {
+    scene: PathBuf,
+    /// Output image (.exr or .png), written when the job is done (implies --wait).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    #[arg(short, long)]
+    integrator: Option<String>,
+    #[arg(short = 's', long = "spp")]
+    spp: Option<u32>,
+    #[arg(short = 'D', value_name = "KEY=VALUE")]
+    defines: Vec<String>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Tile edge in pixels (default 64).
+    #[arg(long, default_value_t = 0)]
+    tile: u32,
+    /// Samples per pixel in one work unit (default 64).
+    #[arg(long, default_value_t = 0)]
+    spp_per_unit: u32,
+    /// Higher runs first; FIFO within a priority.
+    #[arg(long, default_value_t = 0)]
+    priority: i32,
+    #[arg(long, default_value = "http://127.0.0.1:7878")]
+    coordinator: String,
+    /// Follow the job to the end.
+    #[arg(long)]
+    wait: bool,
+    /// Run a coordinator and N workers in this process (over loopback gRPC) for this job.
+    #[arg(long, value_name = "N")]
+    local: Option<usize>,
+}
+
+#[tokio::main]
+async fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("KESTREL_LOG").unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()).await {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+async fn run(cli: Cli) -> Result<()> {
+    match cli.cmd {
+        Cmd::Serve { listen, data_dir, lease_seconds, max_attempts, max_bundle_bytes, max_samples } => {
+            let store = Store::open(&data_dir).await.with_context(|| format!("data dir {}", data_dir.display()))?;
+            let config = FarmConfig { lease_seconds, max_attempts, max_samples, ..Default::default() };
+            let service = FarmService::new(config, store, Limits { max_bundle_bytes });
+            let (addr, task) = serve(listen, service).await.with_context(|| format!("listening on {listen}"))?;
+            // The first line on stdout is the address, for scripts and tests.
+            println!("listening on {addr}");
+            tracing::info!(%addr, data_dir = %data_dir.display(), "coordinator serving");
+            tokio::select! {
+                r = task => { r??; }
+                _ = tokio::signal::ctrl_c() => { tracing::info!("shutting down"); }
+            }
+            Ok(())
+        }
+        Cmd::Submit(a) => submit(a).await,
+        Cmd::Status { job, coordinator } => {
+            let mut c = client::connect(&coordinator).await?;
+            let r = c
+                .status(kestrel_proto::v1::StatusRequest { job_id: job.unwrap_or_default() })
+                .await
+                .map_err(|s| anyhow::anyhow!("{}", s.message()))?
+                .into_inner();
+            println!("{:<10} {:<10} {:>13} {:>9} {:>8}  scene", "job", "state", "units", "priority", "time(s)");
+            for j in &r.jobs {
+                println!(
+                    "{:<10} {:<10} {:>6}/{:<6} {:>9} {:>8.1}  {}{}",
+                    j.job_id,
+                    j.state,
+                    j.units_done,
+                    j.units_total,
+                    j.priority,
+                    j.elapsed_seconds,
+                    j.scene_path,
+                    if j.error.is_empty() { String::new() } else { format!("  ({})", j.error) }
+                );
+            }
+            println!(
+                "\n{:<10} {:<20} {:>7} {:>7} {:>12} {:>10}  state",
+                "worker", "name", "threads", "units", "samples/s", "heartbeat"
+            );
+            for w in &r.workers {
+                println!(
+                    "{:<10} {:<20} {:>7} {:>7} {:>12.0} {:>9.1}s  {}",
+                    w.worker_id,
+                    w.name,
+                    w.threads,
+                    w.units_done,
+                    w.samples_per_second,
+                    w.seconds_since_heartbeat,
+                    w.state
+                );
+            }
+            Ok(())
+        }
+        Cmd::Result { job, output, coordinator } => {
+            let mut c = client::connect(&coordinator).await?;
+            let bytes = client::fetch_result(&mut c, &job).await?;
+            client::write_output(&bytes, &output)?;
+            println!("{job} -> {}", output.display());
+            Ok(())
+        }
+        Cmd::Cancel { job, coordinator } => {
+            let mut c = client::connect(&coordinator).await?;
+            let r = c
+                .cancel(kestrel_proto::v1::CancelRequest { job_id: job.clone() })
+                .await
+                .map_err(|s| anyhow::anyhow!("{}", s.message()))?
+                .into_inner();
+            println!("{job}: {}", if r.cancelled { "cancelled" } else { "already finished" });
+            Ok(())
+        }
+    }
+}
+
+async fn submit(a: SubmitArgs) -> Result<()> {
+    let mut defines = Vec::new();
+    for d in &a.defines {
+        let Some((k, v)) = d.split_once('=') else { bail!("-D {d}: expected key=value") };
+        defines.push((k.to_string(), v.to_string()));
+    }
+    let opts = SubmitOptions {
+        scene: a.scene.clone(),
+        defines,
+        integrator: a.integrator.clone(),
+        spp: a.spp,
+        seed: a.seed,
+        tile: a.tile,
+        spp_per_unit: a.spp_per_unit,
+        priority: a.priority,
+    };
+    // Validate the output name before any work is done.
+    if let Some(o) = &a.output {
+        match o.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+            Some("exr") | Some("png") => {}
+            _ => bail!("{}: output must end in .exr or .png", o.display()),
+        }
+    }
+    let prepared = tokio::task::spawn_blocking(move || client::prepare(&opts)).await??;
+    let mut _local = None;
+    let url = match a.local {
+        Some(n) => {
+            let (url, guard) = kestrel_coordinator::local::start(n.max(1)).await?;
+            _local = Some(guard);
+            url
+        }
+        None => a.coordinator.clone(),
+    };
+    let mut c = client::connect(&url).await?;
+    let (job, units) = client::submit(&mut c, prepared).await?;
+    eprintln!("submitted {job}: {units} units");
+    if !(a.wait || a.output.is_some() || a.local.is_some()) {
+        println!("{job}");
+        return Ok(());
+    }
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = ProgressBar::new(units as u64);
+        b.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} units  {msg}  eta {eta}").unwrap());
+        b
+    });
+    let t0 = std::time::Instant::now();
+    let status = client::wait(&mut c, &job, |s| {
+        if let Some(b) = &bar {
+            b.set_position(s.units_done as u64);
+            b.set_message(format!(
+                "{:.2} Msamples/s",
+                s.samples_done as f64 / t0.elapsed().as_secs_f64().max(1e-3) / 1e6
+            ));
+        }
+    })
+    .await?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    if let Some(out) = &a.output {
+        let bytes = client::fetch_result(&mut c, &job).await?;
+        client::write_output(&bytes, out)?;
+        println!(
+            "{job}: {} units, {} samples in {secs:.2} s ({:.3} Msamples/s) -> {}",
+            status.units_total,
+            status.samples_done,
+            status.samples_done as f64 / secs / 1e6,
+            out.display()
+        );
+    } else {
+        println!("{job}: done in {secs:.2} s");
+    }
+    Ok(())
+}

@@ -1,0 +1,273 @@
+//! The gRPC face of the coordinator: decodes messages, calls `FarmState`, encodes.
+//! CPU work (merging partials, writing images) runs on rayon, never on tokio's threads.
+
+use crate::state::{Committed, FarmConfig, FarmState, Reject};
+use crate::store::Store;
+use futures::StreamExt;
+use kestrel_proto::v1::farm_server::Farm;
+use kestrel_proto::v1::{self, *};
+use kestrel_proto::{decode_block, CHUNK_BYTES, PROTOCOL_VERSION};
+use std::collections::HashMap;
+use std::pin::Pin;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+use tonic::{Request, Response, Status, Streaming};
+
+pub type ByteStream<T> = Pin<Box<dyn futures::Stream<Item = Result<T, Status>> + Send>>;
+
+#[derive(Debug, Clone)]
+pub struct Limits {
+    /// Largest scene bundle accepted, in bytes.
+    pub max_bundle_bytes: u64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits { max_bundle_bytes: 4 << 30 }
+    }
+}
+
+#[derive(Clone)]
+pub struct FarmService {
+    pub state: Arc<Mutex<FarmState>>,
+    pub store: Store,
+    pub limits: Limits,
+}
+
+fn reject(r: Reject) -> Status {
+    match r {
+        Reject::UnknownWorker(_) => Status::not_found(r.to_string()),
+        Reject::StaleLease(_) => Status::failed_precondition(r.to_string()),
+        Reject::Invalid(_) | Reject::BadJob(_) => Status::invalid_argument(r.to_string()),
+    }
+}
+
+impl FarmService {
+    pub fn new(config: FarmConfig, store: Store, limits: Limits) -> Self {
+        FarmService { state: Arc::new(Mutex::new(FarmState::new(config))), store, limits }
+    }
+
+    /// Re-queue expired leases once a second, until the process ends.
+    pub fn spawn_expiry(&self) {
+        let state = self.state.clone();
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(std::time::Duration::from_millis(500));
+            loop {
+                tick.tick().await;
+                state.lock().unwrap().expire(Instant::now());
+            }
+        });
+    }
+
+    /// Develop a finished job's image and write it, on rayon.
+    fn finish_job(&self, job_id: String) {
+        let block = {
+            let st = self.state.lock().unwrap();
+            st.job(&job_id).map(|j| j.accum.clone())
+        };
+        let Some(block) = block else { return };
+        let path = self.store.result_path(&job_id);
+        let state = self.state.clone();
+        rayon::spawn(move || {
+            let img = block.develop();
+            let res = kestrel_core::imageio::write_exr(&path, &img).map_err(|e| e.to_string());
+            state.lock().unwrap().mark_done(&job_id, res);
+        });
+    }
+}
+
+#[tonic::async_trait]
+impl Farm for FarmService {
+    async fn submit(&self, req: Request<Streaming<SubmitRequest>>) -> Result<Response<SubmitResponse>, Status> {
+        let mut stream = req.into_inner();
+        let Some(first) = stream.next().await.transpose()? else {
+            return Err(Status::invalid_argument("empty submission"));
+        };
+        let Some(submit_request::Part::Header(header)) = first.part else {
+            return Err(Status::invalid_argument("a submission starts with its header"));
+        };
+        let job = header.job.ok_or_else(|| Status::invalid_argument("the header has no job"))?;
+        let mut total: u64 = 0;
+        let mut wanted: HashMap<String, u64> = HashMap::new();
+        for f in &header.files {
+            kestrel_proto::check_bundle_path(&f.path).map_err(|e| Status::invalid_argument(e.to_string()))?;
+            if !crate::store::is_hash(&f.sha256) {
+                return Err(Status::invalid_argument(format!("{}: '{}' is not a sha256", f.path, f.sha256)));
+            }
+            total += f.size;
+            if !self.store.has_blob(&f.sha256).await {
+                wanted.insert(f.sha256.clone(), f.size);
+            }
+        }
+        if total > self.limits.max_bundle_bytes {
+            return Err(Status::resource_exhausted(format!(
+                "the scene's files total {total} bytes, over the limit of {}",
+                self.limits.max_bundle_bytes
+            )));
+        }
+        let mut buffers: HashMap<String, Vec<u8>> = HashMap::new();
+        while let Some(msg) = stream.next().await.transpose()? {
+            let Some(submit_request::Part::Chunk(c)) = msg.part else {
+                return Err(Status::invalid_argument("only file chunks may follow the header"));
+            };
+            let Some(&size) = wanted.get(&c.sha256) else { continue };
+            let buf = buffers.entry(c.sha256.clone()).or_default();
+            if buf.len() as u64 + c.data.len() as u64 > size {
+                return Err(Status::invalid_argument(format!("file {} is larger than announced", c.sha256)));
+            }
+            buf.extend_from_slice(&c.data);
+        }
+        for (hash, size) in &wanted {
+            let data = buffers.remove(hash).unwrap_or_default();
+            if data.len() as u64 != *size {
+                return Err(Status::invalid_argument(format!("file {hash}: {} of {size} bytes arrived", data.len())));
+            }
+            self.store.put_blob(hash, &data).await.map_err(Status::invalid_argument)?;
+        }
+        let (job_id, units) = self.state.lock().unwrap().submit(job, header.files, Instant::now()).map_err(reject)?;
+        Ok(Response::new(SubmitResponse { job_id, units }))
+    }
+
+    async fn status(&self, req: Request<StatusRequest>) -> Result<Response<StatusResponse>, Status> {
+        let id = req.into_inner().job_id;
+        let st = self.state.lock().unwrap();
+        if !id.is_empty() && st.job(&id).is_none() {
+            return Err(Status::not_found(format!("no job {id}")));
+        }
+        Ok(Response::new(st.status(&id, Instant::now())))
+    }
+
+    type ResultStream = ByteStream<ResultResponse>;
+
+    async fn result(&self, req: Request<ResultRequest>) -> Result<Response<Self::ResultStream>, Status> {
+        let id = req.into_inner().job_id;
+        {
+            let st = self.state.lock().unwrap();
+            let job = st.job(&id).ok_or_else(|| Status::not_found(format!("no job {id}")))?;
+            if job.state != crate::state::JobState::Done {
+                return Err(Status::failed_precondition(format!("job {id} is {}", job.state.name())));
+            }
+        }
+        let bytes = tokio::fs::read(self.store.result_path(&id)).await.map_err(|e| Status::internal(e.to_string()))?;
+        let chunks: Vec<Result<ResultResponse, Status>> =
+            bytes.chunks(CHUNK_BYTES).map(|c| Ok(ResultResponse { data: c.to_vec() })).collect();
+        Ok(Response::new(Box::pin(futures::stream::iter(chunks))))
+    }
+
+    async fn cancel(&self, req: Request<CancelRequest>) -> Result<Response<CancelResponse>, Status> {
+        let id = req.into_inner().job_id;
+        let mut st = self.state.lock().unwrap();
+        if st.job(&id).is_none() {
+            return Err(Status::not_found(format!("no job {id}")));
+        }
+        Ok(Response::new(CancelResponse { cancelled: st.cancel(&id) }))
+    }
+
+    async fn register(&self, req: Request<RegisterRequest>) -> Result<Response<RegisterResponse>, Status> {
+        let r = req.into_inner();
+        if r.protocol_version != PROTOCOL_VERSION {
+            return Err(Status::failed_precondition(format!(
+                "protocol version {} is not this coordinator's {PROTOCOL_VERSION}: update the worker",
+                r.protocol_version
+            )));
+        }
+        let mut st = self.state.lock().unwrap();
+        let id = st.register(&r.name, r.threads, Instant::now());
+        let heartbeat_seconds = st.config.heartbeat_seconds;
+        Ok(Response::new(RegisterResponse { worker_id: id, protocol_version: PROTOCOL_VERSION, heartbeat_seconds }))
+    }
+
+    async fn lease(&self, req: Request<LeaseRequest>) -> Result<Response<LeaseResponse>, Status> {
+        let w = req.into_inner().worker_id;
+        let lease = self.state.lock().unwrap().lease(&w, Instant::now()).map_err(reject)?;
+        Ok(Response::new(LeaseResponse { lease }))
+    }
+
+    type FetchFileStream = ByteStream<FetchFileResponse>;
+
+    async fn fetch_file(&self, req: Request<FetchFileRequest>) -> Result<Response<Self::FetchFileStream>, Status> {
+        let hash = req.into_inner().sha256;
+        if !crate::store::is_hash(&hash) {
+            return Err(Status::invalid_argument(format!("'{hash}' is not a sha256")));
+        }
+        let bytes = tokio::fs::read(self.store.blob_path(&hash))
+            .await
+            .map_err(|_| Status::not_found(format!("no file {hash}")))?;
+        let chunks: Vec<Result<FetchFileResponse, Status>> =
+            bytes.chunks(CHUNK_BYTES).map(|c| Ok(FetchFileResponse { data: c.to_vec() })).collect();
+        Ok(Response::new(Box::pin(futures::stream::iter(chunks))))
+    }
+
+    async fn complete(&self, req: Request<Streaming<CompleteRequest>>) -> Result<Response<CompleteResponse>, Status> {
+        let mut stream = req.into_inner();
+        let Some(first) = stream.next().await.transpose()? else {
+            return Err(Status::invalid_argument("empty result"));
+        };
+        let Some(complete_request::Part::Header(h)) = first.part else {
+            return Err(Status::invalid_argument("a result starts with its header"));
+        };
+        // Refuse before reading a payload that cannot be accepted.
+        let rect = match self.state.lock().unwrap().check_header(&h) {
+            Ok(r) => r,
+            Err(e) => return Ok(Response::new(CompleteResponse { accepted: false, reason: e.to_string() })),
+        };
+        let mut payload = Vec::with_capacity(h.payload_bytes as usize);
+        while let Some(msg) = stream.next().await.transpose()? {
+            let Some(complete_request::Part::Data(d)) = msg.part else {
+                return Err(Status::invalid_argument("only data may follow the header"));
+            };
+            if payload.len() + d.len() > h.payload_bytes as usize {
+                return Err(Status::invalid_argument("payload larger than its header says"));
+            }
+            payload.extend_from_slice(&d);
+        }
+        let state = self.state.clone();
+        let (tx, rx) = tokio::sync::oneshot::channel();
+        rayon::spawn(move || {
+            let out = match decode_block(rect, &payload) {
+                Err(e) => Err(Reject::Invalid(e.to_string())),
+                Ok(block) => state.lock().unwrap().complete(&h, &block, Instant::now()),
+            };
+            let _ = tx.send(out);
+        });
+        match rx.await.map_err(|_| Status::internal("merge task vanished"))? {
+            Ok(Committed::Unit) => Ok(Response::new(CompleteResponse { accepted: true, reason: String::new() })),
+            Ok(Committed::JobComplete(job)) => {
+                self.finish_job(job);
+                Ok(Response::new(CompleteResponse { accepted: true, reason: String::new() }))
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "partial rejected");
+                Ok(Response::new(CompleteResponse { accepted: false, reason: e.to_string() }))
+            }
+        }
+    }
+
+    async fn fail(&self, req: Request<FailRequest>) -> Result<Response<FailResponse>, Status> {
+        let r = req.into_inner();
+        self.state.lock().unwrap().fail(&r.worker_id, r.lease_id, &r.error);
+        Ok(Response::new(FailResponse {}))
+    }
+
+    async fn heartbeat(&self, req: Request<HeartbeatRequest>) -> Result<Response<HeartbeatResponse>, Status> {
+        let r = req.into_inner();
+        let revoked =
+            self.state.lock().unwrap().heartbeat(&r.worker_id, &r.lease_ids, Instant::now()).map_err(reject)?;
+        Ok(Response::new(HeartbeatResponse { revoked }))
+    }
+}
+
+/// Bind and serve. Returns the bound address and the server task.
+pub async fn serve(
+    listen: std::net::SocketAddr,
+    service: FarmService,
+) -> std::io::Result<(std::net::SocketAddr, tokio::task::JoinHandle<Result<(), tonic::transport::Error>>)> {
+    let listener = tokio::net::TcpListener::bind(listen).await?;
+    let addr = listener.local_addr()?;
+    service.spawn_expiry();
+    let server =
+        v1::farm_server::FarmServer::new(service).max_decoding_message_size(8 << 20).max_encoding_message_size(8 << 20);
+    let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
+    let task = tokio::spawn(tonic::transport::Server::builder().add_service(server).serve_with_incoming(incoming));
+    Ok((addr, task))
+}

@@ -1,0 +1,680 @@
+//! The coordinator's job, lease and worker state: plain Rust, no network, so that
+//! planning, leasing, expiry and merging are unit-tested directly.
+//!
+//! A unit is Pending, Leased (to one worker, under one lease id, until a deadline the
+//! worker's heartbeats push back) or Done. A result is accepted only for the lease
+//! that currently holds the unit: a late or duplicate result for a unit already
+//! committed, or from a lease that expired and was handed to someone else, is
+//! discarded, so no region is ever counted twice.
+
+use crate::plan::{plan, UnitSpec};
+use kestrel_core::film::{Block, Rect, MAX_SPLAT};
+use kestrel_proto::v1;
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone)]
+pub struct FarmConfig {
+    pub lease_seconds: f64,
+    pub heartbeat_seconds: f64,
+    pub default_tile: u32,
+    pub default_spp_per_unit: u32,
+    /// Attempts per unit before the job fails.
+    pub max_attempts: u32,
+    /// Failures before a worker is quarantined (no more leases).
+    pub quarantine_after: u32,
+    /// Largest resolution x spp a job may ask for.
+    pub max_samples: u64,
+}
+
+impl Default for FarmConfig {
+    fn default() -> Self {
+        FarmConfig {
+            lease_seconds: 60.0,
+            heartbeat_seconds: 2.0,
+            default_tile: 64,
+            default_spp_per_unit: 64,
+            max_attempts: 3,
+            quarantine_after: 3,
+            max_samples: 1 << 40,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum UnitState {
+    Pending,
+    Leased { lease: u64, worker: String, deadline: Instant },
+    Done,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JobState {
+    Queued,
+    Running,
+    /// All units merged; the image is being written.
+    Finishing,
+    Done,
+    Failed,
+    Cancelled,
+}
+
+impl JobState {
+    pub fn name(self) -> &'static str {
+        match self {
+            JobState::Queued => "queued",
+            JobState::Running => "running",
+            JobState::Finishing => "finishing",
+            JobState::Done => "done",
+            JobState::Failed => "failed",
+            JobState::Cancelled => "cancelled",
+        }
+    }
+    pub fn is_final(self) -> bool {
+        matches!(self, JobState::Done | JobState::Failed | JobState::Cancelled)
+    }
+}
+
+pub struct Job {
+    pub id: String,
+    pub seq: u64,
+    pub spec: v1::JobSpec,
+    pub files: Vec<v1::BundleFile>,
+    pub units: Vec<UnitSpec>,
+    pub unit_state: Vec<UnitState>,
+    pub attempts: Vec<u32>,
+    pub accum: Block,
+    pub state: JobState,
+    pub error: String,
+    pub submitted: Instant,
+    pub finished: Option<Instant>,
+    pub units_done: u32,
+    pub samples_done: u64,
+}
+
+pub struct Worker {
+    pub id: String,
+    pub name: String,
+    pub threads: u32,
+    pub last_heartbeat: Instant,
+    pub units_done: u32,
+    pub samples_done: u64,
+    pub busy_seconds: f64,
+    pub failures: u32,
+    pub quarantined: bool,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum Reject {
+    #[error("unknown worker {0}")]
+    UnknownWorker(String),
+    #[error("lease {0} is not current (expired, reassigned or already committed)")]
+    StaleLease(u64),
+    #[error("invalid partial: {0}")]
+    Invalid(String),
+    #[error("{0}")]
+    BadJob(String),
+}
+
+pub struct FarmState {
+    pub config: FarmConfig,
+    pub jobs: Vec<Job>,
+    pub workers: HashMap<String, Worker>,
+    /// Current leases: lease id -> (job index, unit index).
+    leases: HashMap<u64, (usize, usize)>,
+    next_lease: u64,
+    next_seq: u64,
+    next_worker: u64,
+}
+
+/// What a completed unit did to its job.
+#[derive(Debug, PartialEq)]
+pub enum Committed {
+    Unit,
+    /// The last unit: the job's image is ready to be written.
+    JobComplete(String),
+}
+
+impl FarmState {
+    pub fn new(config: FarmConfig) -> Self {
+        FarmState {
+            config,
+            jobs: Vec::new(),
+            workers: HashMap::new(),
+            leases: HashMap::new(),
+            next_lease: 1,
+            next_seq: 1,
+            next_worker: 1,
+        }
+    }
+
+    fn job_index(&self, id: &str) -> Option<usize> {
+        self.jobs.iter().position(|j| j.id == id)
+    }
+
+    pub fn job(&self, id: &str) -> Option<&Job> {
+        self.jobs.iter().find(|j| j.id == id)
+    }
+
+    /// Accept a job whose files are already stored. Returns its id and unit count.
+    pub fn submit(
+        &mut self,
+        mut spec: v1::JobSpec,
+        files: Vec<v1::BundleFile>,
+        now: Instant,
+    ) -> Result<(String, u32), Reject> {
+        if spec.width == 0 || spec.height == 0 || spec.resolved_spp == 0 {
+            return Err(Reject::BadJob("the job has no image size or sample count".into()));
+        }
+        if spec.width > 1 << 16 || spec.height > 1 << 16 || spec.filter_margin > 8 {
+            return Err(Reject::BadJob(format!(
+                "image {}x{} (margin {}) is out of range",
+                spec.width, spec.height, spec.filter_margin
+            )));
+        }
+        let samples = spec.width as u64 * spec.height as u64 * spec.resolved_spp as u64;
+        if samples > self.config.max_samples {
+            return Err(Reject::BadJob(format!(
+                "{}x{} at {} spp is {samples} samples, over this coordinator's limit of {}",
+                spec.width, spec.height, spec.resolved_spp, self.config.max_samples
+            )));
+        }
+        if !files.iter().any(|f| f.path == spec.scene_path) {
+            return Err(Reject::BadJob(format!("the bundle does not contain the scene file {}", spec.scene_path)));
+        }
+        if spec.tile_size == 0 {
+            spec.tile_size = self.config.default_tile;
+        }
+        if spec.spp_per_unit == 0 {
+            spec.spp_per_unit = self.config.default_spp_per_unit;
+        }
+        let units = plan(spec.width, spec.height, spec.resolved_spp as u64, spec.tile_size, spec.spp_per_unit as u64);
+        let n = units.len();
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        let id = format!("job-{seq}");
+        let accum = Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height });
+        self.jobs.push(Job {
+            id: id.clone(),
+            seq,
+            spec,
+            files,
+            units,
+            unit_state: vec![UnitState::Pending; n],
+            attempts: vec![0; n],
+            accum,
+            state: JobState::Queued,
+            error: String::new(),
+            submitted: now,
+            finished: None,
+            units_done: 0,
+            samples_done: 0,
+        });
+        tracing::info!(job = %id, units = n, "job accepted");
+        Ok((id, n as u32))
+    }
+
+    pub fn register(&mut self, name: &str, threads: u32, now: Instant) -> String {
+        let id = format!("worker-{}", self.next_worker);
+        self.next_worker += 1;
+        self.workers.insert(
+            id.clone(),
+            Worker {
+                id: id.clone(),
+                name: name.to_string(),
+                threads,
+                last_heartbeat: now,
+                units_done: 0,
+                samples_done: 0,
+                busy_seconds: 0.0,
+                failures: 0,
+                quarantined: false,
+            },
+        );
+        tracing::info!(worker = %id, name, threads, "worker registered");
+        id
+    }
+
+    /// The next unit for this worker: highest priority first, then first submitted.
+    pub fn lease(&mut self, worker: &str, now: Instant) -> Result<Option<v1::Lease>, Reject> {
+        let w = self.workers.get_mut(worker).ok_or_else(|| Reject::UnknownWorker(worker.into()))?;
+        w.last_heartbeat = now;
+        if w.quarantined {
+            return Ok(None);
+        }
+        let mut order: Vec<usize> = (0..self.jobs.len())
+            .filter(|&i| matches!(self.jobs[i].state, JobState::Queued | JobState::Running))
+            .collect();
+        order.sort_by_key(|&i| (-self.jobs[i].spec.priority, self.jobs[i].seq));
+        for ji in order {
+            let job = &mut self.jobs[ji];
+            let Some(ui) = job.unit_state.iter().position(|s| *s == UnitState::Pending) else { continue };
+            let lease = self.next_lease;
+            self.next_lease += 1;
+            let deadline = now + Duration::from_secs_f64(self.config.lease_seconds);
+            job.unit_state[ui] = UnitState::Leased { lease, worker: worker.to_string(), deadline };
+            job.attempts[ui] += 1;
+            job.state = JobState::Running;
+            self.leases.insert(lease, (ji, ui));
+            let u = &job.units[ui];
+            tracing::info!(job = %job.id, unit = ui, lease, worker, attempt = job.attempts[ui], "unit leased");
+            return Ok(Some(v1::Lease {
+                lease_id: lease,
+                unit: Some(v1::WorkUnit {
+                    job_id: job.id.clone(),
+                    unit_index: ui as u32,
+                    tile: Some(u.tile.into()),
+                    sample_start: u.samples.start,
+                    sample_end: u.samples.end,
+                }),
+                job: Some(job.spec.clone()),
+                files: job.files.clone(),
+                deadline_seconds: self.config.lease_seconds,
+            }));
+        }
+        Ok(None)
+    }
+
+    /// The block a unit's partial must cover.
+    pub fn expected_block(job: &Job, unit: usize) -> Rect {
+        job.units[unit].tile.expand_clip(job.spec.filter_margin, job.spec.width, job.spec.height)
+    }
+
+    /// Check a partial against its lease before its payload is decoded.
+    pub fn check_header(&self, h: &v1::PartialHeader) -> Result<Rect, Reject> {
+        let &(ji, ui) = self.leases.get(&h.lease_id).ok_or(Reject::StaleLease(h.lease_id))?;
+        let job = &self.jobs[ji];
+        match &job.unit_state[ui] {
+            UnitState::Leased { lease, worker, .. } if *lease == h.lease_id && *worker == h.worker_id => {}
+            _ => return Err(Reject::StaleLease(h.lease_id)),
+        }
+        if job.id != h.job_id || ui as u32 != h.unit_index {
+            return Err(Reject::Invalid(format!(
+                "lease {} is for {} unit {}, not {} unit {}",
+                h.lease_id, job.id, ui, h.job_id, h.unit_index
+            )));
+        }
+        let expect = Self::expected_block(job, ui);
+        let got: Rect = h.block.ok_or_else(|| Reject::Invalid("no block rectangle".into()))?.into();
+        if got != expect {
+            return Err(Reject::Invalid(format!("block {got:?}, expected {expect:?}")));
+        }
+        let u = &job.units[ui];
+        let samples = u.tile.area() * (u.samples.end - u.samples.start);
+        if h.samples != samples {
+            return Err(Reject::Invalid(format!("{} samples, expected {samples}", h.samples)));
+        }
+        if h.payload_bytes != expect.area() * kestrel_proto::PIXEL_BYTES as u64 {
+            return Err(Reject::Invalid(format!(
+                "payload of {} bytes for a {}x{} block",
+                h.payload_bytes, expect.w, expect.h
+            )));
+        }
+        Ok(expect)
+    }
+
+    /// Commit a unit's partial: validate, merge exactly, mark done.
+    pub fn complete(&mut self, h: &v1::PartialHeader, block: &Block, now: Instant) -> Result<Committed, Reject> {
+        self.check_header(h)?;
+        let &(ji, ui) = self.leases.get(&h.lease_id).unwrap();
+        validate_sums(block, &self.jobs[ji], ui)?;
+        self.leases.remove(&h.lease_id);
+        let job = &mut self.jobs[ji];
+        job.accum.merge(block);
+        job.unit_state[ui] = UnitState::Done;
+        job.units_done += 1;
+        job.samples_done += h.samples;
+        if let Some(w) = self.workers.get_mut(&h.worker_id) {
+            w.units_done += 1;
+            w.samples_done += h.samples;
+            w.busy_seconds += h.render_seconds;
+            w.last_heartbeat = now;
+        }
+        tracing::info!(job = %job.id, unit = ui, lease = h.lease_id, worker = %h.worker_id, "unit committed");
+        if job.units_done as usize == job.units.len() {
+            job.state = JobState::Finishing;
+            return Ok(Committed::JobComplete(job.id.clone()));
+        }
+        Ok(Committed::Unit)
+    }
+
+    /// A worker reports that it could not render a unit.
+    pub fn fail(&mut self, worker: &str, lease: u64, error: &str) {
+        let Some(&(ji, ui)) = self.leases.get(&lease) else { return };
+        if !matches!(&self.jobs[ji].unit_state[ui], UnitState::Leased { lease: l, worker: w, .. } if *l == lease && w == worker)
+        {
+            return;
+        }
+        self.leases.remove(&lease);
+        if let Some(w) = self.workers.get_mut(worker) {
+            w.failures += 1;
+            if w.failures >= self.config.quarantine_after && !w.quarantined {
+                w.quarantined = true;
+                tracing::warn!(worker, failures = w.failures, "worker quarantined");
+            }
+        }
+        let max = self.config.max_attempts;
+        let job = &mut self.jobs[ji];
+        tracing::warn!(job = %job.id, unit = ui, lease, worker, error, attempt = job.attempts[ui], "unit failed");
+        if job.attempts[ui] >= max {
+            job.state = JobState::Failed;
+            job.error = format!("unit {ui} failed {} times; last error (from {worker}): {error}", job.attempts[ui]);
+            job.finished = Some(Instant::now());
+            self.release_job(ji);
+        } else {
+            job.unit_state[ui] = UnitState::Pending;
+        }
+    }
+
+    /// Renew the deadlines of a worker's leases; returns the leases it should drop.
+    pub fn heartbeat(&mut self, worker: &str, leases: &[u64], now: Instant) -> Result<Vec<u64>, Reject> {
+        let w = self.workers.get_mut(worker).ok_or_else(|| Reject::UnknownWorker(worker.into()))?;
+        w.last_heartbeat = now;
+        let deadline = now + Duration::from_secs_f64(self.config.lease_seconds);
+        let mut revoked = Vec::new();
+        for &l in leases {
+            match self.leases.get(&l) {
+                Some(&(ji, ui)) => {
+                    if let UnitState::Leased { deadline: d, worker: w, .. } = &mut self.jobs[ji].unit_state[ui] {
+                        if w == worker {
+                            *d = deadline;
+                            continue;
+                        }
+                    }
+                    revoked.push(l);
+                }
+                None => revoked.push(l),
+            }
+        }
+        Ok(revoked)
+    }
+
+    /// Hand back units whose lease deadline passed. Returns how many.
+    pub fn expire(&mut self, now: Instant) -> usize {
+        let mut expired = Vec::new();
+        for (&l, &(ji, ui)) in &self.leases {
+            if let UnitState::Leased { deadline, .. } = &self.jobs[ji].unit_state[ui] {
+                if *deadline <= now {
+                    expired.push((l, ji, ui));
+                }
+            }
+        }
+        for &(l, ji, ui) in &expired {
+            self.leases.remove(&l);
+            let job = &mut self.jobs[ji];
+            if let UnitState::Leased { worker, .. } = &job.unit_state[ui] {
+                tracing::warn!(job = %job.id, unit = ui, lease = l, worker = %worker, "lease expired, unit re-queued");
+            }
+            job.unit_state[ui] = UnitState::Pending;
+        }
+        expired.len()
+    }
+
+    /// Every lease held by a worker goes back to the queue (its connection broke).
+    pub fn drop_worker_leases(&mut self, worker: &str) -> usize {
+        let ls: Vec<u64> = self
+            .leases
+            .iter()
+            .filter(|(_, &(ji, ui))| matches!(&self.jobs[ji].unit_state[ui], UnitState::Leased { worker: w, .. } if w == worker))
+            .map(|(&l, _)| l)
+            .collect();
+        for l in &ls {
+            let (ji, ui) = self.leases.remove(l).unwrap();
+            self.jobs[ji].unit_state[ui] = UnitState::Pending;
+        }
+        ls.len()
+    }
+
+    fn release_job(&mut self, ji: usize) {
+        self.leases.retain(|_, v| v.0 != ji);
+        for s in self.jobs[ji].unit_state.iter_mut() {
+            if matches!(s, UnitState::Leased { .. }) {
+                *s = UnitState::Pending;
+            }
+        }
+    }
+
+    pub fn cancel(&mut self, id: &str) -> bool {
+        let Some(ji) = self.job_index(id) else { return false };
+        if self.jobs[ji].state.is_final() {
+            return false;
+        }
+        self.jobs[ji].state = JobState::Cancelled;
+        self.jobs[ji].finished = Some(Instant::now());
+        self.release_job(ji);
+        tracing::info!(job = id, "job cancelled");
+        true
+    }
+
+    pub fn mark_done(&mut self, id: &str, ok: Result<(), String>) {
+        if let Some(ji) = self.job_index(id) {
+            let job = &mut self.jobs[ji];
+            job.finished = Some(Instant::now());
+            match ok {
+                Ok(()) => job.state = JobState::Done,
+                Err(e) => {
+                    job.state = JobState::Failed;
+                    job.error = e;
+                }
+            }
+            tracing::info!(job = id, state = job.state.name(), "job finished");
+        }
+    }
+
+    pub fn status(&self, id: &str, now: Instant) -> v1::StatusResponse {
+        let jobs = self
+            .jobs
+            .iter()
+            .filter(|j| id.is_empty() || j.id == id)
+            .map(|j| v1::JobStatus {
+                job_id: j.id.clone(),
+                state: j.state.name().into(),
+                units_total: j.units.len() as u32,
+                units_done: j.units_done,
+                samples_done: j.samples_done,
+                samples_total: j.spec.width as u64 * j.spec.height as u64 * j.spec.resolved_spp as u64,
+                error: j.error.clone(),
+                elapsed_seconds: (j.finished.unwrap_or(now) - j.submitted).as_secs_f64(),
+                scene_path: j.spec.scene_path.clone(),
+                priority: j.spec.priority,
+            })
+            .collect();
+        let mut workers: Vec<v1::WorkerStatus> = self
+            .workers
+            .values()
+            .map(|w| {
+                let since = (now - w.last_heartbeat).as_secs_f64();
+                let busy = self.leases.values().any(|&(ji, ui)| matches!(&self.jobs[ji].unit_state[ui], UnitState::Leased { worker, .. } if *worker == w.id));
+                let state = if w.quarantined {
+                    "quarantined"
+                } else if since > self.config.lease_seconds {
+                    "lost"
+                } else if busy {
+                    "busy"
+                } else {
+                    "idle"
+                };
+                v1::WorkerStatus {
+                    worker_id: w.id.clone(),
+                    name: w.name.clone(),
+                    threads: w.threads,
+                    units_done: w.units_done,
+                    samples_per_second: if w.busy_seconds > 0.0 { w.samples_done as f64 / w.busy_seconds } else { 0.0 },
+                    seconds_since_heartbeat: since,
+                    state: state.into(),
+                }
+            })
+            .collect();
+        workers.sort_by(|a, b| a.worker_id.cmp(&b.worker_id));
+        v1::StatusResponse { jobs, workers }
+    }
+}
+
+/// Sums a genuine partial can hold: weights in [0, samples that can reach a pixel], colour
+/// sums bounded by the clamp on single splats.
+fn validate_sums(block: &Block, job: &Job, unit: usize) -> Result<(), Reject> {
+    let u = &job.units[unit];
+    let m = job.spec.filter_margin as i128 * 2 + 1;
+    let per_pixel = (u.samples.end - u.samples.start) as i128 * m * m;
+    let max_w = kestrel_core::film::to_fixed(1.0) * per_pixel;
+    let max_c = kestrel_core::film::to_fixed(MAX_SPLAT) * per_pixel;
+    for (i, px) in block.data.iter().enumerate() {
+        if px[3] < 0 || px[3] > max_w || px[..3].iter().any(|c| c.abs() > max_c) {
+            return Err(Reject::Invalid(format!("pixel {i} of the block holds impossible sums {px:?}")));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(w: u32, h: u32, spp: u32, tile: u32, per: u32) -> v1::JobSpec {
+        v1::JobSpec {
+            scene_path: "s.xml".into(),
+            width: w,
+            height: h,
+            resolved_spp: spp,
+            tile_size: tile,
+            spp_per_unit: per,
+            filter_margin: 1,
+            ..Default::default()
+        }
+    }
+
+    fn files() -> Vec<v1::BundleFile> {
+        vec![v1::BundleFile { path: "s.xml".into(), sha256: "00".into(), size: 1 }]
+    }
+
+    fn header(state: &FarmState, worker: &str, l: &v1::Lease) -> (v1::PartialHeader, Block) {
+        let u = l.unit.as_ref().unwrap();
+        let job = state.job(&u.job_id).unwrap();
+        let rect = FarmState::expected_block(job, u.unit_index as usize);
+        let mut b = Block::new(rect);
+        for px in b.data.iter_mut() {
+            *px = [10, 20, 30, kestrel_core::film::to_fixed(0.5)];
+        }
+        let tile: Rect = u.tile.unwrap().into();
+        let h = v1::PartialHeader {
+            worker_id: worker.into(),
+            lease_id: l.lease_id,
+            job_id: u.job_id.clone(),
+            unit_index: u.unit_index,
+            block: Some(rect.into()),
+            samples: tile.area() * (u.sample_end - u.sample_start),
+            payload_bytes: rect.area() * 64,
+            ..Default::default()
+        };
+        (h, b)
+    }
+
+    #[test]
+    fn lease_complete_and_finish() {
+        let now = Instant::now();
+        let mut s = FarmState::new(FarmConfig::default());
+        let (job, n) = s.submit(spec(10, 6, 4, 5, 2), files(), now).unwrap();
+        assert_eq!(n, 2 * 2 * 2);
+        let w = s.register("a", 1, now);
+        let mut last = None;
+        for _ in 0..n {
+            let l = s.lease(&w, now).unwrap().unwrap();
+            let (h, b) = header(&s, &w, &l);
+            last = Some(s.complete(&h, &b, now).unwrap());
+            // The same result again is stale: never counted twice.
+            assert_eq!(s.complete(&h, &b, now), Err(Reject::StaleLease(l.lease_id)));
+        }
+        assert_eq!(last, Some(Committed::JobComplete(job.clone())));
+        assert!(s.lease(&w, now).unwrap().is_none());
+        assert_eq!(s.job(&job).unwrap().units_done, n);
+    }
+
+    #[test]
+    fn expired_leases_are_reissued_and_late_results_discarded() {
+        let now = Instant::now();
+        let mut s = FarmState::new(FarmConfig { lease_seconds: 10.0, ..Default::default() });
+        s.submit(spec(4, 4, 1, 4, 1), files(), now).unwrap();
+        let a = s.register("a", 1, now);
+        let b = s.register("b", 1, now);
+        let la = s.lease(&a, now).unwrap().unwrap();
+        assert!(s.lease(&b, now).unwrap().is_none(), "one unit only");
+        assert_eq!(s.expire(now + Duration::from_secs(11)), 1);
+        let lb = s.lease(&b, now).unwrap().unwrap();
+        assert_ne!(la.lease_id, lb.lease_id);
+        let (ha, blk) = header(&s, &a, &la);
+        assert_eq!(s.complete(&ha, &blk, now), Err(Reject::StaleLease(la.lease_id)));
+        let (hb, blk) = header(&s, &b, &lb);
+        assert!(s.complete(&hb, &blk, now).is_ok());
+    }
+
+    #[test]
+    fn heartbeats_keep_leases_alive() {
+        let now = Instant::now();
+        let mut s = FarmState::new(FarmConfig { lease_seconds: 10.0, ..Default::default() });
+        s.submit(spec(4, 4, 1, 4, 1), files(), now).unwrap();
+        let a = s.register("a", 1, now);
+        let l = s.lease(&a, now).unwrap().unwrap();
+        assert!(s.heartbeat(&a, &[l.lease_id], now + Duration::from_secs(8)).unwrap().is_empty());
+        assert_eq!(s.expire(now + Duration::from_secs(12)), 0);
+        assert_eq!(s.expire(now + Duration::from_secs(19)), 1);
+        assert_eq!(s.heartbeat(&a, &[l.lease_id], now + Duration::from_secs(20)).unwrap(), vec![l.lease_id]);
+    }
+
+    #[test]
+    fn bad_partials_are_rejected() {
+        let now = Instant::now();
+        let mut s = FarmState::new(FarmConfig::default());
+        s.submit(spec(8, 8, 2, 4, 2), files(), now).unwrap();
+        let a = s.register("a", 1, now);
+        let l = s.lease(&a, now).unwrap().unwrap();
+        let (h, b) = header(&s, &a, &l);
+        let mut wrong = h.clone();
+        wrong.samples += 1;
+        assert!(matches!(s.complete(&wrong, &b, now), Err(Reject::Invalid(m)) if m.contains("samples")));
+        let mut wrong = h.clone();
+        wrong.block = Some(Rect { x0: 0, y0: 0, w: 1, h: 1 }.into());
+        assert!(matches!(s.complete(&wrong, &b, now), Err(Reject::Invalid(m)) if m.contains("block")));
+        let mut bad = b.clone();
+        bad.data[0][3] = -1;
+        assert!(matches!(s.complete(&h, &bad, now), Err(Reject::Invalid(m)) if m.contains("impossible")));
+        assert!(s.complete(&h, &b, now).is_ok(), "the lease survives rejected attempts");
+    }
+
+    #[test]
+    fn failures_retry_then_fail_the_job_and_quarantine() {
+        let now = Instant::now();
+        let mut s = FarmState::new(FarmConfig { max_attempts: 2, quarantine_after: 2, ..Default::default() });
+        let (job, _) = s.submit(spec(4, 4, 1, 4, 1), files(), now).unwrap();
+        let a = s.register("a", 1, now);
+        let l = s.lease(&a, now).unwrap().unwrap();
+        s.fail(&a, l.lease_id, "out of memory");
+        assert_eq!(s.job(&job).unwrap().state, JobState::Running);
+        let l = s.lease(&a, now).unwrap().unwrap();
+        s.fail(&a, l.lease_id, "out of memory");
+        let j = s.job(&job).unwrap();
+        assert_eq!(j.state, JobState::Failed);
+        assert!(j.error.contains("out of memory") && j.error.contains("from worker-1"), "{}", j.error);
+        assert!(s.workers[&a].quarantined);
+    }
+
+    #[test]
+    fn priorities_then_fifo() {
+        let now = Instant::now();
+        let mut s = FarmState::new(FarmConfig::default());
+        let (j1, _) = s.submit(spec(4, 4, 1, 4, 1), files(), now).unwrap();
+        let mut hi = spec(4, 4, 1, 4, 1);
+        hi.priority = 5;
+        let (j2, _) = s.submit(hi, files(), now).unwrap();
+        let (j3, _) = s.submit(spec(4, 4, 1, 4, 1), files(), now).unwrap();
+        let a = s.register("a", 1, now);
+        let order: Vec<String> = (0..3).map(|_| s.lease(&a, now).unwrap().unwrap().unit.unwrap().job_id).collect();
+        assert_eq!(order, vec![j2, j1, j3]);
+    }
+
+    #[test]
+    fn oversized_jobs_are_refused() {
+        let mut s = FarmState::new(FarmConfig { max_samples: 1000, ..Default::default() });
+        let err = s.submit(spec(100, 100, 1, 4, 1), files(), Instant::now()).unwrap_err().to_string();
+        assert!(err.contains("limit of 1000"), "{err}");
+    }
+}

@@ -1,0 +1,90 @@
+//! Helpers for the multi-process tests: find the built binaries, start and stop them.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+/// The folder holding the workspace's binaries (target/release or target/debug).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable");
+    let dir = exe.parent().and_then(Path::parent).expect("target dir").to_path_buf();
+    for b in ["kestrel", "kestrel-coord", "kestrel-worker"] {
+        assert!(
+            dir.join(b).exists(),
+            "{} is missing: build the workspace first (cargo build --release --workspace)",
+            dir.join(b).display()
+        );
+    }
+    dir
+}
+
+pub fn bin(name: &str) -> Command {
+    Command::new(bin_dir().join(name))
+}
+
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+/// A child process killed when dropped, so a failing test leaves nothing behind.
+pub struct Proc(pub Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Start `kestrel-coord serve` on a port the OS picks; returns it and its URL.
+pub fn start_coordinator(data_dir: &Path, extra: &[&str]) -> (Proc, String) {
+    let mut child = bin("kestrel-coord")
+        .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
+        .arg(data_dir)
+        .args(extra)
+        .env("KESTREL_LOG", "warn")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start kestrel-coord");
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).expect("coordinator address");
+    let addr = line
+        .trim()
+        .strip_prefix("listening on ")
+        .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
+        .to_string();
+    (Proc(child), format!("http://{addr}"))
+}
+
+pub fn start_worker(url: &str, cache: &Path, name: &str) -> Proc {
+    let child = bin("kestrel-worker")
+        .args(["--coordinator", url, "--threads", "1", "--name", name, "--cache-dir"])
+        .arg(cache)
+        .env("KESTREL_LOG", "warn")
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("start kestrel-worker");
+    Proc(child)
+}
+
+/// Run to completion, panicking with its stderr on failure.
+pub fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.env("KESTREL_LOG", "warn").output().expect("run");
+    assert!(out.status.success(), "{:?} failed:\n{}", cmd, String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Two EXR files hold the same pixels, bit for bit.
+pub fn same_pixels(a: &Path, b: &Path) -> Result<(), String> {
+    let x = kestrel_core::imageio::read_exr(a).map_err(|e| e.to_string())?;
+    let y = kestrel_core::imageio::read_exr(b).map_err(|e| e.to_string())?;
+    if (x.width, x.height) != (y.width, y.height) {
+        return Err(format!("sizes differ: {}x{} vs {}x{}", x.width, x.height, y.width, y.height));
+    }
+    let diff = x.data.iter().zip(&y.data).filter(|(p, q)| (0..3).any(|c| p[c].to_bits() != q[c].to_bits())).count();
+    if diff > 0 {
+        return Err(format!("{diff} pixels differ"));
+    }
+    Ok(())
+}

@@ -1,0 +1,95 @@
+//! The farm end to end: real `kestrel-coord` and `kestrel-worker` processes on
+//! loopback, ports chosen by the OS. Every farm image must equal the single-process
+//! `kestrel` render of the same scene, spp and seed, bit for bit.
+
+use kestrel_tests::*;
+use std::path::Path;
+
+fn single(scene: &Path, out: &Path, args: &[&str]) {
+    run_ok(bin("kestrel").arg(scene).arg("-o").arg(out).args(args));
+}
+
+#[test]
+fn coordinator_and_three_workers_render_two_jobs_bit_identically() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_coord, url) = start_coordinator(&dir.path().join("coord"), &[]);
+    let _workers: Vec<Proc> =
+        (0..3).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
+    let ws = workspace();
+    // The features scene ships an OBJ and a PNG texture: only the bundle can bring them.
+    let jobs = [
+        (
+            ws.join("data/scenes/cornell/cornell.xml"),
+            vec!["-s", "24", "-D", "res=80", "--seed", "7"],
+            vec!["--tile", "24", "--spp-per-unit", "5"],
+        ),
+        (ws.join("data/scenes/features/features.xml"), vec!["-s", "12"], vec!["--tile", "40", "--spp-per-unit", "12"]),
+    ];
+    let submits: Vec<(std::process::Child, std::path::PathBuf)> = jobs
+        .iter()
+        .enumerate()
+        .map(|(i, (scene, args, split))| {
+            let out = dir.path().join(format!("farm{i}.exr"));
+            let child = bin("kestrel-coord")
+                .arg("submit")
+                .arg(scene)
+                .arg("-o")
+                .arg(&out)
+                .args(args)
+                .args(split)
+                .args(["--coordinator", &url])
+                .env("KESTREL_LOG", "warn")
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            (child, out)
+        })
+        .collect();
+    for (i, (child, out)) in submits.into_iter().enumerate() {
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "submit {i}: {}", String::from_utf8_lossy(&o.stderr));
+        let reference = dir.path().join(format!("single{i}.exr"));
+        single(&jobs[i].0, &reference, &jobs[i].1);
+        same_pixels(&out, &reference).unwrap_or_else(|e| panic!("job {i}: {e}"));
+    }
+    let status = run_ok(bin("kestrel-coord").args(["status", "--coordinator", &url]));
+    assert!(status.contains("job-1") && status.contains("job-2") && status.matches("done").count() >= 2, "{status}");
+    assert_eq!(status.matches(" w").count(), 3, "three workers listed:\n{status}");
+}
+
+#[test]
+fn local_mode_matches_single_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = workspace().join("data/scenes/materials/materials.xml");
+    let (farm, reference) = (dir.path().join("local.exr"), dir.path().join("single.exr"));
+    run_ok(bin("kestrel-coord").args(["submit", "--local", "2"]).arg(&scene).arg("-o").arg(&farm).args([
+        "-s",
+        "8",
+        "--tile",
+        "32",
+        "--spp-per-unit",
+        "3",
+    ]));
+    single(&scene, &reference, &["-s", "8"]);
+    same_pixels(&farm, &reference).unwrap();
+    // The comparison has teeth: another seed is another image.
+    let other = dir.path().join("other.exr");
+    single(&scene, &other, &["-s", "8", "--seed", "1"]);
+    assert!(same_pixels(&farm, &other).is_err());
+}
+
+#[test]
+fn submit_refuses_a_broken_scene_with_its_location() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("bad.xml");
+    std::fs::write(&scene, "<scene version=\"3.0.0\">\n  <shape type=\"teapot\"/>\n</scene>\n").unwrap();
+    let out = bin("kestrel-coord")
+        .args(["submit"])
+        .arg(&scene)
+        .args(["--coordinator", "http://127.0.0.1:9"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.xml:2:3") && err.contains("teapot"), "{err}");
+}

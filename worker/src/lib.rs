@@ -1,0 +1,284 @@
+//! The kestrel render farm worker: registers with a coordinator, pulls work units,
+//! fetches the scene files it lacks by content hash, renders each unit with the same
+//! kestrel-core function as `kestrel` (on rayon), and returns the exact partial sums.
+//! The async runtime only moves messages.
+
+use futures::StreamExt;
+use kestrel_core::film::Rect;
+use kestrel_core::{integrator, loader, render, Scene};
+use kestrel_proto::v1::farm_client::FarmClient;
+use kestrel_proto::v1::*;
+use kestrel_proto::{encode_block, CHUNK_BYTES, PROTOCOL_VERSION};
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tonic::transport::Channel;
+
+#[derive(Debug, Clone)]
+pub struct WorkerOptions {
+    pub coordinator: String,
+    pub threads: usize,
+    pub name: String,
+    pub cache_dir: PathBuf,
+    /// Stop after this many units (tests); None: run until killed.
+    pub max_units: Option<u64>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum WorkerError {
+    #[error("cannot reach the coordinator at {0}: {1}")]
+    Connect(String, String),
+    #[error("coordinator refused: {0}")]
+    Refused(String),
+    #[error("{0}")]
+    Io(String),
+}
+
+pub async fn connect(url: &str) -> Result<FarmClient<Channel>, WorkerError> {
+    let ch = Channel::from_shared(url.to_string())
+        .map_err(|e| WorkerError::Connect(url.into(), e.to_string()))?
+        .connect_timeout(Duration::from_secs(5))
+        .connect()
+        .await
+        .map_err(|e| WorkerError::Connect(url.into(), e.to_string()))?;
+    Ok(FarmClient::new(ch).max_decoding_message_size(8 << 20).max_encoding_message_size(8 << 20))
+}
+
+/// The scene of the job in hand, loaded once and reused for all its units.
+struct LoadedJob {
+    id: String,
+    scene: Arc<Scene>,
+    integ: Arc<dyn integrator::Integrator>,
+}
+
+/// A bundle path joined under the job folder, refused if it would leave it.
+fn safe_join(root: &Path, rel: &str) -> Result<PathBuf, WorkerError> {
+    kestrel_proto::check_bundle_path(rel).map_err(|e| WorkerError::Refused(e.to_string()))?;
+    Ok(root.join(rel))
+}
+
+pub struct Worker {
+    opts: WorkerOptions,
+    client: FarmClient<Channel>,
+    id: String,
+    pool: Arc<rayon::ThreadPool>,
+    current: Option<LoadedJob>,
+    have: HashSet<String>,
+    active: Arc<Mutex<Vec<u64>>>,
+}
+
+impl Worker {
+    pub async fn register(opts: WorkerOptions) -> Result<Self, WorkerError> {
+        let mut client = connect(&opts.coordinator).await?;
+        let r = client
+            .register(RegisterRequest {
+                protocol_version: PROTOCOL_VERSION,
+                name: opts.name.clone(),
+                threads: opts.threads as u32,
+            })
+            .await
+            .map_err(|s| WorkerError::Refused(s.message().to_string()))?
+            .into_inner();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(opts.threads.max(1))
+            .thread_name(|i| format!("kestrel-render-{i}"))
+            .build()
+            .map_err(|e| WorkerError::Io(e.to_string()))?;
+        tokio::fs::create_dir_all(opts.cache_dir.join("blobs")).await.map_err(|e| WorkerError::Io(e.to_string()))?;
+        tracing::info!(worker = %r.worker_id, coordinator = %opts.coordinator, threads = opts.threads, "registered");
+        let active = Arc::new(Mutex::new(Vec::new()));
+        spawn_heartbeat(client.clone(), r.worker_id.clone(), active.clone(), r.heartbeat_seconds.max(0.2));
+        Ok(Worker { opts, client, id: r.worker_id, pool: Arc::new(pool), current: None, have: HashSet::new(), active })
+    }
+
+    pub fn id(&self) -> &str {
+        &self.id
+    }
+
+    /// Lease and render until `max_units` (or forever).
+    pub async fn run(mut self) -> Result<(), WorkerError> {
+        let mut done = 0u64;
+        let mut idle = Duration::from_millis(20);
+        loop {
+            if self.opts.max_units.is_some_and(|m| done >= m) {
+                return Ok(());
+            }
+            let lease = match self.client.lease(LeaseRequest { worker_id: self.id.clone() }).await {
+                Ok(r) => r.into_inner().lease,
+                Err(s) => return Err(WorkerError::Refused(s.message().to_string())),
+            };
+            let Some(lease) = lease else {
+                tokio::time::sleep(idle).await;
+                idle = (idle * 2).min(Duration::from_millis(250));
+                continue;
+            };
+            idle = Duration::from_millis(20);
+            let lease_id = lease.lease_id;
+            self.active.lock().unwrap().push(lease_id);
+            let outcome = self.work(lease).await;
+            self.active.lock().unwrap().retain(|&l| l != lease_id);
+            if let Err(e) = outcome {
+                tracing::warn!(lease = lease_id, error = %e, "unit failed");
+                let _ =
+                    self.client.fail(FailRequest { worker_id: self.id.clone(), lease_id, error: e.to_string() }).await;
+            }
+            done += 1;
+        }
+    }
+
+    async fn fetch(&mut self, f: &BundleFile) -> Result<(), WorkerError> {
+        let blob = self.opts.cache_dir.join("blobs").join(&f.sha256);
+        if self.have.contains(&f.sha256) || tokio::fs::metadata(&blob).await.is_ok() {
+            self.have.insert(f.sha256.clone());
+            return Ok(());
+        }
+        let mut stream = self
+            .client
+            .fetch_file(FetchFileRequest { sha256: f.sha256.clone() })
+            .await
+            .map_err(|s| WorkerError::Refused(s.message().to_string()))?
+            .into_inner();
+        let mut data = Vec::with_capacity(f.size as usize);
+        while let Some(chunk) = stream.next().await {
+            data.extend_from_slice(&chunk.map_err(|s| WorkerError::Refused(s.message().to_string()))?.data);
+            if data.len() as u64 > f.size {
+                return Err(WorkerError::Refused(format!("{} is larger than announced", f.path)));
+            }
+        }
+        let data = tokio::task::spawn_blocking(move || {
+            let h = kestrel_proto::sha256_hex(&data);
+            (h, data)
+        })
+        .await
+        .map_err(|e| WorkerError::Io(e.to_string()))?;
+        if data.0 != f.sha256 {
+            return Err(WorkerError::Refused(format!("{}: content hashes to {}, not {}", f.path, data.0, f.sha256)));
+        }
+        let tmp = blob.with_extension("tmp");
+        tokio::fs::write(&tmp, &data.1).await.map_err(|e| WorkerError::Io(e.to_string()))?;
+        tokio::fs::rename(&tmp, &blob).await.map_err(|e| WorkerError::Io(e.to_string()))?;
+        self.have.insert(f.sha256.clone());
+        Ok(())
+    }
+
+    /// Lay the job's files out under cache/jobs/JOB as the scene expects them.
+    async fn materialize(&mut self, job_id: &str, files: &[BundleFile]) -> Result<PathBuf, WorkerError> {
+        let root = self.opts.cache_dir.join("jobs").join(job_id);
+        for f in files {
+            self.fetch(f).await?;
+            let dst = safe_join(&root, &f.path)?;
+            if let Some(dir) = dst.parent() {
+                tokio::fs::create_dir_all(dir).await.map_err(|e| WorkerError::Io(e.to_string()))?;
+            }
+            if tokio::fs::metadata(&dst).await.is_err() {
+                tokio::fs::copy(self.opts.cache_dir.join("blobs").join(&f.sha256), &dst)
+                    .await
+                    .map_err(|e| WorkerError::Io(e.to_string()))?;
+            }
+        }
+        Ok(root)
+    }
+
+    async fn work(&mut self, lease: Lease) -> Result<(), WorkerError> {
+        let unit = lease.unit.ok_or_else(|| WorkerError::Refused("lease without a unit".into()))?;
+        let spec = lease.job.ok_or_else(|| WorkerError::Refused("lease without a job".into()))?;
+        if self.current.as_ref().map(|j| j.id != unit.job_id).unwrap_or(true) {
+            let root = self.materialize(&unit.job_id, &lease.files).await?;
+            let scene_file = safe_join(&root, &spec.scene_path)?;
+            let opts = loader::LoadOptions {
+                params: spec.defines.iter().map(|d| (d.key.clone(), d.value.clone())).collect(),
+                integrator: (!spec.integrator.is_empty()).then(|| spec.integrator.clone()),
+                spp: Some(spec.resolved_spp),
+                seed: Some(spec.resolved_seed),
+            };
+            let (tx, rx) = tokio::sync::oneshot::channel();
+            self.pool.spawn(move || {
+                let _ = tx.send(loader::load_file(&scene_file, &opts).map(|s| {
+                    let s = Arc::new(s);
+                    let i: Arc<dyn integrator::Integrator> = Arc::from(integrator::create(&s));
+                    (s, i)
+                }));
+            });
+            let (scene, integ) = rx
+                .await
+                .map_err(|_| WorkerError::Io("loader vanished".into()))?
+                .map_err(|e| WorkerError::Refused(e.to_string()))?;
+            let crop = scene.film.crop;
+            if crop.w != spec.width || crop.h != spec.height || scene.film.filter.margin() != spec.filter_margin {
+                return Err(WorkerError::Refused(format!(
+                    "the scene loads as {}x{} (margin {}), the job says {}x{} (margin {})",
+                    crop.w,
+                    crop.h,
+                    scene.film.filter.margin(),
+                    spec.width,
+                    spec.height,
+                    spec.filter_margin
+                )));
+            }
+            self.current = Some(LoadedJob { id: unit.job_id.clone(), scene, integ });
+        }
+        let job = self.current.as_ref().unwrap();
+        let (scene, integ) = (job.scene.clone(), job.integ.clone());
+        let tile: Rect = unit.tile.ok_or_else(|| WorkerError::Refused("unit without a tile".into()))?.into();
+        let crop = scene.film.crop;
+        if tile.x0 + tile.w > crop.w || tile.y0 + tile.h > crop.h || unit.sample_end <= unit.sample_start {
+            return Err(WorkerError::Refused(format!(
+                "unit {tile:?} x {}..{} does not fit the image",
+                unit.sample_start, unit.sample_end
+            )));
+        }
+        let samples = unit.sample_start..unit.sample_end;
+        let seed = scene.seed;
+        let (tx, rx) = tokio::sync::oneshot::channel();
+        self.pool.spawn(move || {
+            let t = Instant::now();
+            let (block, stats) = render::render_rect(&scene, integ.as_ref(), tile, samples, seed, &|_| {});
+            let _ = tx.send((block, stats, t.elapsed().as_secs_f64()));
+        });
+        let (block, stats, secs) = rx.await.map_err(|_| WorkerError::Io("render task vanished".into()))?;
+        let payload = encode_block(&block);
+        let header = PartialHeader {
+            worker_id: self.id.clone(),
+            lease_id: lease.lease_id,
+            job_id: unit.job_id.clone(),
+            unit_index: unit.unit_index,
+            block: Some(block.rect.into()),
+            samples: stats.samples,
+            nonfinite: stats.nonfinite,
+            rays: stats.rays + stats.shadow_rays,
+            render_seconds: secs,
+            payload_bytes: payload.len() as u64,
+        };
+        let mut msgs = vec![CompleteRequest { part: Some(complete_request::Part::Header(header)) }];
+        for c in payload.chunks(CHUNK_BYTES) {
+            msgs.push(CompleteRequest { part: Some(complete_request::Part::Data(c.to_vec())) });
+        }
+        let resp = self
+            .client
+            .complete(futures::stream::iter(msgs))
+            .await
+            .map_err(|s| WorkerError::Refused(s.message().to_string()))?
+            .into_inner();
+        if !resp.accepted {
+            // Not an error of ours to retry: the coordinator already decided about the unit.
+            tracing::warn!(lease = lease.lease_id, reason = %resp.reason, "result not accepted");
+        } else {
+            tracing::debug!(lease = lease.lease_id, unit = unit.unit_index, secs, "unit done");
+        }
+        Ok(())
+    }
+}
+
+fn spawn_heartbeat(mut client: FarmClient<Channel>, id: String, active: Arc<Mutex<Vec<u64>>>, every: f64) {
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(Duration::from_secs_f64(every));
+        loop {
+            tick.tick().await;
+            let lease_ids = active.lock().unwrap().clone();
+            if client.heartbeat(HeartbeatRequest { worker_id: id.clone(), lease_ids }).await.is_err() {
+                tracing::debug!(worker = %id, "heartbeat failed");
+            }
+        }
+    });
+}

@@ -1,0 +1,52 @@
+//! `kestrel-worker --coordinator http://HOST:PORT [--threads N] [--name NAME]`
+
+use anyhow::Result;
+use clap::Parser;
+use kestrel_worker::{Worker, WorkerOptions};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "kestrel-worker", version, about = "Render work units for a kestrel coordinator")]
+struct Args {
+    /// The coordinator's URL.
+    #[arg(long, default_value = "http://127.0.0.1:7878")]
+    coordinator: String,
+    /// Render threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// A name shown in `kestrel-coord status` (default: the host name and process id).
+    #[arg(long)]
+    name: Option<String>,
+    /// Where fetched scene files are cached.
+    #[arg(long)]
+    cache_dir: Option<PathBuf>,
+}
+
+#[tokio::main]
+async fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("KESTREL_LOG").unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Args::parse()).await {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+async fn run(args: Args) -> Result<()> {
+    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let name = args.name.unwrap_or_else(|| {
+        format!("{}-{}", std::env::var("HOSTNAME").unwrap_or_else(|_| "worker".into()), std::process::id())
+    });
+    let cache_dir =
+        args.cache_dir.unwrap_or_else(|| std::env::temp_dir().join(format!("kestrel-worker-{}", std::process::id())));
+    let worker =
+        Worker::register(WorkerOptions { coordinator: args.coordinator, threads, name, cache_dir, max_units: None })
+            .await?;
+    worker.run().await?;
+    Ok(())
+}
