@@ -2,12 +2,12 @@
 //! submitting it, following it, fetching the image. Used by `kestrel-coord` and tests.
 
 use futures::StreamExt;
-use kestrel_proto::v1::farm_client::FarmClient;
+use kestrel_proto::auth::Token;
 use kestrel_proto::v1::*;
+use kestrel_proto::FarmClient;
 use kestrel_proto::{sha256_hex, CHUNK_BYTES};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-use tonic::transport::Channel;
 
 #[derive(Debug, Clone, Default)]
 pub struct SubmitOptions {
@@ -97,12 +97,12 @@ pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
     Ok(Prepared { spec, files })
 }
 
-pub async fn connect(url: &str) -> Result<FarmClient<Channel>, ClientError> {
-    kestrel_worker::connect(url).await.map_err(|e| ClientError::Rpc(e.to_string()))
+pub async fn connect(url: &str, token: &Token) -> Result<FarmClient, ClientError> {
+    kestrel_worker::connect(url, token).await.map_err(|e| ClientError::Rpc(e.to_string()))
 }
 
 /// Send the job header, then every file in chunks. Returns the job id and unit count.
-pub async fn submit(client: &mut FarmClient<Channel>, p: Prepared) -> Result<(String, u32), ClientError> {
+pub async fn submit(client: &mut FarmClient, p: Prepared) -> Result<(String, u32), ClientError> {
     let header = SubmitHeader { job: Some(p.spec), files: p.files.iter().map(|(f, _)| f.clone()).collect() };
     let mut msgs = vec![SubmitRequest { part: Some(submit_request::Part::Header(header)) }];
     for (f, bytes) in p.files {
@@ -116,14 +116,14 @@ pub async fn submit(client: &mut FarmClient<Channel>, p: Prepared) -> Result<(St
     Ok((r.job_id, r.units))
 }
 
-pub async fn job_status(client: &mut FarmClient<Channel>, job: &str) -> Result<JobStatus, ClientError> {
+pub async fn job_status(client: &mut FarmClient, job: &str) -> Result<JobStatus, ClientError> {
     let r = client.status(StatusRequest { job_id: job.to_string() }).await.map_err(rpc)?.into_inner();
     r.jobs.into_iter().next().ok_or_else(|| ClientError::Job(job.into(), "is unknown".into()))
 }
 
 /// Poll until the job ends; `progress` sees every status on the way.
 pub async fn wait(
-    client: &mut FarmClient<Channel>,
+    client: &mut FarmClient,
     job: &str,
     mut progress: impl FnMut(&JobStatus),
 ) -> Result<JobStatus, ClientError> {
@@ -139,7 +139,7 @@ pub async fn wait(
     }
 }
 
-pub async fn fetch_result(client: &mut FarmClient<Channel>, job: &str) -> Result<Vec<u8>, ClientError> {
+pub async fn fetch_result(client: &mut FarmClient, job: &str) -> Result<Vec<u8>, ClientError> {
     let mut stream = client.result(ResultRequest { job_id: job.to_string() }).await.map_err(rpc)?.into_inner();
     let mut out = Vec::new();
     while let Some(c) = stream.next().await {

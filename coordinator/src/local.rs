@@ -20,12 +20,13 @@ impl Drop for LocalFarm {
     }
 }
 
-/// Start it; returns the coordinator's URL.
-pub async fn start(workers: usize) -> anyhow::Result<(String, LocalFarm)> {
+/// Start it; returns the coordinator's URL and the token it expects.
+pub async fn start(workers: usize) -> anyhow::Result<(String, kestrel_proto::auth::Token, LocalFarm)> {
+    let token = kestrel_proto::auth::Token::random();
     let dir = tempfile::Builder::new().prefix("kestrel-local-").tempdir()?;
     let store = Store::open(&dir.path().join("coordinator")).await?;
     let service = FarmService::new(FarmConfig::default(), store, Limits::default());
-    let (addr, server) = serve("127.0.0.1:0".parse().unwrap(), service).await?;
+    let (addr, server) = serve("127.0.0.1:0".parse().unwrap(), service, token.clone()).await?;
     let url = format!("http://{addr}");
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     let threads = (cores / workers).max(1);
@@ -38,6 +39,7 @@ pub async fn start(workers: usize) -> anyhow::Result<(String, LocalFarm)> {
             threads,
             name: format!("local-{i}"),
             cache_dir: dir.path().join(format!("worker-{i}")),
+            token: token.clone(),
             max_units: None,
         };
         let w = Worker::register(opts).await?;
@@ -47,5 +49,5 @@ pub async fn start(workers: usize) -> anyhow::Result<(String, LocalFarm)> {
             }
         }));
     }
-    Ok((url, LocalFarm { _dir: dir, tasks }))
+    Ok((url, token, LocalFarm { _dir: dir, tasks }))
 }

@@ -14,6 +14,10 @@ use std::path::PathBuf;
 #[derive(Parser, Debug)]
 #[command(name = "kestrel-coord", version, about = "The kestrel render farm coordinator and its client")]
 struct Cli {
+    /// File holding the farm's token (default: the KESTREL_TOKEN variable; `serve`
+    /// without either creates DATA_DIR/token).
+    #[arg(long, global = true)]
+    token_file: Option<PathBuf>,
     #[command(subcommand)]
     cmd: Cmd,
 }
@@ -113,13 +117,53 @@ async fn main() -> std::process::ExitCode {
     }
 }
 
+/// The token a client command sends.
+fn client_token(file: Option<&std::path::Path>) -> Result<kestrel_proto::auth::Token> {
+    kestrel_proto::auth::Token::from_env_or_file(file).map_err(anyhow::Error::msg)?.ok_or_else(|| {
+        anyhow::anyhow!("no token: set KESTREL_TOKEN or pass --token-file (the coordinator's data dir has it)")
+    })
+}
+
+/// The coordinator's token: given, or created once in the data dir (readable by its owner only).
+async fn server_token(
+    file: Option<&std::path::Path>,
+    data_dir: &std::path::Path,
+) -> Result<kestrel_proto::auth::Token> {
+    if let Some(t) = kestrel_proto::auth::Token::from_env_or_file(file).map_err(anyhow::Error::msg)? {
+        return Ok(t);
+    }
+    let path = data_dir.join("token");
+    if let Ok(s) = tokio::fs::read_to_string(&path).await {
+        return kestrel_proto::auth::Token::new(&s).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()));
+    }
+    let t = kestrel_proto::auth::Token::random();
+    let tmp = data_dir.join(".token.tmp");
+    tokio::fs::write(&tmp, t.as_str()).await?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tokio::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o600)).await?;
+    }
+    tokio::fs::rename(&tmp, &path).await?;
+    tracing::info!(path = %path.display(), "created the farm's token: give it to workers and clients (KESTREL_TOKEN or --token-file)");
+    Ok(t)
+}
+
 async fn run(cli: Cli) -> Result<()> {
+    let token_file = cli.token_file.clone();
     match cli.cmd {
         Cmd::Serve { listen, data_dir, lease_seconds, max_attempts, max_bundle_bytes, max_samples } => {
             let store = Store::open(&data_dir).await.with_context(|| format!("data dir {}", data_dir.display()))?;
-            let config = FarmConfig { lease_seconds, max_attempts, max_samples, ..Default::default() };
+            if !(lease_seconds > 0.0) {
+                bail!("--lease-seconds must be positive");
+            }
+            // Several heartbeats per lease, so one late heartbeat never costs a unit.
+            let heartbeat_seconds = (lease_seconds / 4.0).min(2.0);
+            let config =
+                FarmConfig { lease_seconds, heartbeat_seconds, max_attempts, max_samples, ..Default::default() };
             let service = FarmService::new(config, store, Limits { max_bundle_bytes });
-            let (addr, task) = serve(listen, service).await.with_context(|| format!("listening on {listen}"))?;
+            let token = server_token(token_file.as_deref(), &data_dir).await?;
+            let (addr, task) = serve(listen, service, token).await.with_context(|| format!("listening on {listen}"))?;
             // The first line on stdout is the address, for scripts and tests.
             println!("listening on {addr}");
             tracing::info!(%addr, data_dir = %data_dir.display(), "coordinator serving");
@@ -129,9 +173,9 @@ async fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Cmd::Submit(a) => submit(a).await,
+        Cmd::Submit(a) => submit(a, token_file).await,
         Cmd::Status { job, coordinator } => {
-            let mut c = client::connect(&coordinator).await?;
+            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?).await?;
             let r = c
                 .status(kestrel_proto::v1::StatusRequest { job_id: job.unwrap_or_default() })
                 .await
@@ -170,14 +214,14 @@ async fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Result { job, output, coordinator } => {
-            let mut c = client::connect(&coordinator).await?;
+            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?).await?;
             let bytes = client::fetch_result(&mut c, &job).await?;
             client::write_output(&bytes, &output)?;
             println!("{job} -> {}", output.display());
             Ok(())
         }
         Cmd::Cancel { job, coordinator } => {
-            let mut c = client::connect(&coordinator).await?;
+            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?).await?;
             let r = c
                 .cancel(kestrel_proto::v1::CancelRequest { job_id: job.clone() })
                 .await
@@ -189,7 +233,7 @@ async fn run(cli: Cli) -> Result<()> {
     }
 }
 
-async fn submit(a: SubmitArgs) -> Result<()> {
+async fn submit(a: SubmitArgs, token_file: Option<PathBuf>) -> Result<()> {
     let mut defines = Vec::new();
     for d in &a.defines {
         let Some((k, v)) = d.split_once('=') else { bail!("-D {d}: expected key=value") };
@@ -214,15 +258,15 @@ async fn submit(a: SubmitArgs) -> Result<()> {
     }
     let prepared = tokio::task::spawn_blocking(move || client::prepare(&opts)).await??;
     let mut _local = None;
-    let url = match a.local {
+    let (url, token) = match a.local {
         Some(n) => {
-            let (url, guard) = kestrel_coordinator::local::start(n.max(1)).await?;
+            let (url, token, guard) = kestrel_coordinator::local::start(n.max(1)).await?;
             _local = Some(guard);
-            url
+            (url, token)
         }
-        None => a.coordinator.clone(),
+        None => (a.coordinator.clone(), client_token(token_file.as_deref())?),
     };
-    let mut c = client::connect(&url).await?;
+    let mut c = client::connect(&url, &token).await?;
     let (job, units) = client::submit(&mut c, prepared).await?;
     eprintln!("submitted {job}: {units} units");
     if !(a.wait || a.output.is_some() || a.local.is_some()) {

@@ -207,9 +207,16 @@ impl Farm for FarmService {
             return Err(Status::invalid_argument("a result starts with its header"));
         };
         // Refuse before reading a payload that cannot be accepted.
-        let rect = match self.state.lock().unwrap().check_header(&h) {
+        let checked = self.state.lock().unwrap().check_header(&h);
+        let rect = match checked {
             Ok(r) => r,
-            Err(e) => return Ok(Response::new(CompleteResponse { accepted: false, reason: e.to_string() })),
+            Err(e) => {
+                if let Reject::Invalid(why) = &e {
+                    self.state.lock().unwrap().fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}"));
+                }
+                tracing::warn!(lease = h.lease_id, worker = %h.worker_id, error = %e, "partial rejected");
+                return Ok(Response::new(CompleteResponse { accepted: false, reason: e.to_string() }));
+            }
         };
         let mut payload = Vec::with_capacity(h.payload_bytes as usize);
         while let Some(msg) = stream.next().await.transpose()? {
@@ -224,10 +231,15 @@ impl Farm for FarmService {
         let state = self.state.clone();
         let (tx, rx) = tokio::sync::oneshot::channel();
         rayon::spawn(move || {
+            let mut st = state.lock().unwrap();
             let out = match decode_block(rect, &payload) {
-                Err(e) => Err(Reject::Invalid(e.to_string())),
-                Ok(block) => state.lock().unwrap().complete(&h, &block, Instant::now()),
+                Err(e) => {
+                    st.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {e}"));
+                    Err(Reject::Invalid(e.to_string()))
+                }
+                Ok(block) => st.complete(&h, &block, Instant::now()),
             };
+            drop(st);
             let _ = tx.send(out);
         });
         match rx.await.map_err(|_| Status::internal("merge task vanished"))? {
@@ -261,12 +273,14 @@ impl Farm for FarmService {
 pub async fn serve(
     listen: std::net::SocketAddr,
     service: FarmService,
+    token: kestrel_proto::auth::Token,
 ) -> std::io::Result<(std::net::SocketAddr, tokio::task::JoinHandle<Result<(), tonic::transport::Error>>)> {
     let listener = tokio::net::TcpListener::bind(listen).await?;
     let addr = listener.local_addr()?;
     service.spawn_expiry();
     let server =
         v1::farm_server::FarmServer::new(service).max_decoding_message_size(8 << 20).max_encoding_message_size(8 << 20);
+    let server = tonic::service::interceptor::InterceptedService::new(server, kestrel_proto::auth::CheckToken(token));
     let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
     let task = tokio::spawn(tonic::transport::Server::builder().add_service(server).serve_with_incoming(incoming));
     Ok((addr, task))

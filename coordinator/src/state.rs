@@ -313,11 +313,20 @@ impl FarmState {
         Ok(expect)
     }
 
-    /// Commit a unit's partial: validate, merge exactly, mark done.
+    /// Commit a unit's partial: validate, merge exactly, mark done. A stale result is
+    /// dropped; an invalid one sends its unit back to be rendered again (a failed attempt).
     pub fn complete(&mut self, h: &v1::PartialHeader, block: &Block, now: Instant) -> Result<Committed, Reject> {
-        self.check_header(h)?;
+        let checked = self.check_header(h).and_then(|_| {
+            let &(ji, ui) = self.leases.get(&h.lease_id).unwrap();
+            validate_sums(block, &self.jobs[ji], ui)
+        });
+        if let Err(e) = checked {
+            if let Reject::Invalid(why) = &e {
+                self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}"));
+            }
+            return Err(e);
+        }
         let &(ji, ui) = self.leases.get(&h.lease_id).unwrap();
-        validate_sums(block, &self.jobs[ji], ui)?;
         self.leases.remove(&h.lease_id);
         let job = &mut self.jobs[ji];
         job.accum.merge(block);
@@ -623,7 +632,7 @@ mod tests {
     #[test]
     fn bad_partials_are_rejected() {
         let now = Instant::now();
-        let mut s = FarmState::new(FarmConfig::default());
+        let mut s = FarmState::new(FarmConfig { max_attempts: 10, quarantine_after: 10, ..Default::default() });
         s.submit(spec(8, 8, 2, 4, 2), files(), now).unwrap();
         let a = s.register("a", 1, now);
         let l = s.lease(&a, now).unwrap().unwrap();
@@ -631,13 +640,21 @@ mod tests {
         let mut wrong = h.clone();
         wrong.samples += 1;
         assert!(matches!(s.complete(&wrong, &b, now), Err(Reject::Invalid(m)) if m.contains("samples")));
+        let l = s.lease(&a, now).unwrap().unwrap();
+        let (h, b) = header(&s, &a, &l);
         let mut wrong = h.clone();
         wrong.block = Some(Rect { x0: 0, y0: 0, w: 1, h: 1 }.into());
         assert!(matches!(s.complete(&wrong, &b, now), Err(Reject::Invalid(m)) if m.contains("block")));
+        // Each rejection re-queues the unit under a new lease, and counts as an attempt.
+        let l = s.lease(&a, now).unwrap().unwrap();
+        let (h, b) = header(&s, &a, &l);
         let mut bad = b.clone();
         bad.data[0][3] = -1;
         assert!(matches!(s.complete(&h, &bad, now), Err(Reject::Invalid(m)) if m.contains("impossible")));
-        assert!(s.complete(&h, &b, now).is_ok(), "the lease survives rejected attempts");
+        assert_eq!(s.complete(&h, &b, now), Err(Reject::StaleLease(h.lease_id)), "the rejected lease is gone");
+        let l = s.lease(&a, now).unwrap().unwrap();
+        let (h, b) = header(&s, &a, &l);
+        assert!(s.complete(&h, &b, now).is_ok());
     }
 
     #[test]

@@ -36,7 +36,8 @@ impl Store {
         if self.has_blob(hash).await {
             return Ok(());
         }
-        let tmp = self.root.join("blobs").join(format!(".{hash}.{}.tmp", std::process::id()));
+        // Concurrent submissions may carry the same file: each writes its own temporary.
+        let tmp = kestrel_core::imageio::temp_sibling(&self.blob_path(hash));
         tokio::fs::write(&tmp, bytes).await.map_err(|e| e.to_string())?;
         tokio::fs::rename(&tmp, self.blob_path(hash)).await.map_err(|e| e.to_string())
     }

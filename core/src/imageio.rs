@@ -95,10 +95,17 @@ pub fn read_exr(path: &Path) -> Result<RgbImage> {
     read_exr_bytes(&bytes, path)
 }
 
+/// A name beside `path` that no other write, in this process or another, uses at once.
+pub fn temp_sibling(path: &Path) -> std::path::PathBuf {
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    path.with_file_name(format!(".{name}.{}.{n}.tmp", std::process::id()))
+}
+
 /// Write to a temporary file beside `path`, then rename, so readers never see half a file.
 fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> std::result::Result<(), String>) -> Result<()> {
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let tmp = temp_sibling(path);
     write(&tmp).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         Error::file(path, e)

@@ -116,3 +116,111 @@ mod tests {
         assert!(err.contains("expected 640"), "{err}");
     }
 }
+
+/// Authentication: every RPC carries `authorization: Bearer TOKEN`.
+pub mod auth {
+    use std::sync::Arc;
+    use subtle::ConstantTimeEq;
+    use tonic::metadata::MetadataValue;
+    use tonic::{Request, Status};
+
+    /// A shared secret, as clients and workers send it.
+    #[derive(Clone)]
+    pub struct Token(Arc<str>);
+
+    impl Token {
+        pub fn new(s: &str) -> Result<Self, String> {
+            let s = s.trim();
+            if s.len() < 16 {
+                return Err("a token must be at least 16 characters".into());
+            }
+            if !s.bytes().all(|b| b.is_ascii_graphic()) {
+                return Err("a token must be printable ASCII without spaces".into());
+            }
+            Ok(Token(s.into()))
+        }
+        /// 32 random bytes, hex.
+        pub fn random() -> Self {
+            let mut b = [0u8; 32];
+            getrandom::fill(&mut b).expect("system randomness");
+            Token(hex::encode(b).into())
+        }
+        pub fn as_str(&self) -> &str {
+            &self.0
+        }
+        /// From `--token-file` if given, else the `KESTREL_TOKEN` variable.
+        pub fn from_env_or_file(file: Option<&std::path::Path>) -> Result<Option<Self>, String> {
+            if let Some(f) = file {
+                let s = std::fs::read_to_string(f).map_err(|e| format!("token file {}: {e}", f.display()))?;
+                return Token::new(&s).map(Some).map_err(|e| format!("token file {}: {e}", f.display()));
+            }
+            match std::env::var("KESTREL_TOKEN") {
+                Ok(s) => Token::new(&s).map(Some).map_err(|e| format!("KESTREL_TOKEN: {e}")),
+                Err(_) => Ok(None),
+            }
+        }
+    }
+
+    impl std::fmt::Debug for Token {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("Token(..)")
+        }
+    }
+
+    /// Client side: adds the token to every request.
+    impl tonic::service::Interceptor for Token {
+        fn call(&mut self, mut req: Request<()>) -> Result<Request<()>, Status> {
+            let v: MetadataValue<_> =
+                format!("Bearer {}", self.0).parse().map_err(|_| Status::internal("token is not valid metadata"))?;
+            req.metadata_mut().insert("authorization", v);
+            Ok(req)
+        }
+    }
+
+    /// Server side: refuses any request without the right token, comparing in constant
+    /// time so the comparison leaks nothing about the secret.
+    #[derive(Clone)]
+    pub struct CheckToken(pub Token);
+
+    impl tonic::service::Interceptor for CheckToken {
+        fn call(&mut self, req: Request<()>) -> Result<Request<()>, Status> {
+            let Some(v) = req.metadata().get("authorization") else {
+                return Err(Status::unauthenticated("missing token (set KESTREL_TOKEN or --token-file)"));
+            };
+            let presented = v.as_bytes().strip_prefix(b"Bearer ").unwrap_or(b"");
+            let expected = self.0 .0.as_bytes();
+            if presented.len() == expected.len() && bool::from(presented.ct_eq(expected)) {
+                Ok(req)
+            } else {
+                Err(Status::unauthenticated("wrong token"))
+            }
+        }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+        use tonic::service::Interceptor;
+
+        #[test]
+        fn tokens_are_checked() {
+            let t = Token::new("0123456789abcdef-secret").unwrap();
+            let mut check = CheckToken(t.clone());
+            let mut add = t.clone();
+            assert!(check.call(add.call(Request::new(())).unwrap()).is_ok());
+            assert_eq!(check.call(Request::new(())).unwrap_err().code(), tonic::Code::Unauthenticated);
+            let mut other = Token::new("0123456789abcdef-secreT").unwrap();
+            assert_eq!(
+                check.call(other.call(Request::new(())).unwrap()).unwrap_err().code(),
+                tonic::Code::Unauthenticated
+            );
+            assert!(Token::new("short").is_err());
+            assert_ne!(Token::random().as_str(), Token::random().as_str());
+        }
+    }
+}
+
+/// A client of the farm service that sends the token with every call.
+pub type FarmClient = v1::farm_client::FarmClient<
+    tonic::service::interceptor::InterceptedService<tonic::transport::Channel, auth::Token>,
+>;

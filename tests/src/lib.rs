@@ -18,8 +18,14 @@ pub fn bin_dir() -> PathBuf {
     dir
 }
 
+/// The token every test farm uses.
+pub const TOKEN: &str = "test-token-0123456789abcdef";
+
+/// A binary, with the test farm's token in its environment.
 pub fn bin(name: &str) -> Command {
-    Command::new(bin_dir().join(name))
+    let mut c = Command::new(bin_dir().join(name));
+    c.env("KESTREL_TOKEN", TOKEN);
+    c
 }
 
 pub fn workspace() -> PathBuf {
@@ -38,7 +44,12 @@ impl Drop for Proc {
 
 /// Start `kestrel-coord serve` on a port the OS picks; returns it and its URL.
 pub fn start_coordinator(data_dir: &Path, extra: &[&str]) -> (Proc, String) {
+    std::fs::create_dir_all(data_dir).unwrap();
+    let token_file = data_dir.join("token");
+    std::fs::write(&token_file, TOKEN).unwrap();
     let mut child = bin("kestrel-coord")
+        .arg("--token-file")
+        .arg(&token_file)
         .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
         .arg(data_dir)
         .args(extra)
@@ -66,6 +77,16 @@ pub fn start_worker(url: &str, cache: &Path, name: &str) -> Proc {
         .spawn()
         .expect("start kestrel-worker");
     Proc(child)
+}
+
+/// Run to completion; returns (success, stdout, stderr).
+pub fn run(cmd: &mut Command) -> (bool, String, String) {
+    let out = cmd.env("KESTREL_LOG", "warn").output().expect("run");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 /// Run to completion, panicking with its stderr on failure.

@@ -93,3 +93,38 @@ fn submit_refuses_a_broken_scene_with_its_location() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.xml:2:3") && err.contains("teapot"), "{err}");
 }
+
+#[test]
+fn wrong_or_missing_tokens_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_coord, url) = start_coordinator(&dir.path().join("coord"), &[]);
+    let (ok, _, err) = run(bin("kestrel-coord")
+        .args(["status", "--coordinator", &url])
+        .env("KESTREL_TOKEN", "not-the-right-token-at-all"));
+    assert!(!ok && err.contains("wrong token"), "{err}");
+    let (ok, _, err) = run(bin("kestrel-coord").args(["status", "--coordinator", &url]).env_remove("KESTREL_TOKEN"));
+    assert!(!ok && err.contains("no token"), "{err}");
+    let (ok, _, err) =
+        run(bin("kestrel-worker").args(["--coordinator", &url]).env("KESTREL_TOKEN", "another-wrong-token-xyz"));
+    assert!(!ok && err.contains("wrong token"), "{err}");
+    let (ok, out, _) = run(bin("kestrel-coord").args(["status", "--coordinator", &url]));
+    assert!(ok && out.contains("worker"), "{out}");
+}
+
+/// Files outside the scene's folder are never shipped: submit refuses, naming the file.
+#[test]
+fn bundle_paths_that_escape_the_scene_folder_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("scene")).unwrap();
+    std::fs::write(dir.path().join("outside.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let scene = dir.path().join("scene/s.xml");
+    std::fs::write(
+        &scene,
+        r#"<scene version="3.0.0"><sensor type="perspective"><film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/></film></sensor>
+        <shape type="obj"><string name="filename" value="../outside.obj"/></shape></scene>"#,
+    )
+    .unwrap();
+    let (ok, _, err) =
+        run(bin("kestrel-coord").arg("submit").arg(&scene).args(["--coordinator", "http://127.0.0.1:9"]));
+    assert!(!ok && err.contains("outside.obj") && err.contains("outside the scene's folder"), "{err}");
+}

@@ -6,8 +6,10 @@
 use futures::StreamExt;
 use kestrel_core::film::Rect;
 use kestrel_core::{integrator, loader, render, Scene};
-use kestrel_proto::v1::farm_client::FarmClient;
+use kestrel_proto::auth::Token;
+use kestrel_proto::v1::farm_client;
 use kestrel_proto::v1::*;
+use kestrel_proto::FarmClient;
 use kestrel_proto::{encode_block, CHUNK_BYTES, PROTOCOL_VERSION};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -21,6 +23,7 @@ pub struct WorkerOptions {
     pub threads: usize,
     pub name: String,
     pub cache_dir: PathBuf,
+    pub token: Token,
     /// Stop after this many units (tests); None: run until killed.
     pub max_units: Option<u64>,
 }
@@ -35,14 +38,16 @@ pub enum WorkerError {
     Io(String),
 }
 
-pub async fn connect(url: &str) -> Result<FarmClient<Channel>, WorkerError> {
+pub async fn connect(url: &str, token: &Token) -> Result<FarmClient, WorkerError> {
     let ch = Channel::from_shared(url.to_string())
         .map_err(|e| WorkerError::Connect(url.into(), e.to_string()))?
         .connect_timeout(Duration::from_secs(5))
         .connect()
         .await
         .map_err(|e| WorkerError::Connect(url.into(), e.to_string()))?;
-    Ok(FarmClient::new(ch).max_decoding_message_size(8 << 20).max_encoding_message_size(8 << 20))
+    Ok(farm_client::FarmClient::with_interceptor(ch, token.clone())
+        .max_decoding_message_size(8 << 20)
+        .max_encoding_message_size(8 << 20))
 }
 
 /// The scene of the job in hand, loaded once and reused for all its units.
@@ -60,7 +65,7 @@ fn safe_join(root: &Path, rel: &str) -> Result<PathBuf, WorkerError> {
 
 pub struct Worker {
     opts: WorkerOptions,
-    client: FarmClient<Channel>,
+    client: FarmClient,
     id: String,
     pool: Arc<rayon::ThreadPool>,
     current: Option<LoadedJob>,
@@ -70,7 +75,7 @@ pub struct Worker {
 
 impl Worker {
     pub async fn register(opts: WorkerOptions) -> Result<Self, WorkerError> {
-        let mut client = connect(&opts.coordinator).await?;
+        let mut client = connect(&opts.coordinator, &opts.token).await?;
         let r = client
             .register(RegisterRequest {
                 protocol_version: PROTOCOL_VERSION,
@@ -155,7 +160,7 @@ impl Worker {
         if data.0 != f.sha256 {
             return Err(WorkerError::Refused(format!("{}: content hashes to {}, not {}", f.path, data.0, f.sha256)));
         }
-        let tmp = blob.with_extension("tmp");
+        let tmp = kestrel_core::imageio::temp_sibling(&blob);
         tokio::fs::write(&tmp, &data.1).await.map_err(|e| WorkerError::Io(e.to_string()))?;
         tokio::fs::rename(&tmp, &blob).await.map_err(|e| WorkerError::Io(e.to_string()))?;
         self.have.insert(f.sha256.clone());
@@ -270,7 +275,7 @@ impl Worker {
     }
 }
 
-fn spawn_heartbeat(mut client: FarmClient<Channel>, id: String, active: Arc<Mutex<Vec<u64>>>, every: f64) {
+fn spawn_heartbeat(mut client: FarmClient, id: String, active: Arc<Mutex<Vec<u64>>>, every: f64) {
     tokio::spawn(async move {
         let mut tick = tokio::time::interval(Duration::from_secs_f64(every));
         loop {

@@ -20,6 +20,9 @@ struct Args {
     /// Where fetched scene files are cached.
     #[arg(long)]
     cache_dir: Option<PathBuf>,
+    /// File holding the farm's token (default: the KESTREL_TOKEN variable).
+    #[arg(long)]
+    token_file: Option<PathBuf>,
 }
 
 #[tokio::main]
@@ -44,9 +47,13 @@ async fn run(args: Args) -> Result<()> {
     });
     let cache_dir =
         args.cache_dir.unwrap_or_else(|| std::env::temp_dir().join(format!("kestrel-worker-{}", std::process::id())));
-    let worker =
-        Worker::register(WorkerOptions { coordinator: args.coordinator, threads, name, cache_dir, max_units: None })
-            .await?;
+    let token = kestrel_proto::auth::Token::from_env_or_file(args.token_file.as_deref())
+        .map_err(anyhow::Error::msg)?
+        .ok_or_else(|| {
+        anyhow::anyhow!("no token: set KESTREL_TOKEN or pass --token-file (the coordinator's data dir has it)")
+    })?;
+    let opts = WorkerOptions { coordinator: args.coordinator, threads, name, cache_dir, token, max_units: None };
+    let worker = Worker::register(opts).await?;
     worker.run().await?;
     Ok(())
 }

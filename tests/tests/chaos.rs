@@ -1,0 +1,76 @@
+//! Workers die (SIGKILL) at random moments while two jobs run; replacements join.
+//! Every job must still finish with the undisturbed image, bit for bit: a killed
+//! worker's units go back to the queue when its lease expires, and nothing it did is
+//! counted twice. The seed is printed; set KESTREL_CHAOS_SEED to replay a run.
+
+use kestrel_tests::*;
+use std::time::{Duration, Instant};
+
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 >> 33
+    }
+}
+
+#[test]
+fn jobs_survive_workers_killed_at_random() {
+    let seed: u64 = std::env::var("KESTREL_CHAOS_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64 % 1_000_000
+    });
+    println!("chaos seed {seed} (replay: KESTREL_CHAOS_SEED={seed})");
+    let mut rng = Lcg(seed);
+    let dir = tempfile::tempdir().unwrap();
+    let (_coord, url) = start_coordinator(&dir.path().join("coord"), &["--lease-seconds", "1", "--max-attempts", "50"]);
+    let mut next_worker = 0;
+    let spawn = |n: &mut usize| {
+        *n += 1;
+        start_worker(&url, &dir.path().join(format!("w{n}")), &format!("w{n}"))
+    };
+    let mut workers: Vec<Proc> = (0..3).map(|_| spawn(&mut next_worker)).collect();
+    let ws = workspace();
+    let scene = ws.join("data/scenes/cornell/cornell.xml");
+    let jobs: Vec<Vec<&str>> =
+        vec![vec!["-s", "48", "-D", "res=120", "--seed", "3"], vec!["-s", "32", "-D", "res=100", "--seed", "4"]];
+    let mut submits = Vec::new();
+    for (i, args) in jobs.iter().enumerate() {
+        let out = dir.path().join(format!("chaos{i}.exr"));
+        let child = bin("kestrel-coord")
+            .arg("submit")
+            .arg(&scene)
+            .arg("-o")
+            .arg(&out)
+            .args(args)
+            .args(["--tile", "24", "--spp-per-unit", "4", "--coordinator", &url])
+            .env("KESTREL_LOG", "warn")
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        submits.push((Proc(child), out));
+    }
+    let t0 = Instant::now();
+    let mut kills = 0;
+    while submits.iter_mut().any(|(p, _)| p.0.try_wait().unwrap().is_none()) {
+        assert!(t0.elapsed() < Duration::from_secs(120), "jobs did not finish");
+        std::thread::sleep(Duration::from_millis(80 + rng.next() % 220));
+        if kills < 6 && !workers.is_empty() {
+            let victim = (rng.next() as usize) % workers.len();
+            let _ = workers[victim].0.kill();
+            workers.remove(victim);
+            kills += 1;
+            workers.push(spawn(&mut next_worker));
+        }
+    }
+    println!("{kills} workers killed in {:.1} s", t0.elapsed().as_secs_f64());
+    assert!(kills >= 2, "the jobs ended before the chaos began: make them longer");
+    for (i, (mut p, out)) in submits.into_iter().enumerate() {
+        let status = p.0.wait().unwrap();
+        let mut err = String::new();
+        std::io::Read::read_to_string(p.0.stderr.as_mut().unwrap(), &mut err).unwrap();
+        assert!(status.success(), "job {i} failed (seed {seed}): {err}");
+        let reference = dir.path().join(format!("single{i}.exr"));
+        run_ok(bin("kestrel").arg(&scene).arg("-o").arg(&reference).args(&jobs[i]));
+        same_pixels(&out, &reference).unwrap_or_else(|e| panic!("job {i} (seed {seed}): {e}"));
+    }
+}
