@@ -154,7 +154,7 @@ async fn run(cli: Cli) -> Result<()> {
     match cli.cmd {
         Cmd::Serve { listen, data_dir, lease_seconds, max_attempts, max_bundle_bytes, max_samples } => {
             let store = Store::open(&data_dir).await.with_context(|| format!("data dir {}", data_dir.display()))?;
-            if !(lease_seconds > 0.0) {
+            if lease_seconds.is_nan() || lease_seconds <= 0.0 {
                 bail!("--lease-seconds must be positive");
             }
             // Several heartbeats per lease, so one late heartbeat never costs a unit.
