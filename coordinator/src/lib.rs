@@ -4,6 +4,7 @@
 //! Everything but `service` (the thin gRPC layer) is plain Rust.
 
 pub mod client;
+pub mod db;
 pub mod local;
 pub mod plan;
 pub mod service;

@@ -3,7 +3,6 @@
 
 use crate::service::{serve, FarmService, Limits};
 use crate::state::FarmConfig;
-use crate::store::Store;
 use kestrel_worker::{Worker, WorkerOptions};
 
 /// Keeps the local farm's temporary folder and tasks alive; dropping it ends them.
@@ -24,8 +23,9 @@ impl Drop for LocalFarm {
 pub async fn start(workers: usize) -> anyhow::Result<(String, kestrel_proto::auth::Token, LocalFarm)> {
     let token = kestrel_proto::auth::Token::random();
     let dir = tempfile::Builder::new().prefix("kestrel-local-").tempdir()?;
-    let store = Store::open(&dir.path().join("coordinator")).await?;
-    let service = FarmService::new(FarmConfig::default(), store, Limits::default());
+    let service = FarmService::open(FarmConfig::default(), &dir.path().join("coordinator"), Limits::default())
+        .await
+        .map_err(anyhow::Error::msg)?;
     let (addr, server) = serve("127.0.0.1:0".parse().unwrap(), service, token.clone()).await?;
     let url = format!("http://{addr}");
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);

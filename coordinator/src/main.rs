@@ -6,7 +6,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use kestrel_coordinator::client::{self, SubmitOptions};
 use kestrel_coordinator::service::{serve, FarmService, Limits};
 use kestrel_coordinator::state::FarmConfig;
-use kestrel_coordinator::store::Store;
 use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -153,7 +152,6 @@ async fn run(cli: Cli) -> Result<()> {
     let token_file = cli.token_file.clone();
     match cli.cmd {
         Cmd::Serve { listen, data_dir, lease_seconds, max_attempts, max_bundle_bytes, max_samples } => {
-            let store = Store::open(&data_dir).await.with_context(|| format!("data dir {}", data_dir.display()))?;
             if lease_seconds.is_nan() || lease_seconds <= 0.0 {
                 bail!("--lease-seconds must be positive");
             }
@@ -161,7 +159,8 @@ async fn run(cli: Cli) -> Result<()> {
             let heartbeat_seconds = (lease_seconds / 4.0).min(2.0);
             let config =
                 FarmConfig { lease_seconds, heartbeat_seconds, max_attempts, max_samples, ..Default::default() };
-            let service = FarmService::new(config, store, Limits { max_bundle_bytes });
+            let service =
+                FarmService::open(config, &data_dir, Limits { max_bundle_bytes }).await.map_err(anyhow::Error::msg)?;
             let token = server_token(token_file.as_deref(), &data_dir).await?;
             let (addr, task) = serve(listen, service, token).await.with_context(|| format!("listening on {listen}"))?;
             // The first line on stdout is the address, for scripts and tests.

@@ -32,6 +32,7 @@ pub struct FarmService {
     pub state: Arc<Mutex<FarmState>>,
     pub store: Store,
     pub limits: Limits,
+    pub db: crate::db::Db,
 }
 
 fn reject(r: Reject) -> Status {
@@ -42,9 +43,46 @@ fn reject(r: Reject) -> Status {
     }
 }
 
+async fn blocking<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> Result<T, Status> {
+    tokio::task::spawn_blocking(f).await.map_err(|e| Status::internal(format!("background task: {e}")))
+}
+
 impl FarmService {
-    pub fn new(config: FarmConfig, store: Store, limits: Limits) -> Self {
-        FarmService { state: Arc::new(Mutex::new(FarmState::new(config))), store, limits }
+    /// Open the durable state in `data_dir` and restore every job it holds.
+    pub async fn open(config: FarmConfig, data_dir: &std::path::Path, limits: Limits) -> Result<Self, String> {
+        let store = Store::open(data_dir).await.map_err(|e| format!("{}: {e}", data_dir.display()))?;
+        let dir = data_dir.to_path_buf();
+        let (db, state) = tokio::task::spawn_blocking(move || -> Result<_, String> {
+            let db = crate::db::Db::open(&dir)?;
+            let boot = db.next_boot()?;
+            let mut state = FarmState::with_boot(config, boot);
+            for j in db.load()? {
+                let (db2, id) = (db.clone(), j.id.clone());
+                state.restore_job(&j.id, j.seq, j.header, &j.state, &j.error, &j.committed, |u| {
+                    db2.read_partial(&id, u)
+                })?;
+            }
+            Ok((db, state))
+        })
+        .await
+        .map_err(|e| e.to_string())??;
+        let svc = FarmService { state: Arc::new(Mutex::new(state)), store, limits, db };
+        let finishing = svc.state.lock().unwrap().finishing_jobs();
+        for j in finishing {
+            svc.finish_job(j);
+        }
+        Ok(svc)
+    }
+
+    /// Record jobs that failed in the durable store.
+    async fn persist_failures(&self) {
+        let failed: Vec<(String, String)> = std::mem::take(&mut self.state.lock().unwrap().failed_jobs);
+        for (job, error) in failed {
+            let db = self.db.clone();
+            if let Ok(Err(e)) = blocking(move || db.set_state(&job, "failed", &error)).await {
+                tracing::error!(error = %e, "cannot record a failed job");
+            }
+        }
     }
 
     /// Re-queue expired leases once a second, until the process ends.
@@ -68,9 +106,20 @@ impl FarmService {
         let Some(block) = block else { return };
         let path = self.store.result_path(&job_id);
         let state = self.state.clone();
+        let db = self.db.clone();
         rayon::spawn(move || {
             let img = block.develop();
             let res = kestrel_core::imageio::write_exr(&path, &img).map_err(|e| e.to_string());
+            // The image is durable before the job is recorded as done, then partials go.
+            let recorded = match &res {
+                Ok(()) => db.set_state(&job_id, "done", ""),
+                Err(e) => db.set_state(&job_id, "failed", e),
+            };
+            if let Err(e) = &recorded {
+                tracing::error!(job = %job_id, error = %e, "cannot record the finished job");
+            } else if res.is_ok() {
+                db.drop_partials(&job_id);
+            }
             state.lock().unwrap().mark_done(&job_id, res);
         });
     }
@@ -124,7 +173,15 @@ impl Farm for FarmService {
             }
             self.store.put_blob(hash, &data).await.map_err(Status::invalid_argument)?;
         }
+        let stored = SubmitHeader { job: Some(job.clone()), files: header.files.clone() };
         let (job_id, units) = self.state.lock().unwrap().submit(job, header.files, Instant::now()).map_err(reject)?;
+        // Accepted means durable: the job is in the database before the client hears of it.
+        let seq = self.state.lock().unwrap().job(&job_id).map(|j| j.seq).unwrap_or(0);
+        let (db, id) = (self.db.clone(), job_id.clone());
+        if let Err(e) = blocking(move || db.insert_job(&id, seq, &stored)).await? {
+            self.state.lock().unwrap().forget_job(&job_id);
+            return Err(Status::internal(format!("cannot record the job: {e}")));
+        }
         Ok(Response::new(SubmitResponse { job_id, units }))
     }
 
@@ -156,11 +213,18 @@ impl Farm for FarmService {
 
     async fn cancel(&self, req: Request<CancelRequest>) -> Result<Response<CancelResponse>, Status> {
         let id = req.into_inner().job_id;
-        let mut st = self.state.lock().unwrap();
-        if st.job(&id).is_none() {
-            return Err(Status::not_found(format!("no job {id}")));
+        let cancelled = {
+            let mut st = self.state.lock().unwrap();
+            if st.job(&id).is_none() {
+                return Err(Status::not_found(format!("no job {id}")));
+            }
+            st.cancel(&id)
+        };
+        if cancelled {
+            let db = self.db.clone();
+            blocking(move || db.set_state(&id, "cancelled", "")).await?.map_err(Status::internal)?;
         }
-        Ok(Response::new(CancelResponse { cancelled: st.cancel(&id) }))
+        Ok(Response::new(CancelResponse { cancelled }))
     }
 
     async fn register(&self, req: Request<RegisterRequest>) -> Result<Response<RegisterResponse>, Status> {
@@ -213,6 +277,7 @@ impl Farm for FarmService {
             Err(e) => {
                 if let Reject::Invalid(why) = &e {
                     self.state.lock().unwrap().fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}"));
+                    self.persist_failures().await;
                 }
                 tracing::warn!(lease = h.lease_id, worker = %h.worker_id, error = %e, "partial rejected");
                 return Ok(Response::new(CompleteResponse { accepted: false, reason: e.to_string() }));
@@ -228,21 +293,26 @@ impl Farm for FarmService {
             }
             payload.extend_from_slice(&d);
         }
-        let state = self.state.clone();
-        let (tx, rx) = tokio::sync::oneshot::channel();
-        rayon::spawn(move || {
-            let mut st = state.lock().unwrap();
-            let out = match decode_block(rect, &payload) {
+        let (state, db) = (self.state.clone(), self.db.clone());
+        // Decode, check, make durable, merge: blocking work, off the async threads.
+        let out = blocking(move || -> Result<Committed, Reject> {
+            let block = match decode_block(rect, &payload) {
+                Ok(b) => b,
                 Err(e) => {
-                    st.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {e}"));
-                    Err(Reject::Invalid(e.to_string()))
+                    state.lock().unwrap().fail(&h.worker_id, h.lease_id, &format!("invalid partial: {e}"));
+                    return Err(Reject::Invalid(e.to_string()));
                 }
-                Ok(block) => st.complete(&h, &block, Instant::now()),
             };
-            drop(st);
-            let _ = tx.send(out);
-        });
-        match rx.await.map_err(|_| Status::internal("merge task vanished"))? {
+            state.lock().unwrap().validate_partial(&h, &block)?;
+            // If the lease lapses meanwhile, the unit's next render is the same bits, so a
+            // partial recorded here is never wrong, only early.
+            db.commit_unit(&h.job_id, h.unit_index, &block)
+                .map_err(|e| Reject::BadJob(format!("cannot store the partial: {e}")))?;
+            state.lock().unwrap().complete(&h, &block, Instant::now())
+        })
+        .await?;
+        self.persist_failures().await;
+        match out {
             Ok(Committed::Unit) => Ok(Response::new(CompleteResponse { accepted: true, reason: String::new() })),
             Ok(Committed::JobComplete(job)) => {
                 self.finish_job(job);
@@ -258,6 +328,7 @@ impl Farm for FarmService {
     async fn fail(&self, req: Request<FailRequest>) -> Result<Response<FailResponse>, Status> {
         let r = req.into_inner();
         self.state.lock().unwrap().fail(&r.worker_id, r.lease_id, &r.error);
+        self.persist_failures().await;
         Ok(Response::new(FailResponse {}))
     }
 

@@ -125,6 +125,11 @@ pub struct FarmState {
     next_lease: u64,
     next_seq: u64,
     next_worker: u64,
+    /// This run's boot number: worker and lease ids carry it, so ids handed out before
+    /// a restart can never be mistaken for new ones.
+    boot: u64,
+    /// Jobs that failed since the last drain, for the durable store: (job, error).
+    pub failed_jobs: Vec<(String, String)>,
 }
 
 /// What a completed unit did to its job.
@@ -137,14 +142,103 @@ pub enum Committed {
 
 impl FarmState {
     pub fn new(config: FarmConfig) -> Self {
+        Self::with_boot(config, 0)
+    }
+
+    pub fn with_boot(config: FarmConfig, boot: u64) -> Self {
         FarmState {
             config,
             jobs: Vec::new(),
             workers: HashMap::new(),
             leases: HashMap::new(),
-            next_lease: 1,
+            next_lease: (boot << 32) | 1,
             next_seq: 1,
             next_worker: 1,
+            boot,
+            failed_jobs: Vec::new(),
+        }
+    }
+
+    /// Bring back a job from the durable store: its committed units are done and their
+    /// partials merged (by `partial`), the rest will be leased again.
+    #[allow(clippy::too_many_arguments)]
+    pub fn restore_job(
+        &mut self,
+        id: &str,
+        seq: u64,
+        header: v1::SubmitHeader,
+        state: &str,
+        error: &str,
+        committed: &[u32],
+        partial: impl Fn(u32) -> Result<Block, String>,
+    ) -> Result<(), String> {
+        let spec = header.job.ok_or("stored job without a spec")?;
+        let units = plan(spec.width, spec.height, spec.resolved_spp as u64, spec.tile_size, spec.spp_per_unit as u64);
+        let n = units.len();
+        let mut job = Job {
+            id: id.to_string(),
+            seq,
+            accum: Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height }),
+            spec,
+            files: header.files,
+            units,
+            unit_state: vec![UnitState::Pending; n],
+            attempts: vec![0; n],
+            state: JobState::Queued,
+            error: error.to_string(),
+            submitted: Instant::now(),
+            finished: None,
+            units_done: 0,
+            samples_done: 0,
+        };
+        job.state = match state {
+            "done" => JobState::Done,
+            "failed" => JobState::Failed,
+            "cancelled" => JobState::Cancelled,
+            _ => JobState::Queued,
+        };
+        if !job.state.is_final() {
+            for &u in committed {
+                let u = u as usize;
+                if u >= n || job.unit_state[u] == UnitState::Done {
+                    continue;
+                }
+                job.accum.merge(&partial(u as u32)?);
+                job.unit_state[u] = UnitState::Done;
+                job.units_done += 1;
+                job.samples_done += job.units[u].tile.area() * (job.units[u].samples.end - job.units[u].samples.start);
+            }
+            if job.units_done as usize == n {
+                job.state = JobState::Finishing;
+            } else if job.units_done > 0 {
+                job.state = JobState::Running;
+            }
+        }
+        tracing::info!(job = id, state = job.state.name(), units = n, committed = job.units_done, "job restored");
+        self.next_seq = self.next_seq.max(seq + 1);
+        self.jobs.push(job);
+        Ok(())
+    }
+
+    /// Jobs whose units are all committed but whose image is not written yet.
+    pub fn finishing_jobs(&self) -> Vec<String> {
+        self.jobs.iter().filter(|j| j.state == JobState::Finishing).map(|j| j.id.clone()).collect()
+    }
+
+    /// A job that could not be made durable is taken back.
+    pub fn forget_job(&mut self, id: &str) {
+        if let Some(ji) = self.job_index(id) {
+            self.jobs.remove(ji);
+            // Lease entries point into `jobs` by index; rebuild them.
+            let mut leases = HashMap::new();
+            for (ji, j) in self.jobs.iter().enumerate() {
+                for (ui, st) in j.unit_state.iter().enumerate() {
+                    if let UnitState::Leased { lease, .. } = st {
+                        leases.insert(*lease, (ji, ui));
+                    }
+                }
+            }
+            self.leases = leases;
         }
     }
 
@@ -215,7 +309,7 @@ impl FarmState {
     }
 
     pub fn register(&mut self, name: &str, threads: u32, now: Instant) -> String {
-        let id = format!("worker-{}", self.next_worker);
+        let id = format!("worker-{}-{}", self.boot, self.next_worker);
         self.next_worker += 1;
         self.workers.insert(
             id.clone(),
@@ -313,6 +407,19 @@ impl FarmState {
         Ok(expect)
     }
 
+    /// Check a decoded partial's sums before it is made durable. An invalid one sends its
+    /// unit back to be rendered again (a failed attempt).
+    pub fn validate_partial(&mut self, h: &v1::PartialHeader, block: &Block) -> Result<(), Reject> {
+        let checked = self.check_header(h).and_then(|_| {
+            let &(ji, ui) = self.leases.get(&h.lease_id).unwrap();
+            validate_sums(block, &self.jobs[ji], ui)
+        });
+        if let Err(Reject::Invalid(why)) = &checked {
+            self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}"));
+        }
+        checked
+    }
+
     /// Commit a unit's partial: validate, merge exactly, mark done. A stale result is
     /// dropped; an invalid one sends its unit back to be rendered again (a failed attempt).
     pub fn complete(&mut self, h: &v1::PartialHeader, block: &Block, now: Instant) -> Result<Committed, Reject> {
@@ -369,6 +476,7 @@ impl FarmState {
             job.state = JobState::Failed;
             job.error = format!("unit {ui} failed {} times; last error (from {worker}): {error}", job.attempts[ui]);
             job.finished = Some(Instant::now());
+            self.failed_jobs.push((job.id.clone(), job.error.clone()));
             self.release_job(ji);
         } else {
             job.unit_state[ui] = UnitState::Pending;
@@ -670,7 +778,7 @@ mod tests {
         s.fail(&a, l.lease_id, "out of memory");
         let j = s.job(&job).unwrap();
         assert_eq!(j.state, JobState::Failed);
-        assert!(j.error.contains("out of memory") && j.error.contains("from worker-1"), "{}", j.error);
+        assert!(j.error.contains("out of memory") && j.error.contains("from worker-0-1"), "{}", j.error);
         assert!(s.workers[&a].quarantined);
     }
 

@@ -44,18 +44,27 @@ impl Drop for Proc {
 
 /// Start `kestrel-coord serve` on a port the OS picks; returns it and its URL.
 pub fn start_coordinator(data_dir: &Path, extra: &[&str]) -> (Proc, String) {
+    start_coordinator_at(data_dir, "127.0.0.1:0", extra, None)
+}
+
+/// Start `kestrel-coord serve` at `listen`, logging at info level to `log` if given.
+pub fn start_coordinator_at(data_dir: &Path, listen: &str, extra: &[&str], log: Option<&Path>) -> (Proc, String) {
     std::fs::create_dir_all(data_dir).unwrap();
     let token_file = data_dir.join("token");
     std::fs::write(&token_file, TOKEN).unwrap();
     let mut child = bin("kestrel-coord")
         .arg("--token-file")
         .arg(&token_file)
-        .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
+        .args(["serve", "--listen", listen, "--data-dir"])
         .arg(data_dir)
         .args(extra)
-        .env("KESTREL_LOG", "warn")
+        .env("KESTREL_LOG", if log.is_some() { "info" } else { "warn" })
+        .env("NO_COLOR", "1")
         .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
+        .stderr(match log {
+            Some(p) => Stdio::from(std::fs::File::create(p).expect("log file")),
+            None => Stdio::inherit(),
+        })
         .spawn()
         .expect("start kestrel-coord");
     let mut line = String::new();

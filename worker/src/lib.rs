@@ -67,6 +67,8 @@ pub struct Worker {
     opts: WorkerOptions,
     client: FarmClient,
     id: String,
+    /// The id the heartbeat task uses (changes when the worker registers again).
+    shared_id: Arc<Mutex<String>>,
     pool: Arc<rayon::ThreadPool>,
     current: Option<LoadedJob>,
     have: HashSet<String>,
@@ -93,8 +95,35 @@ impl Worker {
         tokio::fs::create_dir_all(opts.cache_dir.join("blobs")).await.map_err(|e| WorkerError::Io(e.to_string()))?;
         tracing::info!(worker = %r.worker_id, coordinator = %opts.coordinator, threads = opts.threads, "registered");
         let active = Arc::new(Mutex::new(Vec::new()));
-        spawn_heartbeat(client.clone(), r.worker_id.clone(), active.clone(), r.heartbeat_seconds.max(0.2));
-        Ok(Worker { opts, client, id: r.worker_id, pool: Arc::new(pool), current: None, have: HashSet::new(), active })
+        let shared_id = Arc::new(Mutex::new(r.worker_id.clone()));
+        spawn_heartbeat(client.clone(), shared_id.clone(), active.clone(), r.heartbeat_seconds.max(0.2));
+        Ok(Worker {
+            opts,
+            client,
+            id: r.worker_id,
+            shared_id,
+            pool: Arc::new(pool),
+            current: None,
+            have: HashSet::new(),
+            active,
+        })
+    }
+
+    /// Register again (the coordinator restarted and no longer knows this worker).
+    async fn reregister(&mut self) -> Result<(), tonic::Status> {
+        let r = self
+            .client
+            .register(RegisterRequest {
+                protocol_version: PROTOCOL_VERSION,
+                name: self.opts.name.clone(),
+                threads: self.opts.threads as u32,
+            })
+            .await?
+            .into_inner();
+        tracing::info!(old = %self.id, new = %r.worker_id, "registered again");
+        self.id = r.worker_id.clone();
+        *self.shared_id.lock().unwrap() = r.worker_id;
+        Ok(())
     }
 
     pub fn id(&self) -> &str {
@@ -111,7 +140,25 @@ impl Worker {
             }
             let lease = match self.client.lease(LeaseRequest { worker_id: self.id.clone() }).await {
                 Ok(r) => r.into_inner().lease,
-                Err(s) => return Err(WorkerError::Refused(s.message().to_string())),
+                Err(s) => match s.code() {
+                    // Refusals that waiting cannot cure.
+                    tonic::Code::Unauthenticated | tonic::Code::PermissionDenied | tonic::Code::InvalidArgument => {
+                        return Err(WorkerError::Refused(s.message().to_string()))
+                    }
+                    tonic::Code::NotFound => {
+                        if let Err(e) = self.reregister().await {
+                            tracing::warn!(error = %e.message(), "cannot register again yet");
+                            tokio::time::sleep(Duration::from_millis(250)).await;
+                        }
+                        continue;
+                    }
+                    // The coordinator is away (restarting, network): try again shortly.
+                    _ => {
+                        tracing::debug!(error = %s.message(), "coordinator unreachable, retrying");
+                        tokio::time::sleep(Duration::from_millis(250)).await;
+                        continue;
+                    }
+                },
             };
             let Some(lease) = lease else {
                 tokio::time::sleep(idle).await;
@@ -275,14 +322,15 @@ impl Worker {
     }
 }
 
-fn spawn_heartbeat(mut client: FarmClient, id: String, active: Arc<Mutex<Vec<u64>>>, every: f64) {
+fn spawn_heartbeat(mut client: FarmClient, id: Arc<Mutex<String>>, active: Arc<Mutex<Vec<u64>>>, every: f64) {
     tokio::spawn(async move {
         let mut tick = tokio::time::interval(Duration::from_secs_f64(every));
         loop {
             tick.tick().await;
             let lease_ids = active.lock().unwrap().clone();
-            if client.heartbeat(HeartbeatRequest { worker_id: id.clone(), lease_ids }).await.is_err() {
-                tracing::debug!(worker = %id, "heartbeat failed");
+            let worker_id = id.lock().unwrap().clone();
+            if client.heartbeat(HeartbeatRequest { worker_id: worker_id.clone(), lease_ids }).await.is_err() {
+                tracing::debug!(worker = %worker_id, "heartbeat failed");
             }
         }
     });

@@ -1,0 +1,147 @@
+//! Durable coordinator state: jobs and committed units in SQLite, accepted partials as
+//! files. A unit counts as committed only once its partial is on disk and its row is
+//! in the database, so after a crash (even `kill -9`) every job resumes with exactly
+//! the units it had; the accumulators are rebuilt by merging those partials, which is
+//! exact, so the final image is the same bits as an undisturbed run's.
+
+use kestrel_core::film::Block;
+use kestrel_proto::v1;
+use prost::Message;
+use rusqlite::{params, Connection};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+#[derive(Clone)]
+pub struct Db {
+    conn: Arc<Mutex<Connection>>,
+    partials: PathBuf,
+}
+
+/// A job as the database remembers it.
+pub struct StoredJob {
+    pub id: String,
+    pub seq: u64,
+    pub header: v1::SubmitHeader,
+    pub state: String,
+    pub error: String,
+    pub committed: Vec<u32>,
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    e.to_string()
+}
+
+impl Db {
+    pub fn open(dir: &Path) -> Result<Self, String> {
+        std::fs::create_dir_all(dir.join("partials")).map_err(err)?;
+        let conn = Connection::open(dir.join("state.sqlite")).map_err(err)?;
+        conn.execute_batch(
+            "PRAGMA journal_mode = WAL;
+             PRAGMA synchronous = FULL;
+             CREATE TABLE IF NOT EXISTS jobs (id TEXT PRIMARY KEY, seq INTEGER NOT NULL, header BLOB NOT NULL,
+                 state TEXT NOT NULL, error TEXT NOT NULL DEFAULT '');
+             CREATE TABLE IF NOT EXISTS units (job TEXT NOT NULL, unit INTEGER NOT NULL, PRIMARY KEY (job, unit));
+             CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value INTEGER NOT NULL);",
+        )
+        .map_err(err)?;
+        Ok(Db { conn: Arc::new(Mutex::new(conn)), partials: dir.join("partials") })
+    }
+
+    /// A new boot number, different from every earlier run on this data dir.
+    pub fn next_boot(&self) -> Result<u64, String> {
+        let c = self.conn.lock().unwrap();
+        c.execute(
+            "INSERT INTO meta (key, value) VALUES ('boot', 1) ON CONFLICT(key) DO UPDATE SET value = value + 1",
+            [],
+        )
+        .map_err(err)?;
+        c.query_row("SELECT value FROM meta WHERE key = 'boot'", [], |r| r.get::<_, i64>(0))
+            .map(|v| v as u64)
+            .map_err(err)
+    }
+
+    pub fn insert_job(&self, id: &str, seq: u64, header: &v1::SubmitHeader) -> Result<(), String> {
+        let c = self.conn.lock().unwrap();
+        c.execute(
+            "INSERT INTO jobs (id, seq, header, state) VALUES (?1, ?2, ?3, 'queued')",
+            params![id, seq as i64, header.encode_to_vec()],
+        )
+        .map_err(err)?;
+        Ok(())
+    }
+
+    pub fn set_state(&self, id: &str, state: &str, error: &str) -> Result<(), String> {
+        let c = self.conn.lock().unwrap();
+        c.execute("UPDATE jobs SET state = ?2, error = ?3 WHERE id = ?1", params![id, state, error]).map_err(err)?;
+        Ok(())
+    }
+
+    fn partial_path(&self, job: &str, unit: u32) -> PathBuf {
+        self.partials.join(job).join(format!("{unit}.bin"))
+    }
+
+    /// Make a unit's partial durable, then record the unit as committed.
+    pub fn commit_unit(&self, job: &str, unit: u32, block: &Block) -> Result<(), String> {
+        let path = self.partial_path(job, unit);
+        std::fs::create_dir_all(path.parent().unwrap()).map_err(err)?;
+        let mut bytes = Vec::with_capacity(16 + block.data.len() * kestrel_proto::PIXEL_BYTES);
+        for v in [block.rect.x0, block.rect.y0, block.rect.w, block.rect.h] {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        bytes.extend_from_slice(&kestrel_proto::encode_block(block));
+        let tmp = kestrel_core::imageio::temp_sibling(&path);
+        {
+            use std::io::Write;
+            let mut f = std::fs::File::create(&tmp).map_err(err)?;
+            f.write_all(&bytes).map_err(err)?;
+            f.sync_all().map_err(err)?;
+        }
+        std::fs::rename(&tmp, &path).map_err(err)?;
+        let c = self.conn.lock().unwrap();
+        c.execute("INSERT OR IGNORE INTO units (job, unit) VALUES (?1, ?2)", params![job, unit]).map_err(err)?;
+        Ok(())
+    }
+
+    pub fn read_partial(&self, job: &str, unit: u32) -> Result<Block, String> {
+        let path = self.partial_path(job, unit);
+        let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        if bytes.len() < 16 {
+            return Err(format!("{}: truncated", path.display()));
+        }
+        let v = |i: usize| u32::from_le_bytes(bytes[i * 4..i * 4 + 4].try_into().unwrap());
+        let rect = kestrel_core::film::Rect { x0: v(0), y0: v(1), w: v(2), h: v(3) };
+        kestrel_proto::decode_block(rect, &bytes[16..]).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Partials are only needed until the job's image is written.
+    pub fn drop_partials(&self, job: &str) {
+        let _ = std::fs::remove_dir_all(self.partials.join(job));
+    }
+
+    pub fn load(&self) -> Result<Vec<StoredJob>, String> {
+        let c = self.conn.lock().unwrap();
+        let mut q = c.prepare("SELECT id, seq, header, state, error FROM jobs ORDER BY seq").map_err(err)?;
+        let rows = q
+            .query_map([], |r| {
+                Ok((
+                    r.get::<_, String>(0)?,
+                    r.get::<_, i64>(1)?,
+                    r.get::<_, Vec<u8>>(2)?,
+                    r.get::<_, String>(3)?,
+                    r.get::<_, String>(4)?,
+                ))
+            })
+            .map_err(err)?
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(err)?;
+        let mut out = Vec::new();
+        for (id, seq, header, state, error) in rows {
+            let header = v1::SubmitHeader::decode(header.as_slice()).map_err(|e| format!("job {id}: {e}"))?;
+            let mut q = c.prepare("SELECT unit FROM units WHERE job = ?1 ORDER BY unit").map_err(err)?;
+            let committed =
+                q.query_map([&id], |r| r.get::<_, u32>(0)).map_err(err)?.collect::<Result<Vec<_>, _>>().map_err(err)?;
+            out.push(StoredJob { id, seq: seq as u64, header, state, error, committed });
+        }
+        Ok(out)
+    }
+}

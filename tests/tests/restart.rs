@@ -1,0 +1,84 @@
+//! `kill -9` the coordinator in the middle of a job and start it again on the same
+//! data dir: the job resumes, the workers find the coordinator again by themselves, the
+//! final image equals the undisturbed render bit for bit, and no unit committed before
+//! the crash is rendered and committed again.
+
+use kestrel_tests::*;
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+/// (job, unit) of every "unit committed" line in a coordinator log.
+fn commits(log: &std::path::Path) -> Vec<(String, u32)> {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    text.lines()
+        .filter(|l| l.contains("unit committed"))
+        .map(|l| {
+            let field = |k: &str| l.split_whitespace().find_map(|w| w.strip_prefix(k)).unwrap_or_default().to_string();
+            (field("job="), field("unit=").parse().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn coordinator_killed_and_restarted_mid_job() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("coord");
+    let (log1, log2) = (dir.path().join("coord1.log"), dir.path().join("coord2.log"));
+    let (mut coord, url) = start_coordinator_at(&data, "127.0.0.1:0", &["--lease-seconds", "2"], Some(&log1));
+    let listen = url.trim_start_matches("http://").to_string();
+    let _workers: Vec<Proc> =
+        (0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
+    let scene = workspace().join("data/scenes/cornell/cornell.xml");
+    let args = ["-s", "64", "-D", "res=120"];
+    let out = dir.path().join("farm.exr");
+    let mut submit = Proc(
+        bin("kestrel-coord")
+            .arg("submit")
+            .arg(&scene)
+            .arg("-o")
+            .arg(&out)
+            .args(args)
+            .args(["--tile", "24", "--spp-per-unit", "4", "--coordinator", &url])
+            .env("KESTREL_LOG", "warn")
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    // Let some units commit, then crash the coordinator.
+    let t0 = Instant::now();
+    while commits(&log1).len() < 40 {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no progress before the crash");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    coord.0.kill().unwrap();
+    coord.0.wait().unwrap();
+    let before = commits(&log1);
+    let restart = Instant::now();
+    let (_coord2, _) = start_coordinator_at(&data, &listen, &["--lease-seconds", "2"], Some(&log2));
+    while !std::fs::read_to_string(&log2).unwrap_or_default().contains("unit leased") {
+        assert!(restart.elapsed() < Duration::from_secs(60), "no lease after the restart");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    println!(
+        "{} units committed before the crash; first lease {:.2} s after the restart",
+        before.len(),
+        restart.elapsed().as_secs_f64()
+    );
+    let status = submit.0.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(submit.0.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(status.success(), "submit failed across the restart: {err}");
+    let reference = dir.path().join("single.exr");
+    run_ok(bin("kestrel").arg(&scene).arg("-o").arg(&reference).args(args));
+    same_pixels(&out, &reference).unwrap();
+    // Every unit is committed exactly once over both runs: 25 tiles x 16 sample ranges.
+    let mut seen: HashMap<(String, u32), u32> = HashMap::new();
+    for c in before.iter().cloned().chain(commits(&log2)) {
+        *seen.entry(c).or_default() += 1;
+    }
+    let twice: Vec<_> = seen.iter().filter(|(_, &n)| n > 1).collect();
+    assert!(twice.is_empty(), "committed more than once: {twice:?}");
+    assert_eq!(seen.len(), 25 * 16);
+    let restored = std::fs::read_to_string(&log2).unwrap();
+    assert!(restored.contains("job restored"), "{restored}");
+}
