@@ -22,7 +22,9 @@ fn jobs_survive_workers_killed_at_random() {
     println!("chaos seed {seed} (replay: KESTREL_CHAOS_SEED={seed})");
     let mut rng = Lcg(seed);
     let dir = tempfile::tempdir().unwrap();
-    let (_coord, url) = start_coordinator(&dir.path().join("coord"), &["--lease-seconds", "1", "--max-attempts", "50"]);
+    let log = dir.path().join("coord.log");
+    let (_coord, url) =
+        start_coordinator_at(&dir.path().join("coord"), "127.0.0.1:0", &["--lease-seconds", "1", "--max-attempts", "50"], Some(&log));
     let mut next_worker = 0;
     let spawn = |n: &mut usize| {
         *n += 1;
@@ -62,7 +64,15 @@ fn jobs_survive_workers_killed_at_random() {
             workers.push(spawn(&mut next_worker));
         }
     }
-    println!("{kills} workers killed in {:.1} s", t0.elapsed().as_secs_f64());
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    let (leased, expired) = (text.matches("unit leased").count(), text.matches("lease expired").count());
+    // Units per job: (120/24)^2 tiles x 12 ranges + (100/24 -> 5)^2 tiles x 8 ranges.
+    let units = 25 * 12 + 25 * 8;
+    println!(
+        "{kills} workers killed in {:.1} s: {leased} leases for {units} units, {expired} expired ({:.2} units re-leased per kill)",
+        t0.elapsed().as_secs_f64(),
+        (leased - units) as f64 / kills.max(1) as f64
+    );
     assert!(kills >= 2, "the jobs ended before the chaos began: make them longer");
     for (i, (mut p, out)) in submits.into_iter().enumerate() {
         let status = p.0.wait().unwrap();
