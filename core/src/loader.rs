@@ -148,7 +148,9 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
             _ => {}
         }
     }
+    let t = std::time::Instant::now();
     let geometry = Geometry::build(std::mem::take(&mut b.shapes));
+    let bvh_seconds = t.elapsed().as_secs_f64();
     Ok(Scene {
         geometry,
         bsdfs: b.bsdfs,
@@ -162,6 +164,7 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
         seed,
         integrator,
         files: resolver.accessed(),
+        bvh_seconds,
     })
 }
 

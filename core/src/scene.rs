@@ -52,6 +52,8 @@ pub struct Scene {
     pub integrator: IntegratorSpec,
     /// Every file the scene read (scene, includes, meshes, textures).
     pub files: Vec<PathBuf>,
+    /// Seconds spent building the acceleration structure.
+    pub bvh_seconds: f64,
 }
 
 impl Scene {

@@ -1,8 +1,8 @@
 //! BSDF checks, for every plugin with roughness from 1e-4 to 1 and directions down
 //! to grazing:
 //! - chi-square: `sample` draws directions with the density `pdf` says (binned on the
-//!   sphere, expected counts by numerical integration of `pdf`; a 1e-4 lobe is too
-//!   narrow for any grid, so the consistency checks below cover it);
+//!   sphere, expected counts by adaptive integration of `pdf`, incidence down to
+//!   cos 0.02); lobes of alpha 1e-4 are binned around their own centre, in units of alpha;
 //! - consistency: a sampled direction's pdf equals `pdf()`, its weight equals
 //!   eval / pdf;
 //! - energy: the mean sample weight (the directional albedo) is at most 1 when every
@@ -138,12 +138,12 @@ fn sampling_matches_pdf_chi_square() {
     let n = 200_000u64;
     let mut failures = Vec::new();
     let cases = catalogue();
-    let tests = cases.len() * 3;
+    let tests = cases.len() * 4 + 8;
     // All tests together at a 1% false-alarm rate (Sidak).
     let alpha = 1.0 - 0.99f64.powf(1.0 / tests as f64);
     for (k, (xml, refracts)) in cases.iter().enumerate() {
         let b = bsdf(xml);
-        for (j, cos_i) in [0.9f32, 0.45, 0.12].into_iter().enumerate() {
+        for (j, cos_i) in [0.9f32, 0.45, 0.12, 0.02].into_iter().enumerate() {
             let wi = dir(if *refracts && j == 1 { -cos_i } else { cos_i }, 0.7);
             let mut counts = vec![0.0f64; NZ * NPHI];
             let mut smooth = 0u64;
@@ -294,4 +294,71 @@ fn known_albedos() {
     let a1 = albedo(r#"<bsdf type="roughconductor"><float name="alpha" value="0.2"/></bsdf>"#, 0.5);
     let a2 = albedo(r#"<bsdf type="roughconductor"><float name="alpha" value="1.0"/></bsdf>"#, 0.5);
     assert!(a1 < 1.0 && a2 < a1 && a2 > 0.5, "{a1} {a2}");
+}
+
+/// Chi-square for lobes far narrower than any sphere grid (alpha = 1e-4): directions are
+/// binned around the lobe's centre (the mirror direction), in angle measured in units
+/// of alpha, with one bin for everything beyond 12 alpha.
+#[test]
+fn narrow_lobes_chi_square() {
+    let n = 200_000u64;
+    let alpha_test = 1.0 - 0.99f64.powf(1.0 / 8.0);
+    let mut failures = Vec::new();
+    for dist in ["beckmann", "ggx"] {
+        for cos_i in [0.8f32, 0.3] {
+            let xml = format!(
+                r#"<bsdf type="roughconductor"><string name="distribution" value="{dist}"/><float name="alpha" value="0.0001"/></bsdf>"#
+            );
+            let b = bsdf(&xml);
+            let a = 1e-4f64;
+            let wi = dir(cos_i, 0.4);
+            let centre = Vec3::new(-wi.x, -wi.y, wi.z);
+            let frame = kestrel_core::math::Frame::from_normal(centre);
+            const NR: usize = 12;
+            const NP: usize = 8;
+            let bin = |w: Vec3| -> usize {
+                let l = frame.to_local(w).as_dvec3();
+                // atan2, not acos: near the axis acos loses the angle to rounding.
+                let theta = (l.x * l.x + l.y * l.y).sqrt().atan2(l.z) / a;
+                if theta >= NR as f64 {
+                    return NR * NP;
+                }
+                let mut phi = l.y.atan2(l.x);
+                if phi < 0.0 {
+                    phi += std::f64::consts::TAU;
+                }
+                (theta as usize) * NP + ((phi / std::f64::consts::TAU * NP as f64) as usize).min(NP - 1)
+            };
+            let mut counts = vec![0.0f64; NR * NP + 1];
+            for i in 0..n {
+                let mut s = SampleStream::new(77, cos_i.to_bits() as u64, i);
+                let u1 = s.next_1d();
+                let u2 = s.next_2d();
+                if let Some(bs) = b.sample(&CTX, wi, u1, u2) {
+                    counts[bin(bs.wo)] += 1.0;
+                }
+            }
+            // Expected counts: integrate the pdf over each (theta, phi) cell around the centre,
+            // in f64 directions, with the solid-angle element sin(theta) dtheta dphi.
+            let mut expected = vec![0.0f64; NR * NP + 1];
+            let sub = 16;
+            for r in 0..NR * sub {
+                let th = (r as f64 + 0.5) / sub as f64 * a;
+                for q in 0..NP * sub {
+                    let ph = (q as f64 + 0.5) / (NP * sub) as f64 * std::f64::consts::TAU;
+                    let l = glam::DVec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
+                    let w = (frame.s.as_dvec3() * l.x + frame.t.as_dvec3() * l.y + frame.n.as_dvec3() * l.z).as_vec3();
+                    let d_omega = th.sin() * (a / sub as f64) * (std::f64::consts::TAU / (NP * sub) as f64);
+                    expected[(r / sub) * NP + q / sub] += b.pdf(&CTX, wi, w) as f64 * d_omega * n as f64;
+                }
+            }
+            let inside: f64 = expected.iter().sum();
+            expected[NR * NP] = (n as f64 - inside).max(0.0);
+            let p = chi2_pvalue(&counts, &expected);
+            if p < alpha_test {
+                failures.push(format!("{xml} cos {cos_i}: chi-square p = {p:.2e}"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

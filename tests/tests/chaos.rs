@@ -23,8 +23,12 @@ fn jobs_survive_workers_killed_at_random() {
     let mut rng = Lcg(seed);
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("coord.log");
-    let (_coord, url) =
-        start_coordinator_at(&dir.path().join("coord"), "127.0.0.1:0", &["--lease-seconds", "1", "--max-attempts", "50"], Some(&log));
+    let (_coord, url) = start_coordinator_at(
+        &dir.path().join("coord"),
+        "127.0.0.1:0",
+        &["--lease-seconds", "1", "--max-attempts", "50"],
+        Some(&log),
+    );
     let mut next_worker = 0;
     let spawn = |n: &mut usize| {
         *n += 1;
