@@ -332,6 +332,30 @@ impl Farm for FarmService {
         Ok(Response::new(FailResponse {}))
     }
 
+    type AttachStream = ByteStream<AttachResponse>;
+
+    async fn attach(&self, req: Request<AttachRequest>) -> Result<Response<Self::AttachStream>, Status> {
+        let worker = req.into_inner().worker_id;
+        if !self.state.lock().unwrap().workers.contains_key(&worker) {
+            return Err(Status::not_found(format!("unknown worker {worker}")));
+        }
+        let (tx, rx) = tokio::sync::mpsc::channel::<Result<AttachResponse, Status>>(1);
+        let state = self.state.clone();
+        tokio::spawn(async move {
+            // A ping every 200 ms: when the worker's connection is gone the send fails.
+            let mut tick = tokio::time::interval(std::time::Duration::from_millis(200));
+            loop {
+                tick.tick().await;
+                if tx.send(Ok(AttachResponse {})).await.is_err() {
+                    let n = state.lock().unwrap().drop_worker_leases(&worker);
+                    tracing::warn!(worker = %worker, leases = n, "worker connection lost, its units re-queued");
+                    break;
+                }
+            }
+        });
+        Ok(Response::new(Box::pin(tokio_stream::wrappers::ReceiverStream::new(rx))))
+    }
+
     async fn heartbeat(&self, req: Request<HeartbeatRequest>) -> Result<Response<HeartbeatResponse>, Status> {
         let r = req.into_inner();
         let revoked =

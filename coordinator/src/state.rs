@@ -538,6 +538,7 @@ impl FarmState {
         for l in &ls {
             let (ji, ui) = self.leases.remove(l).unwrap();
             self.jobs[ji].unit_state[ui] = UnitState::Pending;
+            tracing::warn!(job = %self.jobs[ji].id, unit = ui, lease = l, worker, "lease dropped with its worker, unit re-queued");
         }
         ls.len()
     }
@@ -722,6 +723,22 @@ mod tests {
         assert_eq!(s.complete(&ha, &blk, now), Err(Reject::StaleLease(la.lease_id)));
         let (hb, blk) = header(&s, &b, &lb);
         assert!(s.complete(&hb, &blk, now).is_ok());
+    }
+
+    #[test]
+    fn a_lost_worker_gives_its_units_back_at_once() {
+        let now = Instant::now();
+        let mut s = FarmState::new(FarmConfig { lease_seconds: 1000.0, ..Default::default() });
+        s.submit(spec(8, 4, 1, 4, 1), files(), now).unwrap();
+        let (a, b) = (s.register("a", 1, now), s.register("b", 1, now));
+        let la = s.lease(&a, now).unwrap().unwrap();
+        let _lb = s.lease(&b, now).unwrap().unwrap();
+        assert!(s.lease(&b, now).unwrap().is_none());
+        assert_eq!(s.drop_worker_leases(&a), 1);
+        let again = s.lease(&b, now).unwrap().unwrap();
+        assert_eq!(again.unit.unwrap().unit_index, la.unit.as_ref().unwrap().unit_index);
+        let (h, blk) = header(&s, &a, &la);
+        assert_eq!(s.complete(&h, &blk, now), Err(Reject::StaleLease(la.lease_id)));
     }
 
     #[test]

@@ -88,3 +88,45 @@ fn jobs_survive_workers_killed_at_random() {
         same_pixels(&out, &reference).unwrap_or_else(|e| panic!("job {i} (seed {seed}): {e}"));
     }
 }
+
+/// A worker killed in the middle of a unit loses its lease as soon as its connection
+/// breaks, long before the lease's 60 s deadline.
+#[test]
+fn a_killed_workers_unit_is_re_leased_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("coord.log");
+    let (_coord, url) =
+        start_coordinator_at(&dir.path().join("coord"), "127.0.0.1:0", &["--lease-seconds", "60"], Some(&log));
+    let mut victim = start_worker(&url, &dir.path().join("w1"), "victim");
+    let scene = workspace().join("data/scenes/cornell/cornell.xml");
+    let out = dir.path().join("out.exr");
+    let args = ["-s", "128", "-D", "res=96"];
+    let mut submit = Proc(
+        bin("kestrel-coord")
+            .arg("submit")
+            .arg(&scene)
+            .arg("-o")
+            .arg(&out)
+            .args(args)
+            .args(["--tile", "96", "--spp-per-unit", "64", "--coordinator", &url])
+            .spawn()
+            .unwrap(),
+    );
+    let t0 = Instant::now();
+    while !std::fs::read_to_string(&log).unwrap_or_default().contains("unit leased") {
+        assert!(t0.elapsed() < Duration::from_secs(30));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(150));
+    victim.0.kill().unwrap();
+    let killed = Instant::now();
+    let _rescuer = start_worker(&url, &dir.path().join("w2"), "rescuer");
+    assert!(submit.0.wait().unwrap().success());
+    let took = killed.elapsed().as_secs_f64();
+    println!("job finished {took:.2} s after the kill (lease deadline 60 s)");
+    assert!(took < 20.0, "the unit waited for its lease deadline");
+    assert!(std::fs::read_to_string(&log).unwrap().contains("worker connection lost"));
+    let reference = dir.path().join("single.exr");
+    run_ok(bin("kestrel").arg(&scene).arg("-o").arg(&reference).args(args));
+    same_pixels(&out, &reference).unwrap();
+}

@@ -97,6 +97,7 @@ impl Worker {
         let active = Arc::new(Mutex::new(Vec::new()));
         let shared_id = Arc::new(Mutex::new(r.worker_id.clone()));
         spawn_heartbeat(client.clone(), shared_id.clone(), active.clone(), r.heartbeat_seconds.max(0.2));
+        spawn_attach(client.clone(), shared_id.clone());
         Ok(Worker {
             opts,
             client,
@@ -320,6 +321,21 @@ impl Worker {
         }
         Ok(())
     }
+}
+
+/// Hold the Attach stream open for as long as this process lives (re-opening it after a
+/// coordinator restart), so that the coordinator notices at once if this worker dies.
+fn spawn_attach(mut client: FarmClient, id: Arc<Mutex<String>>) {
+    tokio::spawn(async move {
+        loop {
+            let worker_id = id.lock().unwrap().clone();
+            if let Ok(r) = client.attach(AttachRequest { worker_id }).await {
+                let mut stream = r.into_inner();
+                while let Some(Ok(_)) = stream.next().await {}
+            }
+            tokio::time::sleep(Duration::from_millis(250)).await;
+        }
+    });
 }
 
 fn spawn_heartbeat(mut client: FarmClient, id: Arc<Mutex<String>>, active: Arc<Mutex<Vec<u64>>>, every: f64) {
