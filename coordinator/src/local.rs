@@ -26,7 +26,7 @@ pub async fn start(workers: usize) -> anyhow::Result<(String, kestrel_proto::aut
     let service = FarmService::open(FarmConfig::default(), &dir.path().join("coordinator"), Limits::default())
         .await
         .map_err(anyhow::Error::msg)?;
-    let (addr, server) = serve("127.0.0.1:0".parse().unwrap(), service, token.clone()).await?;
+    let (addr, server) = serve("127.0.0.1:0".parse().unwrap(), service, token.clone(), None).await?;
     let url = format!("http://{addr}");
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     let threads = (cores / workers).max(1);
@@ -40,6 +40,7 @@ pub async fn start(workers: usize) -> anyhow::Result<(String, kestrel_proto::aut
             name: format!("local-{i}"),
             cache_dir: dir.path().join(format!("worker-{i}")),
             token: token.clone(),
+            tls_ca: None,
             max_units: None,
         };
         let w = Worker::register(opts).await?;

@@ -17,6 +17,9 @@ struct Cli {
     /// without either creates DATA_DIR/token).
     #[arg(long, global = true)]
     token_file: Option<PathBuf>,
+    /// PEM file of the CA that signed the coordinator's certificate (clients, https:// URLs).
+    #[arg(long, global = true)]
+    tls_ca: Option<PathBuf>,
     #[command(subcommand)]
     cmd: Cmd,
 }
@@ -43,6 +46,12 @@ enum Cmd {
         /// Largest width x height x spp a job may ask for.
         #[arg(long, default_value_t = 1 << 40)]
         max_samples: u64,
+        /// Serve TLS with this PEM certificate (needs --tls-key).
+        #[arg(long, requires = "tls_key")]
+        tls_cert: Option<PathBuf>,
+        /// The PEM private key of --tls-cert.
+        #[arg(long, requires = "tls_cert")]
+        tls_key: Option<PathBuf>,
     },
     /// Submit a scene; with --wait, follow it and write the image.
     Submit(SubmitArgs),
@@ -150,8 +159,21 @@ async fn server_token(
 
 async fn run(cli: Cli) -> Result<()> {
     let token_file = cli.token_file.clone();
+    let tls_ca = match &cli.tls_ca {
+        Some(p) => Some(std::fs::read(p).with_context(|| format!("--tls-ca {}", p.display()))?),
+        None => None,
+    };
     match cli.cmd {
-        Cmd::Serve { listen, data_dir, lease_seconds, max_attempts, max_bundle_bytes, max_samples } => {
+        Cmd::Serve {
+            listen,
+            data_dir,
+            lease_seconds,
+            max_attempts,
+            max_bundle_bytes,
+            max_samples,
+            tls_cert,
+            tls_key,
+        } => {
             if lease_seconds.is_nan() || lease_seconds <= 0.0 {
                 bail!("--lease-seconds must be positive");
             }
@@ -162,7 +184,15 @@ async fn run(cli: Cli) -> Result<()> {
             let service =
                 FarmService::open(config, &data_dir, Limits { max_bundle_bytes }).await.map_err(anyhow::Error::msg)?;
             let token = server_token(token_file.as_deref(), &data_dir).await?;
-            let (addr, task) = serve(listen, service, token).await.with_context(|| format!("listening on {listen}"))?;
+            let tls = match (tls_cert, tls_key) {
+                (Some(c), Some(k)) => Some((
+                    std::fs::read(&c).with_context(|| format!("--tls-cert {}", c.display()))?,
+                    std::fs::read(&k).with_context(|| format!("--tls-key {}", k.display()))?,
+                )),
+                _ => None,
+            };
+            let (addr, task) =
+                serve(listen, service, token, tls).await.with_context(|| format!("listening on {listen}"))?;
             // The first line on stdout is the address, for scripts and tests.
             println!("listening on {addr}");
             tracing::info!(%addr, data_dir = %data_dir.display(), "coordinator serving");
@@ -172,9 +202,9 @@ async fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Cmd::Submit(a) => submit(a, token_file).await,
+        Cmd::Submit(a) => submit(a, token_file, tls_ca).await,
         Cmd::Status { job, coordinator } => {
-            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?).await?;
+            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
             let r = c
                 .status(kestrel_proto::v1::StatusRequest { job_id: job.unwrap_or_default() })
                 .await
@@ -213,14 +243,14 @@ async fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Result { job, output, coordinator } => {
-            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?).await?;
+            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
             let bytes = client::fetch_result(&mut c, &job).await?;
             client::write_output(&bytes, &output)?;
             println!("{job} -> {}", output.display());
             Ok(())
         }
         Cmd::Cancel { job, coordinator } => {
-            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?).await?;
+            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
             let r = c
                 .cancel(kestrel_proto::v1::CancelRequest { job_id: job.clone() })
                 .await
@@ -232,7 +262,7 @@ async fn run(cli: Cli) -> Result<()> {
     }
 }
 
-async fn submit(a: SubmitArgs, token_file: Option<PathBuf>) -> Result<()> {
+async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u8>>) -> Result<()> {
     let mut defines = Vec::new();
     for d in &a.defines {
         let Some((k, v)) = d.split_once('=') else { bail!("-D {d}: expected key=value") };
@@ -257,15 +287,15 @@ async fn submit(a: SubmitArgs, token_file: Option<PathBuf>) -> Result<()> {
     }
     let prepared = tokio::task::spawn_blocking(move || client::prepare(&opts)).await??;
     let mut _local = None;
-    let (url, token) = match a.local {
+    let (url, token, tls_ca) = match a.local {
         Some(n) => {
             let (url, token, guard) = kestrel_coordinator::local::start(n.max(1)).await?;
             _local = Some(guard);
-            (url, token)
+            (url, token, None)
         }
-        None => (a.coordinator.clone(), client_token(token_file.as_deref())?),
+        None => (a.coordinator.clone(), client_token(token_file.as_deref())?, tls_ca),
     };
-    let mut c = client::connect(&url, &token).await?;
+    let mut c = client::connect(&url, &token, tls_ca.as_deref()).await?;
     let (job, units) = client::submit(&mut c, prepared).await?;
     eprintln!("submitted {job}: {units} units");
     if !(a.wait || a.output.is_some() || a.local.is_some()) {

@@ -369,6 +369,7 @@ pub async fn serve(
     listen: std::net::SocketAddr,
     service: FarmService,
     token: kestrel_proto::auth::Token,
+    tls: Option<(Vec<u8>, Vec<u8>)>,
 ) -> std::io::Result<(std::net::SocketAddr, tokio::task::JoinHandle<Result<(), tonic::transport::Error>>)> {
     let listener = tokio::net::TcpListener::bind(listen).await?;
     let addr = listener.local_addr()?;
@@ -377,6 +378,13 @@ pub async fn serve(
         v1::farm_server::FarmServer::new(service).max_decoding_message_size(8 << 20).max_encoding_message_size(8 << 20);
     let server = tonic::service::interceptor::InterceptedService::new(server, kestrel_proto::auth::CheckToken(token));
     let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
-    let task = tokio::spawn(tonic::transport::Server::builder().add_service(server).serve_with_incoming(incoming));
+    let mut builder = tonic::transport::Server::builder();
+    if let Some((cert, key)) = tls {
+        let identity = tonic::transport::Identity::from_pem(cert, key);
+        builder = builder
+            .tls_config(tonic::transport::ServerTlsConfig::new().identity(identity))
+            .map_err(|e| std::io::Error::other(format!("TLS: {e}")))?;
+    }
+    let task = tokio::spawn(builder.add_service(server).serve_with_incoming(incoming));
     Ok((addr, task))
 }

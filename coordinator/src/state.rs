@@ -83,6 +83,8 @@ pub struct Job {
     pub units: Vec<UnitSpec>,
     pub unit_state: Vec<UnitState>,
     pub attempts: Vec<u32>,
+    /// Workers a unit failed on: it is retried elsewhere while another worker can take it.
+    pub failed_on: Vec<Vec<String>>,
     pub accum: Block,
     pub state: JobState,
     pub error: String,
@@ -184,6 +186,7 @@ impl FarmState {
             units,
             unit_state: vec![UnitState::Pending; n],
             attempts: vec![0; n],
+            failed_on: vec![Vec::new(); n],
             state: JobState::Queued,
             error: error.to_string(),
             submitted: Instant::now(),
@@ -296,6 +299,7 @@ impl FarmState {
             units,
             unit_state: vec![UnitState::Pending; n],
             attempts: vec![0; n],
+            failed_on: vec![Vec::new(); n],
             accum,
             state: JobState::Queued,
             error: String::new(),
@@ -340,9 +344,18 @@ impl FarmState {
             .filter(|&i| matches!(self.jobs[i].state, JobState::Queued | JobState::Running))
             .collect();
         order.sort_by_key(|&i| (-self.jobs[i].spec.priority, self.jobs[i].seq));
+        // Workers that could take a unit instead of this one.
+        let others: Vec<&String> =
+            self.workers.values().filter(|w| !w.quarantined && w.id != worker).map(|w| &w.id).collect();
         for ji in order {
             let job = &mut self.jobs[ji];
-            let Some(ui) = job.unit_state.iter().position(|s| *s == UnitState::Pending) else { continue };
+            let Some(ui) = job.unit_state.iter().enumerate().position(|(u, s)| {
+                *s == UnitState::Pending
+                    && (!job.failed_on[u].iter().any(|w| w == worker)
+                        || others.iter().all(|o| job.failed_on[u].contains(o)))
+            }) else {
+                continue;
+            };
             let lease = self.next_lease;
             self.next_lease += 1;
             let deadline = now + Duration::from_secs_f64(self.config.lease_seconds);
@@ -471,6 +484,9 @@ impl FarmState {
         }
         let max = self.config.max_attempts;
         let job = &mut self.jobs[ji];
+        if !job.failed_on[ui].iter().any(|w| w == worker) {
+            job.failed_on[ui].push(worker.to_string());
+        }
         tracing::warn!(job = %job.id, unit = ui, lease, worker, error, attempt = job.attempts[ui], "unit failed");
         if job.attempts[ui] >= max {
             job.state = JobState::Failed;
@@ -797,6 +813,21 @@ mod tests {
         assert_eq!(j.state, JobState::Failed);
         assert!(j.error.contains("out of memory") && j.error.contains("from worker-0-1"), "{}", j.error);
         assert!(s.workers[&a].quarantined);
+    }
+
+    #[test]
+    fn a_failed_unit_goes_to_another_worker() {
+        let now = Instant::now();
+        let mut s = FarmState::new(FarmConfig { max_attempts: 5, quarantine_after: 5, ..Default::default() });
+        s.submit(spec(4, 4, 1, 4, 1), files(), now).unwrap();
+        let (a, b) = (s.register("a", 1, now), s.register("b", 1, now));
+        let l = s.lease(&a, now).unwrap().unwrap();
+        s.fail(&a, l.lease_id, "driver crash");
+        assert!(s.lease(&a, now).unwrap().is_none(), "not back to the worker it failed on");
+        let l = s.lease(&b, now).unwrap().unwrap();
+        s.fail(&b, l.lease_id, "driver crash");
+        // Every worker has failed it: any of them may try again.
+        assert!(s.lease(&a, now).unwrap().is_some());
     }
 
     #[test]

@@ -24,6 +24,9 @@ pub struct WorkerOptions {
     pub name: String,
     pub cache_dir: PathBuf,
     pub token: Token,
+    /// PEM certificate of the CA that signed the coordinator's TLS certificate
+    /// (for `https://` coordinators).
+    pub tls_ca: Option<Vec<u8>>,
     /// Stop after this many units (tests); None: run until killed.
     pub max_units: Option<u64>,
 }
@@ -38,13 +41,28 @@ pub enum WorkerError {
     Io(String),
 }
 
-pub async fn connect(url: &str, token: &Token) -> Result<FarmClient, WorkerError> {
-    let ch = Channel::from_shared(url.to_string())
-        .map_err(|e| WorkerError::Connect(url.into(), e.to_string()))?
-        .connect_timeout(Duration::from_secs(5))
-        .connect()
-        .await
-        .map_err(|e| WorkerError::Connect(url.into(), e.to_string()))?;
+/// Connect to a coordinator; `tls_ca` (PEM) verifies an `https://` coordinator.
+pub async fn connect(url: &str, token: &Token, tls_ca: Option<&[u8]>) -> Result<FarmClient, WorkerError> {
+    let fail = |e: &dyn std::fmt::Display| WorkerError::Connect(url.into(), e.to_string());
+    let mut endpoint =
+        Channel::from_shared(url.to_string()).map_err(|e| fail(&e))?.connect_timeout(Duration::from_secs(5));
+    match (tls_ca, url.starts_with("https://")) {
+        (Some(ca), true) => {
+            let tls =
+                tonic::transport::ClientTlsConfig::new().ca_certificate(tonic::transport::Certificate::from_pem(ca));
+            endpoint = endpoint.tls_config(tls).map_err(|e| fail(&e))?;
+        }
+        (Some(_), false) => return Err(fail(&"--tls-ca needs an https:// coordinator URL")),
+        (None, true) => {
+            return Err(fail(&"an https:// coordinator needs --tls-ca (the CA that signed its certificate)"))
+        }
+        (None, false) => {}
+    }
+    let ch = endpoint.connect().await.map_err(|e| {
+        // tonic's transport errors hide the cause one level down.
+        let cause = std::error::Error::source(&e).map(|s| format!(": {s}")).unwrap_or_default();
+        fail(&format!("{e}{cause}"))
+    })?;
     Ok(farm_client::FarmClient::with_interceptor(ch, token.clone())
         .max_decoding_message_size(8 << 20)
         .max_encoding_message_size(8 << 20))
@@ -77,7 +95,7 @@ pub struct Worker {
 
 impl Worker {
     pub async fn register(opts: WorkerOptions) -> Result<Self, WorkerError> {
-        let mut client = connect(&opts.coordinator, &opts.token).await?;
+        let mut client = connect(&opts.coordinator, &opts.token, opts.tls_ca.as_deref()).await?;
         let r = client
             .register(RegisterRequest {
                 protocol_version: PROTOCOL_VERSION,

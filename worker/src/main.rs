@@ -23,6 +23,9 @@ struct Args {
     /// File holding the farm's token (default: the KESTREL_TOKEN variable).
     #[arg(long)]
     token_file: Option<PathBuf>,
+    /// PEM file of the CA that signed the coordinator's certificate (https:// URLs).
+    #[arg(long)]
+    tls_ca: Option<PathBuf>,
 }
 
 #[tokio::main]
@@ -52,7 +55,12 @@ async fn run(args: Args) -> Result<()> {
         .ok_or_else(|| {
         anyhow::anyhow!("no token: set KESTREL_TOKEN or pass --token-file (the coordinator's data dir has it)")
     })?;
-    let opts = WorkerOptions { coordinator: args.coordinator, threads, name, cache_dir, token, max_units: None };
+    let tls_ca = match &args.tls_ca {
+        Some(p) => Some(std::fs::read(p).map_err(|e| anyhow::anyhow!("--tls-ca {}: {e}", p.display()))?),
+        None => None,
+    };
+    let opts =
+        WorkerOptions { coordinator: args.coordinator, threads, name, cache_dir, token, tls_ca, max_units: None };
     let worker = Worker::register(opts).await?;
     worker.run().await?;
     Ok(())

@@ -136,7 +136,7 @@ fn main() -> anyhow::Result<()> {
                 ..Default::default()
             };
             let prepared = tokio::task::spawn_blocking(move || kestrel_coordinator::client::prepare(&so)).await??;
-            let mut c = kestrel_coordinator::client::connect(&url, &token).await?;
+            let mut c = kestrel_coordinator::client::connect(&url, &token, None).await?;
             let (job, _) = kestrel_coordinator::client::submit(&mut c, prepared).await?;
             kestrel_coordinator::client::wait(&mut c, &job, |_| {}).await?;
             let _ = kestrel_coordinator::client::fetch_result(&mut c, &job).await?;
