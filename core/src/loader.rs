@@ -168,6 +168,21 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
     })
 }
 
+/// A light placed by a vector property or by `to_world` (what `from_world` makes of it).
+fn vector_or_to_world(
+    p: &Plugin,
+    name: &str,
+    from_world: impl Fn(&DMat4) -> glam::DVec3,
+    default: Vec3,
+) -> Result<Vec3> {
+    match (p.point(name)?, p.transform("to_world")?) {
+        (Some(_), Some(_)) => Err(p.err(format!("give either '{name}' or 'to_world', not both"))),
+        (Some(v), None) => Ok(v),
+        (None, Some(m)) => Ok(from_world(&m).as_vec3()),
+        (None, None) => Ok(default),
+    }
+}
+
 /// An index of refraction: a number or one of Mitsuba's names.
 fn ior(p: &Plugin, name: &str, default: &str) -> Result<f32> {
     let v = match p.string(name) {
@@ -419,14 +434,8 @@ impl<'a> Builder<'a> {
             (_, Some(_)) => return Err(p.err("only type=\"area\" emitters can be attached to a shape")),
             ("point", None) => {
                 let intensity = check(p.color("intensity")?.unwrap_or(Spectrum::ONE), "intensity")?;
-                let pos = p.point("position")?;
-                let tw = p.transform("to_world")?;
-                let position = match (pos, tw) {
-                    (Some(_), Some(_)) => return Err(p.err("give either 'position' or 'to_world', not both")),
-                    (Some(x), None) => x,
-                    (None, Some(m)) => m.transform_point3(glam::DVec3::ZERO).as_vec3(),
-                    (None, None) => Vec3::ZERO,
-                };
+                let position =
+                    vector_or_to_world(&p, "position", |m| m.transform_point3(glam::DVec3::ZERO), Vec3::ZERO)?;
                 Emitter::Point(PointLight { position, intensity })
             }
             ("constant", None) => {
@@ -445,14 +454,7 @@ impl<'a> Builder<'a> {
             }
             ("directional", None) => {
                 let irradiance = check(p.color("irradiance")?.unwrap_or(Spectrum::ONE), "irradiance")?;
-                let dir = p.point("direction")?;
-                let tw = p.transform("to_world")?;
-                let d = match (dir, tw) {
-                    (Some(_), Some(_)) => return Err(p.err("give either 'direction' or 'to_world', not both")),
-                    (Some(d), None) => d,
-                    (None, Some(m)) => m.transform_vector3(glam::DVec3::Z).as_vec3(),
-                    (None, None) => Vec3::Z,
-                };
+                let d = vector_or_to_world(&p, "direction", |m| m.transform_vector3(glam::DVec3::Z), Vec3::Z)?;
                 let direction = d.try_normalize().ok_or_else(|| p.err("the direction must not be zero"))?;
                 Emitter::Directional(DirectionalLight { direction, irradiance })
             }

@@ -154,11 +154,8 @@ mod tests {
         Envmap::new(Arc::new(img), 2.0, Mat4::from_rotation_y(0.7))
     }
 
-    /// The sampling pdf integrates to 1 over the sphere and matches the pdf of samples.
-    #[test]
-    fn pdf_is_normalised_and_consistent() {
-        let e = test_map();
-        let n = 400;
+    /// Midpoint rule over the sphere, n bands in cos theta and 2n in phi.
+    fn sphere_integral(n: usize, f: impl Fn(Vec3) -> f64) -> f64 {
         let mut total = 0.0f64;
         for i in 0..n {
             for j in 0..2 * n {
@@ -166,9 +163,17 @@ mod tests {
                 let phi = std::f64::consts::PI * (j as f64 + 0.5) / n as f64;
                 let st = (1.0 - ct * ct).sqrt();
                 let d = Vec3::new((st * phi.cos()) as f32, ct as f32, (st * phi.sin()) as f32);
-                total += e.pdf(d) as f64 * (2.0 / n as f64) * (std::f64::consts::PI / n as f64);
+                total += f(d) * (2.0 / n as f64) * (std::f64::consts::PI / n as f64);
             }
         }
+        total
+    }
+
+    /// The sampling pdf integrates to 1 over the sphere and matches the pdf of samples.
+    #[test]
+    fn pdf_is_normalised_and_consistent() {
+        let e = test_map();
+        let total = sphere_integral(400, |d| e.pdf(d) as f64);
         assert!((total - 1.0).abs() < 0.01, "{total}");
         for k in 0..2000 {
             let mut s = SampleStream::new(1, 0, k);
@@ -183,17 +188,7 @@ mod tests {
     #[test]
     fn sampled_estimate_matches_quadrature() {
         let e = test_map();
-        let n = 300;
-        let mut quad = 0.0f64;
-        for i in 0..n {
-            for j in 0..2 * n {
-                let ct = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
-                let phi = std::f64::consts::PI * (j as f64 + 0.5) / n as f64;
-                let st = (1.0 - ct * ct).sqrt();
-                let d = Vec3::new((st * phi.cos()) as f32, ct as f32, (st * phi.sin()) as f32);
-                quad += e.eval(d).x as f64 * (2.0 / n as f64) * (std::f64::consts::PI / n as f64);
-            }
-        }
+        let quad = sphere_integral(300, |d| e.eval(d).x as f64);
         let m = 200_000;
         let (mut s1, mut s2) = (0.0f64, 0.0f64);
         for k in 0..m {
