@@ -757,7 +757,10 @@ impl<'a> Builder<'a> {
             return Err(p.err(format!("need 0 < near_clip < far_clip, got {near_clip} and {far_clip}")));
         }
         let to_world = p.transform("to_world")?.unwrap_or(DMat4::IDENTITY);
-        if to_world.determinant().abs() < 1e-12 {
+        // Singular means columns nearly dependent, whatever the scene's unit of length.
+        let cols = [to_world.x_axis.truncate(), to_world.y_axis.truncate(), to_world.z_axis.truncate()];
+        let volume = cols.iter().map(|c| c.length()).product::<f64>();
+        if !(to_world.determinant().abs() > 1e-9 * volume) {
             return Err(p.err("to_world is singular"));
         }
         let (aperture_radius, focus_distance) = if ty == "thinlens" {

@@ -37,14 +37,18 @@ impl Mesh {
         0.5 * (b - a).cross(c - a).length()
     }
 
-    /// Drop triangles that are degenerate or not finite; they can never be hit and would
-    /// only poison the BVH. Returns how many were dropped.
+    /// Drop triangles that are degenerate, not finite, or so far out (beyond 1e15) that
+    /// their area or bounds overflow f32; they can never be hit sensibly and would only
+    /// poison the BVH. Returns how many were dropped.
     pub fn drop_degenerate(&mut self) -> usize {
+        const LIMIT: f32 = 1e15;
         let before = self.indices.len();
         let pos = &self.positions;
         self.indices.retain(|&[a, b, c]| {
             let (a, b, c) = (pos[a as usize], pos[b as usize], pos[c as usize]);
-            a.is_finite() && b.is_finite() && c.is_finite() && (b - a).cross(c - a).length_squared() > 0.0
+            let sane = |v: Vec3| v.is_finite() && v.abs().max_element() < LIMIT;
+            let area2 = (b - a).cross(c - a).length_squared();
+            sane(a) && sane(b) && sane(c) && area2 > 0.0 && area2.is_finite()
         });
         before - self.indices.len()
     }

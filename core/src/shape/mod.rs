@@ -163,6 +163,8 @@ pub struct Geometry {
     pub bounds_max: Vec3,
     /// Absolute floor of the ray offset, from the scene's extent.
     offset_floor: f32,
+    /// Power of two the BVH's space is scaled by (see `build`).
+    bvh_scale: f32,
 }
 
 /// Möller-Trumbore; returns (t, b1, b2) for t in (tmin, tmax).
@@ -237,14 +239,33 @@ impl Geometry {
             bmin = Vec3::ZERO;
             bmax = Vec3::ZERO;
         }
+        let extent = (bmax - bmin).max_element().max(bmax.abs().max_element()).max(bmin.abs().max_element());
+        // obvhs's node test ignores boxes nearer than an absolute 1e-4 along the ray. The BVH
+        // lives in a space scaled by a power of two (exact, so no precision is lost) that
+        // puts the scene's largest coordinate near 2^20: that cut-off is then ~1e-10 of
+        // the scene, below f32 resolution, at any scene scale.
+        let bvh_scale =
+            if extent > 0.0 && extent.is_finite() { (2f32).powi(20 - extent.log2().round() as i32) } else { 1.0 };
+        for a in aabbs.iter_mut() {
+            a.min *= bvh_scale;
+            a.max *= bvh_scale;
+        }
         let mut t = std::time::Duration::ZERO;
         let bvh = if aabbs.is_empty() {
             CwBvh::default()
         } else {
             obvhs::cwbvh::builder::build_cwbvh(&aabbs, BvhBuildParams::medium_build(), &mut t)
         };
-        let extent = (bmax - bmin).max_element().max(bmax.abs().max_element()).max(bmin.abs().max_element());
-        Geometry { shapes, prims, tri_verts, bvh, bounds_min: bmin, bounds_max: bmax, offset_floor: extent * 1e-7 }
+        Geometry {
+            shapes,
+            prims,
+            tri_verts,
+            bvh,
+            bounds_min: bmin,
+            bounds_max: bmax,
+            offset_floor: extent * 1e-7,
+            bvh_scale,
+        }
     }
 
     pub fn prim_count(&self) -> usize {
@@ -264,8 +285,10 @@ impl Geometry {
         }
     }
 
-    fn obvhs_ray(ray: &Ray) -> obvhs::ray::Ray {
-        obvhs::ray::Ray::new(Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin, ray.tmax)
+    /// The ray in the BVH's scaled space (same direction, distances times the scale).
+    fn obvhs_ray(&self, ray: &Ray) -> obvhs::ray::Ray {
+        let k = self.bvh_scale;
+        obvhs::ray::Ray::new(Vec3A::from(ray.o * k), Vec3A::from(ray.d), ray.tmin * k, ray.tmax * k)
     }
 
     /// Closest hit along the ray.
@@ -273,18 +296,20 @@ impl Geometry {
         if self.prims.is_empty() {
             return None;
         }
-        let r = Self::obvhs_ray(ray);
+        let k = self.bvh_scale;
+        let r = self.obvhs_ray(ray);
         let mut hit = RayHit::none();
-        let (o, d, tmin) = (r.origin, r.direction, ray.tmin);
+        let (o, d, tmin) = (Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin);
+        // Primitives are tested in world space; obvhs compares distances in its own.
         let found = self.bvh.ray_traverse(r, &mut hit, |rr, id| {
             let pid = self.bvh.primitive_indices[id] as usize;
-            self.prim_t(pid, o, d, tmin, rr.tmax)
+            self.prim_t(pid, o, d, tmin, rr.tmax / k) * k
         });
         if !found {
             return None;
         }
         let pid = self.bvh.primitive_indices[hit.primitive_id as usize] as usize;
-        Some(self.hit_record(pid, ray, hit.t))
+        Some(self.hit_record(pid, ray, hit.t / k))
     }
 
     /// True if anything blocks the ray inside (tmin, tmax).
@@ -292,8 +317,8 @@ impl Geometry {
         if self.prims.is_empty() {
             return false;
         }
-        let r = Self::obvhs_ray(ray);
-        let (o, d, tmin, tmax) = (r.origin, r.direction, ray.tmin, ray.tmax);
+        let r = self.obvhs_ray(ray);
+        let (o, d, tmin, tmax) = (Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin, ray.tmax);
         !self.bvh.ray_traverse_miss(r, |_, id| {
             let pid = self.bvh.primitive_indices[id] as usize;
             self.prim_t(pid, o, d, tmin, tmax)
