@@ -121,14 +121,51 @@ pub async fn job_status(client: &mut FarmClient, job: &str) -> Result<JobStatus,
     r.jobs.into_iter().next().ok_or_else(|| ClientError::Job(job.into(), "is unknown".into()))
 }
 
-/// Poll until the job ends; `progress` sees every status on the way.
+/// Whether a failed call may succeed if repeated: anything but a definite refusal
+/// (a coordinator that is restarting answers with connection errors of several codes).
+fn transient(e: &tonic::Status) -> bool {
+    use tonic::Code::*;
+    !matches!(
+        e.code(),
+        NotFound | Unauthenticated | PermissionDenied | InvalidArgument | FailedPrecondition | ResourceExhausted
+    )
+}
+
+/// Repeat an idempotent call while the coordinator is away, for up to two minutes.
+async fn retrying<T, F, Fut>(mut call: F) -> Result<T, tonic::Status>
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Result<T, tonic::Status>>,
+{
+    let start = std::time::Instant::now();
+    loop {
+        match call().await {
+            Err(e) if transient(&e) && start.elapsed() < Duration::from_secs(120) => {
+                tracing::debug!(error = %e.message(), "coordinator unavailable, retrying");
+                tokio::time::sleep(Duration::from_millis(250)).await;
+            }
+            other => return other,
+        }
+    }
+}
+
+/// Poll until the job ends; `progress` sees every status on the way. A coordinator that
+/// is away for a while (a restart) is waited for.
 pub async fn wait(
     client: &mut FarmClient,
     job: &str,
     mut progress: impl FnMut(&JobStatus),
 ) -> Result<JobStatus, ClientError> {
     loop {
-        let s = job_status(client, job).await?;
+        let r = retrying(|| {
+            let mut c = client.clone();
+            let job_id = job.to_string();
+            async move { c.status(StatusRequest { job_id }).await }
+        })
+        .await
+        .map_err(rpc)?;
+        let s =
+            r.into_inner().jobs.into_iter().next().ok_or_else(|| ClientError::Job(job.into(), "is unknown".into()))?;
         progress(&s);
         match s.state.as_str() {
             "done" => return Ok(s),
@@ -140,12 +177,20 @@ pub async fn wait(
 }
 
 pub async fn fetch_result(client: &mut FarmClient, job: &str) -> Result<Vec<u8>, ClientError> {
-    let mut stream = client.result(ResultRequest { job_id: job.to_string() }).await.map_err(rpc)?.into_inner();
-    let mut out = Vec::new();
-    while let Some(c) = stream.next().await {
-        out.extend_from_slice(&c.map_err(rpc)?.data);
-    }
-    Ok(out)
+    retrying(|| {
+        let mut c = client.clone();
+        let job_id = job.to_string();
+        async move {
+            let mut stream = c.result(ResultRequest { job_id }).await?.into_inner();
+            let mut out = Vec::new();
+            while let Some(chunk) = stream.next().await {
+                out.extend_from_slice(&chunk?.data);
+            }
+            Ok(out)
+        }
+    })
+    .await
+    .map_err(rpc)
 }
 
 /// Write a fetched EXR to `out`, converting to PNG when the name asks for it.

@@ -71,14 +71,24 @@ fn coordinator_killed_and_restarted_mid_job() {
     let reference = dir.path().join("single.exr");
     run_ok(bin("kestrel").arg(&scene).arg("-o").arg(&reference).args(args));
     same_pixels(&out, &reference).unwrap();
-    // Every unit is committed exactly once over both runs: 25 tiles x 16 sample ranges.
+    // No unit is committed twice within a run, none committed before the crash is
+    // committed again after it, and what the restart restored plus what it committed
+    // covers every unit (25 tiles x 16 sample ranges). (A unit made durable just before
+    // the kill may have no log line in the first run: it is restored, not re-rendered.)
+    let after = commits(&log2);
     let mut seen: HashMap<(String, u32), u32> = HashMap::new();
-    for c in before.iter().cloned().chain(commits(&log2)) {
-        *seen.entry(c).or_default() += 1;
+    for c in before.iter().chain(&after) {
+        *seen.entry(c.clone()).or_default() += 1;
     }
     let twice: Vec<_> = seen.iter().filter(|(_, &n)| n > 1).collect();
     assert!(twice.is_empty(), "committed more than once: {twice:?}");
-    assert_eq!(seen.len(), 25 * 16);
-    let restored = std::fs::read_to_string(&log2).unwrap();
-    assert!(restored.contains("job restored"), "{restored}");
+    let restored_log = std::fs::read_to_string(&log2).unwrap();
+    let restored: usize = restored_log
+        .lines()
+        .find(|l| l.contains("job restored"))
+        .and_then(|l| l.split_whitespace().find_map(|w| w.strip_prefix("committed=")))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no restore line: {restored_log}"));
+    assert!(restored >= before.len(), "restored {restored} units, {} were committed", before.len());
+    assert_eq!(restored + after.len(), 25 * 16);
 }
