@@ -5,7 +5,7 @@ resolution, spp, max_depth and thread count, and compare their speed and efficie
     pip install mitsuba numpy          # optional dependency, from PyPI
     cargo build --release --bin kestrel
     python3 scripts/side_by_side.py data/scenes/cornell/cornell.xml --spp 64 --res 256 \
-        [-D key=value ...] [--max-depth 8] [--threads 2] [--ref-spp 1024]
+        [-D key=value ...] [--max-depth 8] [--threads 2] [--ref-spp 1024] [--sampler sobol]
 
 Prints, for each renderer: wall time, paths/s (one path per sample), and relMSE against
 a common reference (Mitsuba at --ref-spp); then the ratio of paths/s and the ratio of
@@ -22,6 +22,7 @@ def main():
     ap.add_argument("--threads", type=int, default=os.cpu_count())
     ap.add_argument("--ref-spp", type=int, default=1024)
     ap.add_argument("-D", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--sampler", help="kestrel's sampler (independent or sobol; default: the scene's)")
     ap.add_argument("--kestrel", default=os.path.join(os.path.dirname(__file__), "..", "target", "release", "kestrel"))
     a = ap.parse_args()
 
@@ -50,6 +51,8 @@ def main():
             cmd = [a.kestrel, a.scene, "-o", out, "-s", str(spp), "--seed", str(seed), "-t", str(a.threads)]
             for k, v in params.items():
                 cmd += ["-D", f"{k}={v}"]
+            if a.sampler:
+                cmd += ["--sampler", a.sampler]
             t = time.time()
             subprocess.run(cmd, check=True, capture_output=True)
             dt = time.time() - t

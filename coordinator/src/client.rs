@@ -19,6 +19,7 @@ pub struct SubmitOptions {
     pub tile: u32,
     pub spp_per_unit: u32,
     pub priority: i32,
+    pub sampler: Option<String>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -45,11 +46,13 @@ pub struct Prepared {
 /// Load the scene here (so errors surface at submit, with file:line) and collect every
 /// file it read as a bundle, paths relative to the scene's folder.
 pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
+    let sampler = o.sampler.as_deref().map(kestrel_core::loader::parse_sampler).transpose()?;
     let opts = kestrel_core::LoadOptions {
         params: o.defines.clone(),
         integrator: o.integrator.clone(),
         spp: o.spp,
         seed: o.seed,
+        sampler,
     };
     let scene = kestrel_core::load_file(&o.scene, &opts)?;
     let scene_dir = o.scene.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -93,6 +96,7 @@ pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
         filter_margin: scene.film.filter.margin(),
         resolved_spp: scene.spp,
         resolved_seed: scene.seed,
+        sampler: o.sampler.clone().unwrap_or_default(),
     };
     Ok(Prepared { spec, files })
 }

@@ -91,6 +91,9 @@ struct SubmitArgs {
     defines: Vec<String>,
     #[arg(long)]
     seed: Option<u64>,
+    /// Sampler: independent or sobol (replaces the scene's).
+    #[arg(long)]
+    sampler: Option<String>,
     /// Tile edge in pixels (default 64).
     #[arg(long, default_value_t = 0)]
     tile: u32,
@@ -268,6 +271,7 @@ async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u
         tile: a.tile,
         spp_per_unit: a.spp_per_unit,
         priority: a.priority,
+        sampler: a.sampler.clone(),
     };
     // Validate the output name before any work is done.
     if let Some(o) = &a.output {

@@ -13,6 +13,7 @@ use crate::error::{Error, Result};
 use crate::film::{Filter, Rect};
 use crate::math::{DMat4, Mat3, Spectrum, Vec3};
 use crate::resolver::Resolver;
+use crate::sampler::SamplerKind;
 use crate::scene::{FilmSpec, IntegratorKind, IntegratorSpec, Scene};
 use crate::shape::{cube, disk::Disk, obj, ply, rectangle, sphere::Sphere, Geometry, Shape, ShapeGeom};
 use crate::texture::{bitmap::Wrap, Bitmap, Checkerboard, Texture};
@@ -33,6 +34,17 @@ pub struct LoadOptions {
     pub spp: Option<u32>,
     /// `--seed N`: replaces the sampler's seed.
     pub seed: Option<u64>,
+    /// `--sampler NAME`: replaces the kind of the scene's sampler.
+    pub sampler: Option<SamplerKind>,
+}
+
+/// A sampler named on the command line: `independent` or `sobol`.
+pub fn parse_sampler(name: &str) -> Result<SamplerKind> {
+    match name {
+        "independent" => Ok(SamplerKind::Independent),
+        "sobol" => Ok(SamplerKind::Sobol),
+        o => Err(Error::Params(format!("unknown sampler '{o}' (independent or sobol)"))),
+    }
 }
 
 pub const INTEGRATORS: &[&str] = &["path", "direct", "direct_bsdf"];
@@ -127,7 +139,10 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
         }
     }
     let sensor_node = sensor_node.ok_or_else(|| Error::at(&root.loc, "the scene has no <sensor>"))?;
-    let (camera, film, mut spp, mut seed) = b.sensor(sensor_node)?;
+    let (camera, film, mut spp, mut seed, mut sampler) = b.sensor(sensor_node)?;
+    if let Some(k) = opts.sampler {
+        sampler = k;
+    }
     if let Some(s) = opts.spp {
         spp = s;
     }
@@ -162,6 +177,7 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
         film,
         spp,
         seed,
+        sampler,
         integrator,
         files: resolver.accessed(),
         bvh_seconds,
@@ -704,7 +720,7 @@ impl<'a> Builder<'a> {
         Ok(t)
     }
 
-    fn sensor(&mut self, n: &'a Node) -> Result<(Camera, FilmSpec, u32, u64)> {
+    fn sensor(&mut self, n: &'a Node) -> Result<(Camera, FilmSpec, u32, u64, SamplerKind)> {
         let p = Plugin::new(n, self.ids);
         let ty = p.ty()?;
         if ty != "perspective" && ty != "thinlens" {
@@ -719,9 +735,9 @@ impl<'a> Builder<'a> {
                 filter: Filter::gaussian(0.5),
             },
         };
-        let (spp, seed) = match p.object("sampler")? {
+        let (spp, seed, sampler) = match p.object("sampler")? {
             Some(s) => self.sampler(s)?,
-            None => (4, 0),
+            None => (4, 0, SamplerKind::Independent),
         };
         let aspect = film.width as f32 / film.height as f32;
         let fov = p.float("fov")?;
@@ -783,7 +799,7 @@ impl<'a> Builder<'a> {
             aperture_radius,
             focus_distance,
         };
-        Ok((camera, film, spp, seed))
+        Ok((camera, film, spp, seed, sampler))
     }
 
     fn film(&mut self, n: &'a Node) -> Result<FilmSpec> {
@@ -828,22 +844,25 @@ impl<'a> Builder<'a> {
         Ok(FilmSpec { width, height, crop: Rect { x0: cx as u32, y0: cy as u32, w: cw as u32, h: ch as u32 }, filter })
     }
 
-    fn sampler(&mut self, n: &'a Node) -> Result<(u32, u64)> {
+    fn sampler(&mut self, n: &'a Node) -> Result<(u32, u64, SamplerKind)> {
         let p = Plugin::new(n, self.ids);
         let ty = p.ty()?;
-        match ty {
-            "independent" => {}
-            // Same expectation, other noise pattern: mapped to kestrel's sampler (README).
+        // Mitsuba's stratified samplers map to kestrel's Owen-scrambled Sobol sampler: the
+        // same expected image, stratified differently (README).
+        let kind = match ty {
+            "independent" => SamplerKind::Independent,
             "stratified" | "multijitter" => {
                 p.bool_or("jitter", true)?;
+                SamplerKind::Sobol
             }
             "orthogonal" => {
                 p.bool_or("jitter", true)?;
                 p.float("strength")?;
+                SamplerKind::Sobol
             }
-            "ldsampler" => {}
+            "ldsampler" => SamplerKind::Sobol,
             o => return Err(p.err(format!("unknown sampler type '{o}'"))),
-        }
+        };
         let spp = p.int_or("sample_count", 4)?;
         if !(1..=1 << 24).contains(&spp) {
             return Err(p.err(format!("sample_count must be in 1..=16777216, got {spp}")));
@@ -853,6 +872,6 @@ impl<'a> Builder<'a> {
             return Err(p.err("seed must be >= 0"));
         }
         p.finish()?;
-        Ok((spp as u32, seed as u64))
+        Ok((spp as u32, seed as u64, kind))
     }
 }

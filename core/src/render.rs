@@ -49,7 +49,7 @@ pub fn render_tile(
         for x in tile.x0..tile.x0 + tile.w {
             let pixel = y as u64 * crop.w as u64 + x as u64;
             for si in samples.clone() {
-                let mut s = SampleStream::new(seed, pixel, si);
+                let mut s = SampleStream::with_kind(scene.sampler, seed, pixel, si);
                 let pos = Vec2::new(x as f32, y as f32) + s.next_2d();
                 let aperture = s.next_2d();
                 let ray = scene.camera.sample_ray(scene.film_position(pos), aperture);

@@ -2,8 +2,94 @@
 //!
 //! No state carries from one sample to the next, so any set of sample indices can be
 //! rendered anywhere, in any order, and merge into the image a single render gives.
+//!
+//! Two samplers:
+//! - `Independent`: every number is a hash of (seed, pixel, sample, dimension).
+//! - `Sobol`: Owen-scrambled 2D Sobol points (Burley 2020's hash-based scrambling),
+//!   padded: each pair of dimensions (0-1, 2-3, ...) has its own scramble and its own
+//!   shuffle of the sample index per pixel. The sample index is the point's index in the
+//!   sequence, so a pixel's samples form one low-discrepancy sequence however the sample
+//!   range is split; the first 2^m samples are a (0, m, 2)-net in every pair.
 
 use crate::math::Vec2;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SamplerKind {
+    Independent,
+    Sobol,
+}
+
+/// Sobol direction numbers for the first two dimensions: van der Corput, and the
+/// primitive polynomial x + 1 with Joe and Kuo's initial value (the recurrence is general).
+const fn sobol_directions() -> [[u32; 32]; 2] {
+    let mut v = [[0u32; 32]; 2];
+    let mut k = 0;
+    while k < 32 {
+        v[0][k] = 1 << (31 - k);
+        k += 1;
+    }
+    // (degree s, coefficient bits a, initial m values)
+    let polys: [(usize, u32, [u32; 3]); 1] = [(1, 0, [1, 0, 0])];
+    let mut d = 0;
+    while d < 1 {
+        let (s, a, init) = polys[d];
+        let mut m = [0u32; 33];
+        let mut i = 1;
+        while i <= s {
+            m[i] = init[i - 1];
+            i += 1;
+        }
+        let mut k = s + 1;
+        while k <= 32 {
+            let mut x = m[k - s] ^ (m[k - s] << s);
+            let mut j = 1;
+            while j < s {
+                if (a >> (s - 1 - j)) & 1 == 1 {
+                    x ^= m[k - j] << j;
+                }
+                j += 1;
+            }
+            m[k] = x;
+            k += 1;
+        }
+        let mut k = 1;
+        while k <= 32 {
+            v[d + 1][k - 1] = m[k] << (32 - k);
+            k += 1;
+        }
+        d += 1;
+    }
+    v
+}
+
+const SOBOL: [[u32; 32]; 2] = sobol_directions();
+
+#[inline]
+fn sobol(index: u32, dim: usize) -> u32 {
+    let mut x = 0;
+    let mut i = index;
+    let mut k = 0;
+    while i != 0 {
+        if i & 1 == 1 {
+            x ^= SOBOL[dim][k];
+        }
+        i >>= 1;
+        k += 1;
+    }
+    x
+}
+
+/// Burley's hash approximating a random nested uniform (Owen) scramble of a 32-bit value.
+#[inline]
+fn owen_scramble(x: u32, seed: u32) -> u32 {
+    let mut x = x.reverse_bits();
+    x = x.wrapping_add(seed);
+    x ^= x.wrapping_mul(0x6c50_b47c);
+    x ^= x.wrapping_mul(0xb82f_1e52);
+    x ^= x.wrapping_mul(0xc7af_e638);
+    x ^= x.wrapping_mul(0x8d22_f6e6);
+    x.reverse_bits()
+}
 
 #[inline]
 fn mix64(mut z: u64) -> u64 {
@@ -17,20 +103,59 @@ fn mix64(mut z: u64) -> u64 {
 pub struct SampleStream {
     key: u64,
     dim: u64,
+    kind: SamplerKind,
+    /// (seed, pixel) only: the scrambles of a pixel's sequence must not depend on the sample.
+    pixel_key: u64,
+    sample: u32,
+    group: u64,
+    cache: [f32; 2],
+}
+
+/// 24 bits: every value is exactly representable and strictly below 1.
+#[inline]
+fn to_unit(bits32: u32) -> f32 {
+    (bits32 >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
 }
 
 impl SampleStream {
     pub fn new(seed: u64, pixel: u64, sample: u64) -> Self {
-        let key =
-            mix64(mix64(mix64(seed ^ 0x5851_f42d_4c95_7f2d) ^ pixel) ^ sample.wrapping_mul(0x9e37_79b9_7f4a_7c15));
-        SampleStream { key, dim: 0 }
+        Self::with_kind(SamplerKind::Independent, seed, pixel, sample)
     }
+
+    pub fn with_kind(kind: SamplerKind, seed: u64, pixel: u64, sample: u64) -> Self {
+        let pixel_key = mix64(mix64(seed ^ 0x5851_f42d_4c95_7f2d) ^ pixel);
+        let key = mix64(pixel_key ^ sample.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+        SampleStream { key, dim: 0, kind, pixel_key, sample: sample as u32, group: u64::MAX, cache: [0.0; 2] }
+    }
+
     #[inline]
     pub fn next_1d(&mut self) -> f32 {
         self.dim += 1;
-        let h = mix64(self.key ^ self.dim.wrapping_mul(0xd1b5_4a32_d192_ed03));
-        // 24 bits: every value is exactly representable and strictly below 1.
-        (h >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+        match self.kind {
+            SamplerKind::Independent => {
+                let h = mix64(self.key ^ self.dim.wrapping_mul(0xd1b5_4a32_d192_ed03));
+                to_unit((h >> 32) as u32)
+            }
+            SamplerKind::Sobol => {
+                let d = self.dim - 1;
+                let (group, comp) = (d / 2, (d % 2) as usize);
+                if group != self.group {
+                    self.fill_group(group);
+                }
+                self.cache[comp]
+            }
+        }
+    }
+
+    /// The two coordinates of this sample's point in dimension pair `group`.
+    fn fill_group(&mut self, group: u64) {
+        let h = mix64(self.pixel_key ^ (group + 1).wrapping_mul(0xd1b5_4a32_d192_ed03));
+        let index = owen_scramble(self.sample, h as u32);
+        for c in 0..2 {
+            let seed = mix64(h ^ (c as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15)) as u32;
+            self.cache[c] = to_unit(owen_scramble(sobol(index, c), seed));
+        }
+        self.group = group;
     }
     #[inline]
     pub fn next_2d(&mut self) -> Vec2 {
@@ -42,6 +167,54 @@ impl SampleStream {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The unscrambled first two dimensions are the classic Sobol points.
+    #[test]
+    fn sobol_points_are_the_standard_ones() {
+        let pts: Vec<(f64, f64)> =
+            (0..4).map(|i| (sobol(i, 0) as f64 / 2f64.powi(32), sobol(i, 1) as f64 / 2f64.powi(32))).collect();
+        assert_eq!(pts, vec![(0.0, 0.0), (0.5, 0.5), (0.25, 0.75), (0.75, 0.25)]);
+    }
+
+    /// The first 2^m samples of a pixel are a (0, m, 2)-net in every aligned pair of
+    /// dimensions: each elementary interval of area 2^-m holds exactly one point, which is
+    /// what makes the sampler converge faster than independent samples. Every single
+    /// dimension is stratified into 2^m equal bins.
+    #[test]
+    fn scrambled_points_are_nets_in_every_projection() {
+        for m in [4u32, 6, 8] {
+            let n = 1usize << m;
+            let pts: Vec<[f32; 8]> = (0..n as u64)
+                .map(|i| {
+                    let mut s = SampleStream::with_kind(SamplerKind::Sobol, 3, 1234, i);
+                    std::array::from_fn(|_| s.next_1d())
+                })
+                .collect();
+            for d in 0..8 {
+                let mut bins = vec![0u32; n];
+                for p in &pts {
+                    bins[(p[d] as f64 * n as f64) as usize] += 1;
+                }
+                assert!(bins.iter().all(|&c| c == 1), "m {m}, dim {d}: not stratified");
+            }
+            for (a, b) in [(0, 1), (2, 3), (4, 5), (6, 7)] {
+                for bits_x in 0..=m {
+                    let bits_y = m - bits_x;
+                    let mut cells = vec![0u32; n];
+                    for p in &pts {
+                        let cx = (p[a] as f64 * (1u64 << bits_x) as f64) as usize;
+                        let cy = (p[b] as f64 * (1u64 << bits_y) as f64) as usize;
+                        cells[(cy << bits_x) | cx] += 1;
+                    }
+                    assert!(cells.iter().all(|&c| c == 1), "m {m}, dims ({a},{b}), {bits_x}x{bits_y}: not a net");
+                }
+            }
+        }
+        // Different pixels get different scrambles.
+        let a = SampleStream::with_kind(SamplerKind::Sobol, 3, 1, 0).next_1d();
+        let b = SampleStream::with_kind(SamplerKind::Sobol, 3, 2, 0).next_1d();
+        assert_ne!(a, b);
+    }
 
     #[test]
     fn same_inputs_same_numbers_and_roughly_uniform() {

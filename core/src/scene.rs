@@ -49,6 +49,7 @@ pub struct Scene {
     pub film: FilmSpec,
     pub spp: u32,
     pub seed: u64,
+    pub sampler: crate::sampler::SamplerKind,
     pub integrator: IntegratorSpec,
     /// Every file the scene read (scene, includes, meshes, textures).
     pub files: Vec<PathBuf>,

@@ -101,3 +101,24 @@ fn non_finite_samples_are_counted_and_left_out() {
     let img = block.develop();
     assert!(img.data.iter().all(|p| p.is_finite() && p.min_element() >= 0.0 && p.max_element() <= 1.0));
 }
+
+/// The Sobol sampler (Mitsuba's `ldsampler`, `stratified`, ... map to it) estimates the
+/// same image as the independent one, with less variance at equal spp.
+#[test]
+fn sobol_sampler_is_unbiased_and_converges_faster() {
+    let cornell =
+        std::fs::read_to_string(workspace().join("data/scenes/cornell/cornell.xml")).unwrap().replace("$res", "48");
+    let sobol = cornell.replace(r#"<sampler type="independent">"#, r#"<sampler type="ldsampler">"#);
+    assert_ne!(sobol, cornell);
+    let (mi, vi) = render_runs_str(&cornell, None, 16, 8);
+    let (ms, vs) = render_runs_str(&sobol, None, 16, 8);
+    let cmp = compare((&ms, &vs, 8), (&mi, &vi, 8), 0.01, 9.0);
+    println!("sobol vs independent: {cmp}");
+    assert!(cmp.passed(), "{cmp}");
+    let mean_var = |v: &kestrel_core::imageio::RgbImage| {
+        v.data.iter().map(|p| p.as_dvec3().element_sum()).sum::<f64>() / v.data.len() as f64
+    };
+    let (var_i, var_s) = (mean_var(&vi), mean_var(&vs));
+    println!("mean per-pixel variance at 16 spp: independent {var_i:.3e}, sobol {var_s:.3e} ({:.2}x)", var_i / var_s);
+    assert!(var_s < var_i, "sobol {var_s} vs independent {var_i}");
+}

@@ -72,6 +72,24 @@ fn local_mode_matches_single_process() {
     ]));
     single(&scene, &reference, &["-s", "8"]);
     same_pixels(&farm, &reference).unwrap();
+    // The low-discrepancy sampler is a pure function of (seed, pixel, sample) too.
+    let sobol_scene = dir.path().join("cornell_ld.xml");
+    let text = std::fs::read_to_string(workspace().join("data/scenes/cornell/cornell.xml")).unwrap();
+    std::fs::write(&sobol_scene, text.replace(r#"<sampler type="independent">"#, r#"<sampler type="ldsampler">"#))
+        .unwrap();
+    let (farm_ld, single_ld) = (dir.path().join("local_ld.exr"), dir.path().join("single_ld.exr"));
+    run_ok(bin("kestrel-coord").args(["submit", "--local", "2"]).arg(&sobol_scene).arg("-o").arg(&farm_ld).args([
+        "-s",
+        "6",
+        "-D",
+        "res=40",
+        "--tile",
+        "16",
+        "--spp-per-unit",
+        "4",
+    ]));
+    single(&sobol_scene, &single_ld, &["-s", "6", "-D", "res=40"]);
+    same_pixels(&farm_ld, &single_ld).unwrap();
     // The comparison has teeth: another seed is another image.
     let other = dir.path().join("other.exr");
     single(&scene, &other, &["-s", "8", "--seed", "1"]);

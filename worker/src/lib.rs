@@ -262,6 +262,14 @@ impl Worker {
                 integrator: (!spec.integrator.is_empty()).then(|| spec.integrator.clone()),
                 spp: Some(spec.resolved_spp),
                 seed: Some(spec.resolved_seed),
+                sampler: if spec.sampler.is_empty() {
+                    None
+                } else {
+                    Some(
+                        kestrel_core::loader::parse_sampler(&spec.sampler)
+                            .map_err(|e| WorkerError::Refused(e.to_string()))?,
+                    )
+                },
             };
             let (tx, rx) = tokio::sync::oneshot::channel();
             self.pool.spawn(move || {

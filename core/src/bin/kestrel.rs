@@ -31,6 +31,9 @@ struct Args {
     /// Random seed (replaces the sampler's seed).
     #[arg(long)]
     seed: Option<u64>,
+    /// Sampler: independent or sobol (replaces the scene's).
+    #[arg(long)]
+    sampler: Option<String>,
 }
 
 fn main() -> std::process::ExitCode {
@@ -58,7 +61,9 @@ fn run() -> Result<()> {
         }
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("thread pool")?;
     }
-    let opts = loader::LoadOptions { params, integrator: args.integrator.clone(), spp: args.spp, seed: args.seed };
+    let sampler = args.sampler.as_deref().map(loader::parse_sampler).transpose()?;
+    let opts =
+        loader::LoadOptions { params, integrator: args.integrator.clone(), spp: args.spp, seed: args.seed, sampler };
     let t0 = Instant::now();
     let scene = loader::load_file(&args.scene, &opts)?;
     let load_time = t0.elapsed();

@@ -27,6 +27,7 @@ pub fn opts(params: &[(&str, &str)], integrator: Option<&str>, spp: u32, seed: u
         integrator: integrator.map(str::to_string),
         spp: Some(spp),
         seed: Some(seed),
+        sampler: None,
     }
 }
 
