@@ -66,15 +66,16 @@ const SOBOL: [[u32; 32]; 2] = sobol_directions();
 
 #[inline]
 fn sobol(index: u32, dim: usize) -> u32 {
+    if dim == 0 {
+        // Van der Corput: the generator matrix is the bit reversal.
+        return index.reverse_bits();
+    }
     let mut x = 0;
     let mut i = index;
-    let mut k = 0;
+    // Visit only the set bits of the index.
     while i != 0 {
-        if i & 1 == 1 {
-            x ^= SOBOL[dim][k];
-        }
-        i >>= 1;
-        k += 1;
+        x ^= SOBOL[dim][i.trailing_zeros() as usize];
+        i &= i - 1;
     }
     x
 }
@@ -149,12 +150,12 @@ impl SampleStream {
 
     /// The two coordinates of this sample's point in dimension pair `group`.
     fn fill_group(&mut self, group: u64) {
+        // Three independent 32-bit seeds (index shuffle, two coordinates) from two mixes.
         let h = mix64(self.pixel_key ^ (group + 1).wrapping_mul(0xd1b5_4a32_d192_ed03));
+        let h2 = mix64(h);
         let index = owen_scramble(self.sample, h as u32);
-        for c in 0..2 {
-            let seed = mix64(h ^ (c as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15)) as u32;
-            self.cache[c] = to_unit(owen_scramble(sobol(index, c), seed));
-        }
+        self.cache[0] = to_unit(owen_scramble(sobol(index, 0), (h >> 32) as u32));
+        self.cache[1] = to_unit(owen_scramble(sobol(index, 1), h2 as u32));
         self.group = group;
     }
     #[inline]
