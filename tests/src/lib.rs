@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
 /// The folder holding the workspace's binaries (target/release or target/debug).
+/// `cargo test --workspace` builds them first; `cargo test -p kestrel-tests` alone runs
+/// whatever was built last, so run the workspace (or `cargo build --workspace` first).
 pub fn bin_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("test executable");
     let dir = exe.parent().and_then(Path::parent).expect("target dir").to_path_buf();
@@ -86,6 +88,33 @@ pub fn start_worker(url: &str, cache: &Path, name: &str) -> Proc {
         .spawn()
         .expect("start kestrel-worker");
     Proc(child)
+}
+
+/// Start `kestrel-coord submit SCENE -o OUT ARGS... --coordinator URL` in the background,
+/// its stderr kept for the failure message.
+pub fn spawn_submit(scene: &Path, out: &Path, args: &[&str], url: &str) -> Proc {
+    let child = bin("kestrel-coord")
+        .arg("submit")
+        .arg(scene)
+        .arg("-o")
+        .arg(out)
+        .args(args)
+        .args(["--coordinator", url])
+        .env("KESTREL_LOG", "warn")
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start kestrel-coord submit");
+    Proc(child)
+}
+
+/// Wait for a submit started by `spawn_submit`; returns (success, stderr).
+pub fn finish_submit(mut p: Proc) -> (bool, String) {
+    let status = p.0.wait().expect("wait for submit");
+    let mut err = String::new();
+    if let Some(e) = p.0.stderr.as_mut() {
+        let _ = std::io::Read::read_to_string(e, &mut err);
+    }
+    (status.success(), err)
 }
 
 /// Run to completion; returns (success, stdout, stderr).

@@ -42,18 +42,8 @@ fn jobs_survive_workers_killed_at_random() {
     let mut submits = Vec::new();
     for (i, args) in jobs.iter().enumerate() {
         let out = dir.path().join(format!("chaos{i}.exr"));
-        let child = bin("kestrel-coord")
-            .arg("submit")
-            .arg(&scene)
-            .arg("-o")
-            .arg(&out)
-            .args(args)
-            .args(["--tile", "24", "--spp-per-unit", "4", "--coordinator", &url])
-            .env("KESTREL_LOG", "warn")
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
-        submits.push((Proc(child), out));
+        let args: Vec<&str> = args.iter().copied().chain(["--tile", "24", "--spp-per-unit", "4"]).collect();
+        submits.push((spawn_submit(&scene, &out, &args, &url), out));
     }
     let t0 = Instant::now();
     let mut kills = 0;
@@ -78,11 +68,9 @@ fn jobs_survive_workers_killed_at_random() {
         (leased - units) as f64 / kills.max(1) as f64
     );
     assert!(kills >= 2, "the jobs ended before the chaos began: make them longer");
-    for (i, (mut p, out)) in submits.into_iter().enumerate() {
-        let status = p.0.wait().unwrap();
-        let mut err = String::new();
-        std::io::Read::read_to_string(p.0.stderr.as_mut().unwrap(), &mut err).unwrap();
-        assert!(status.success(), "job {i} failed (seed {seed}): {err}");
+    for (i, (p, out)) in submits.into_iter().enumerate() {
+        let (ok, err) = finish_submit(p);
+        assert!(ok, "job {i} failed (seed {seed}): {err}");
         let reference = dir.path().join(format!("single{i}.exr"));
         run_ok(bin("kestrel").arg(&scene).arg("-o").arg(&reference).args(&jobs[i]));
         same_pixels(&out, &reference).unwrap_or_else(|e| panic!("job {i} (seed {seed}): {e}"));
@@ -101,17 +89,7 @@ fn a_killed_workers_unit_is_re_leased_at_once() {
     let scene = workspace().join("data/scenes/cornell/cornell.xml");
     let out = dir.path().join("out.exr");
     let args = ["-s", "128", "-D", "res=96"];
-    let mut submit = Proc(
-        bin("kestrel-coord")
-            .arg("submit")
-            .arg(&scene)
-            .arg("-o")
-            .arg(&out)
-            .args(args)
-            .args(["--tile", "96", "--spp-per-unit", "64", "--coordinator", &url])
-            .spawn()
-            .unwrap(),
-    );
+    let submit = spawn_submit(&scene, &out, &[&args[..], &["--tile", "96", "--spp-per-unit", "64"]].concat(), &url);
     let t0 = Instant::now();
     while !std::fs::read_to_string(&log).unwrap_or_default().contains("unit leased") {
         assert!(t0.elapsed() < Duration::from_secs(30));
@@ -121,7 +99,8 @@ fn a_killed_workers_unit_is_re_leased_at_once() {
     victim.0.kill().unwrap();
     let killed = Instant::now();
     let _rescuer = start_worker(&url, &dir.path().join("w2"), "rescuer");
-    assert!(submit.0.wait().unwrap().success());
+    let (ok, err) = finish_submit(submit);
+    assert!(ok, "{err}");
     let took = killed.elapsed().as_secs_f64();
     println!("job finished {took:.2} s after the kill (lease deadline 60 s)");
     assert!(took < 20.0, "the unit waited for its lease deadline");

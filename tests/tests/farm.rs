@@ -25,29 +25,17 @@ fn coordinator_and_three_workers_render_two_jobs_bit_identically() {
         ),
         (ws.join("data/scenes/features/features.xml"), vec!["-s", "12"], vec!["--tile", "40", "--spp-per-unit", "12"]),
     ];
-    let submits: Vec<(std::process::Child, std::path::PathBuf)> = jobs
+    let submits: Vec<(Proc, std::path::PathBuf)> = jobs
         .iter()
         .enumerate()
         .map(|(i, (scene, args, split))| {
             let out = dir.path().join(format!("farm{i}.exr"));
-            let child = bin("kestrel-coord")
-                .arg("submit")
-                .arg(scene)
-                .arg("-o")
-                .arg(&out)
-                .args(args)
-                .args(split)
-                .args(["--coordinator", &url])
-                .env("KESTREL_LOG", "warn")
-                .stderr(std::process::Stdio::piped())
-                .spawn()
-                .unwrap();
-            (child, out)
+            (spawn_submit(scene, &out, &[&args[..], &split[..]].concat(), &url), out)
         })
         .collect();
-    for (i, (child, out)) in submits.into_iter().enumerate() {
-        let o = child.wait_with_output().unwrap();
-        assert!(o.status.success(), "submit {i}: {}", String::from_utf8_lossy(&o.stderr));
+    for (i, (p, out)) in submits.into_iter().enumerate() {
+        let (ok, err) = finish_submit(p);
+        assert!(ok, "submit {i}: {err}");
         let reference = dir.path().join(format!("single{i}.exr"));
         single(&jobs[i].0, &reference, &jobs[i].1);
         same_pixels(&out, &reference).unwrap_or_else(|e| panic!("job {i}: {e}"));

@@ -31,19 +31,7 @@ fn coordinator_killed_and_restarted_mid_job() {
     let scene = workspace().join("data/scenes/cornell/cornell.xml");
     let args = ["-s", "64", "-D", "res=120"];
     let out = dir.path().join("farm.exr");
-    let mut submit = Proc(
-        bin("kestrel-coord")
-            .arg("submit")
-            .arg(&scene)
-            .arg("-o")
-            .arg(&out)
-            .args(args)
-            .args(["--tile", "24", "--spp-per-unit", "4", "--coordinator", &url])
-            .env("KESTREL_LOG", "warn")
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap(),
-    );
+    let submit = spawn_submit(&scene, &out, &[&args[..], &["--tile", "24", "--spp-per-unit", "4"]].concat(), &url);
     // Let some units commit, then crash the coordinator.
     let t0 = Instant::now();
     while commits(&log1).len() < 40 {
@@ -64,10 +52,8 @@ fn coordinator_killed_and_restarted_mid_job() {
         before.len(),
         restart.elapsed().as_secs_f64()
     );
-    let status = submit.0.wait().unwrap();
-    let mut err = String::new();
-    std::io::Read::read_to_string(submit.0.stderr.as_mut().unwrap(), &mut err).unwrap();
-    assert!(status.success(), "submit failed across the restart: {err}");
+    let (ok, err) = finish_submit(submit);
+    assert!(ok, "submit failed across the restart: {err}");
     let reference = dir.path().join("single.exr");
     run_ok(bin("kestrel").arg(&scene).arg("-o").arg(&reference).args(args));
     same_pixels(&out, &reference).unwrap();
