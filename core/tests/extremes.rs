@@ -46,12 +46,12 @@ fn runs_of(
 }
 
 /// Scale: radiance does not depend on the unit of length, so the room scaled by 1e-4 ..
-/// 1e4 must give the scale-1 image in expectation. Self-intersection acne would darken
+/// 1e7 must give the scale-1 image in expectation. Self-intersection acne would darken
 /// it (shadow rays blocked by their own surface), light leaks would brighten it.
 #[test]
-fn scale_invariance_from_1e_minus_4_to_1e4() {
+fn scale_invariance_from_1e_minus_4_to_1e7() {
     let (m, v) = runs_of(&room(1.0), None, 32);
-    for s in [1e-4, 1e-2, 1e2, 1e4] {
+    for s in [1e-4, 1e-2, 1e2, 1e4, 1e7] {
         let (ms, vs) = runs_of(&room(s), None, 32);
         let cmp = compare((&ms, &vs, 8), (&m, &v, 8), 0.01, 1.0);
         println!("scale {s:e}: {cmp}");

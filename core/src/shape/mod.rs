@@ -317,11 +317,13 @@ impl Geometry {
         if self.prims.is_empty() {
             return false;
         }
+        let k = self.bvh_scale;
         let r = self.obvhs_ray(ray);
         let (o, d, tmin, tmax) = (Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin, ray.tmax);
+        // As in `intersect`: obvhs compares the distance with its own, scaled, tmax.
         !self.bvh.ray_traverse_miss(r, |_, id| {
             let pid = self.bvh.primitive_indices[id] as usize;
-            self.prim_t(pid, o, d, tmin, tmax)
+            self.prim_t(pid, o, d, tmin, tmax) * k
         })
     }
 
