@@ -131,10 +131,8 @@ pub mod warp {
     pub fn square_to_uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
         // 1 - cos computed from the sample directly keeps precision for tiny cones.
         let one_minus = 1.0 - cos_max;
-        let cos_t = 1.0 - u.y * one_minus;
         let sin_t = safe_sqrt((u.y * one_minus) * (2.0 - u.y * one_minus));
         let (s, c) = (2.0 * PI * u.x).sin_cos();
-        let _ = cos_t;
         Vec3::new(sin_t * c, sin_t * s, 1.0 - u.y * one_minus)
     }
 

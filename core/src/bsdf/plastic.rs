@@ -18,6 +18,16 @@ use super::{BsdfSample, ShadingCtx};
 use crate::math::{reflect, warp, Spectrum, Vec2, Vec3, INV_PI};
 use crate::texture::Texture;
 
+/// Probabilities of sampling the specular and the diffuse lobe of a coated material,
+/// given the coating's transmittance `t_i` towards the base (Mitsuba's split, shared by
+/// `plastic` and `roughplastic`).
+pub fn lobe_probabilities(t_i: f32, specular_sampling_weight: f32) -> (f32, f32) {
+    let ps = (1.0 - t_i) * specular_sampling_weight;
+    let pd = t_i * (1.0 - specular_sampling_weight);
+    let ps = ps / (ps + pd);
+    (ps, 1.0 - ps)
+}
+
 #[derive(Debug, Clone)]
 pub struct Plastic {
     pub eta: f32,
@@ -50,10 +60,7 @@ impl Plastic {
         }
     }
     fn probs(&self, t_i: f32) -> (f32, f32) {
-        let ps = (1.0 - t_i) * self.specular_sampling_weight;
-        let pd = t_i * (1.0 - self.specular_sampling_weight);
-        let ps = ps / (ps + pd);
-        (ps, 1.0 - ps)
+        lobe_probabilities(t_i, self.specular_sampling_weight)
     }
     pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
         if wi.z <= 0.0 || wo.z <= 0.0 {

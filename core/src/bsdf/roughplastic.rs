@@ -164,11 +164,7 @@ impl RoughPlastic {
         self.external_transmittance[i] * (1.0 - f) + self.external_transmittance[i + 1] * f
     }
     fn probs(&self, cos_i: f32) -> (f32, f32) {
-        let t_i = self.transmittance(cos_i);
-        let ps = (1.0 - t_i) * self.specular_sampling_weight;
-        let pd = t_i * (1.0 - self.specular_sampling_weight);
-        let ps = ps / (ps + pd);
-        (ps, 1.0 - ps)
+        super::plastic::lobe_probabilities(self.transmittance(cos_i), self.specular_sampling_weight)
     }
     pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
         if wi.z <= 0.0 || wo.z <= 0.0 {

@@ -51,26 +51,14 @@ impl SpotLight {
             ((self.cutoff - ct.clamp(-1.0, 1.0).acos()) * self.inv_transition).clamp(0.0, 1.0)
         }
     }
+    /// A point light's sample, times the falloff towards the receiver.
     pub fn sample(&self, r: Vec3) -> Option<LightSample> {
-        let to = self.position - r;
-        let d2 = to.length_squared();
-        if !(d2 > 0.0) {
-            return None;
-        }
-        let dist = d2.sqrt();
-        let wi = to / dist;
-        let f = self.falloff(self.to_local.transform_vector3(-wi));
+        let mut ls = super::PointLight { position: self.position, intensity: self.intensity }.sample(r)?;
+        let f = self.falloff(self.to_local.transform_vector3(-ls.wi));
         if f == 0.0 {
             return None;
         }
-        Some(LightSample {
-            p: self.position,
-            n: None,
-            wi,
-            dist,
-            value: self.intensity * (f / d2),
-            pdf: 1.0,
-            delta: true,
-        })
+        ls.value *= f;
+        Some(ls)
     }
 }
