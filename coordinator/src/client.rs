@@ -58,6 +58,8 @@ pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
     let scene_dir = o.scene.parent().map(Path::to_path_buf).unwrap_or_default();
     let root = std::fs::canonicalize(if scene_dir.as_os_str().is_empty() { Path::new(".") } else { &scene_dir })
         .map_err(|e| ClientError::Bundle(format!("{}: {e}", scene_dir.display())))?;
+    let main_file =
+        std::fs::canonicalize(&o.scene).map_err(|e| ClientError::Bundle(format!("{}: {e}", o.scene.display())))?;
     let mut files = Vec::new();
     let mut scene_path = String::new();
     for f in &scene.files {
@@ -75,7 +77,7 @@ pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
             .replace('\\', "/");
         kestrel_proto::check_bundle_path(&rel).map_err(|e| ClientError::Bundle(e.to_string()))?;
         let bytes = std::fs::read(&abs).map_err(|e| ClientError::Bundle(format!("{}: {e}", f.display())))?;
-        if abs == std::fs::canonicalize(&o.scene).unwrap_or_default() {
+        if abs == main_file {
             scene_path = rel.clone();
         }
         let bf = BundleFile { path: rel, sha256: sha256_hex(&bytes), size: bytes.len() as u64 };
