@@ -20,6 +20,9 @@ pub struct SubmitOptions {
     pub spp_per_unit: u32,
     pub priority: i32,
     pub sampler: Option<String>,
+    pub target_error: Option<f64>,
+    pub time_budget: Option<f64>,
+    pub max_spp: u64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -54,6 +57,12 @@ pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
         seed: o.seed,
         sampler,
     };
+    let controls = kestrel_core::adaptive::Controls {
+        target_error: o.target_error,
+        time_budget: o.time_budget,
+        max_spp: if o.max_spp == 0 { kestrel_core::adaptive::DEFAULT_MAX_SPP } else { o.max_spp },
+    };
+    controls.validate().map_err(ClientError::Bundle)?;
     let scene = kestrel_core::load_file(&o.scene, &opts)?;
     let scene_dir = o.scene.parent().map(Path::to_path_buf).unwrap_or_default();
     let root = std::fs::canonicalize(if scene_dir.as_os_str().is_empty() { Path::new(".") } else { &scene_dir })
@@ -99,6 +108,11 @@ pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
         resolved_spp: scene.spp,
         resolved_seed: scene.seed,
         sampler: o.sampler.clone().unwrap_or_default(),
+        target_error: o.target_error,
+        time_budget_seconds: o.time_budget,
+        max_spp: o.max_spp,
+        deadline_unix_ms: 0,
+        variance_factor: scene.film.filter.variance_factor(),
     };
     Ok(Prepared { spec, files })
 }

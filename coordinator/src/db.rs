@@ -4,7 +4,8 @@
 //! the units it had; the accumulators are rebuilt by merging those partials, which is
 //! exact, so the final image is the same bits as an undisturbed run's.
 
-use kestrel_core::film::Block;
+use crate::plan::UnitSpec;
+use kestrel_core::film::{Block, Rect};
 use kestrel_proto::v1;
 use prost::Message;
 use rusqlite::{params, Connection};
@@ -25,6 +26,37 @@ pub struct StoredJob {
     pub state: String,
     pub error: String,
     pub committed: Vec<u32>,
+    /// An adaptive job's rounds after the first, as planned.
+    pub rounds: Vec<Vec<UnitSpec>>,
+}
+
+/// Bytes of one stored unit: index, tile (4 x u32), sample range (2 x u64).
+const UNIT_BYTES: usize = 36;
+
+fn encode_units(units: &[UnitSpec]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(units.len() * UNIT_BYTES);
+    for u in units {
+        for v in [u.index, u.tile.x0, u.tile.y0, u.tile.w, u.tile.h] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out.extend_from_slice(&u.samples.start.to_le_bytes());
+        out.extend_from_slice(&u.samples.end.to_le_bytes());
+    }
+    out
+}
+
+fn decode_units(bytes: &[u8]) -> Result<Vec<UnitSpec>, String> {
+    if !bytes.len().is_multiple_of(UNIT_BYTES) {
+        return Err(format!("stored round of {} bytes is not whole units", bytes.len()));
+    }
+    Ok(bytes
+        .chunks_exact(UNIT_BYTES)
+        .map(|c| {
+            let u = |i: usize| u32::from_le_bytes(c[i * 4..i * 4 + 4].try_into().unwrap());
+            let q = |i: usize| u64::from_le_bytes(c[i..i + 8].try_into().unwrap());
+            UnitSpec { index: u(0), tile: Rect { x0: u(1), y0: u(2), w: u(3), h: u(4) }, samples: q(20)..q(28) }
+        })
+        .collect())
 }
 
 fn err(e: impl std::fmt::Display) -> String {
@@ -41,6 +73,8 @@ impl Db {
              CREATE TABLE IF NOT EXISTS jobs (id TEXT PRIMARY KEY, seq INTEGER NOT NULL, header BLOB NOT NULL,
                  state TEXT NOT NULL, error TEXT NOT NULL DEFAULT '');
              CREATE TABLE IF NOT EXISTS units (job TEXT NOT NULL, unit INTEGER NOT NULL, PRIMARY KEY (job, unit));
+             CREATE TABLE IF NOT EXISTS rounds (job TEXT NOT NULL, round INTEGER NOT NULL, units BLOB NOT NULL,
+                 PRIMARY KEY (job, round));
              CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value INTEGER NOT NULL);",
         )
         .map_err(err)?;
@@ -73,6 +107,17 @@ impl Db {
     pub fn set_state(&self, id: &str, state: &str, error: &str) -> Result<(), String> {
         let c = self.conn.lock().unwrap();
         c.execute("UPDATE jobs SET state = ?2, error = ?3 WHERE id = ?1", params![id, state, error]).map_err(err)?;
+        Ok(())
+    }
+
+    /// Record an adaptive job's new round before any of its units can be leased.
+    pub fn insert_round(&self, job: &str, round: u32, units: &[UnitSpec]) -> Result<(), String> {
+        let c = self.conn.lock().unwrap();
+        c.execute(
+            "INSERT OR REPLACE INTO rounds (job, round, units) VALUES (?1, ?2, ?3)",
+            params![job, round, encode_units(units)],
+        )
+        .map_err(err)?;
         Ok(())
     }
 
@@ -140,8 +185,37 @@ impl Db {
             let mut q = c.prepare("SELECT unit FROM units WHERE job = ?1 ORDER BY unit").map_err(err)?;
             let committed =
                 q.query_map([&id], |r| r.get::<_, u32>(0)).map_err(err)?.collect::<Result<Vec<_>, _>>().map_err(err)?;
-            out.push(StoredJob { id, seq: seq as u64, header, state, error, committed });
+            let mut q = c.prepare("SELECT units FROM rounds WHERE job = ?1 ORDER BY round").map_err(err)?;
+            let rounds = q
+                .query_map([&id], |r| r.get::<_, Vec<u8>>(0))
+                .map_err(err)?
+                .map(|b| b.map_err(err).and_then(|b| decode_units(&b)))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| format!("job {id}: {e}"))?;
+            out.push(StoredJob { id, seq: seq as u64, header, state, error, committed, rounds });
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rounds_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let db = Db::open(dir.path()).unwrap();
+        let units = vec![
+            UnitSpec { index: 7, tile: Rect { x0: 32, y0: 0, w: 32, h: 17 }, samples: 8..24 },
+            UnitSpec { index: 8, tile: Rect { x0: 0, y0: 32, w: 5, h: 32 }, samples: (1 << 40)..(1 << 41) },
+        ];
+        let header = v1::SubmitHeader::default();
+        db.insert_job("job-1", 1, &header).unwrap();
+        db.insert_round("job-1", 2, &units).unwrap();
+        db.insert_round("job-1", 3, &units[1..]).unwrap();
+        let jobs = db.load().unwrap();
+        assert_eq!(jobs[0].rounds, vec![units.clone(), units[1..].to_vec()]);
+        assert!(decode_units(&[0; 35]).is_err());
     }
 }

@@ -103,6 +103,16 @@ struct SubmitArgs {
     /// Higher runs first; FIFO within a priority.
     #[arg(long, default_value_t = 0)]
     priority: i32,
+    /// Render in rounds until the image's estimated relative standard error is at most
+    /// E, giving more samples to the noisier 32-pixel tiles (as `kestrel --target-error`).
+    #[arg(long, value_name = "E", conflicts_with = "spp")]
+    target_error: Option<f64>,
+    /// Stop issuing new work this many seconds after the job is accepted.
+    #[arg(long, value_name = "SECONDS", conflicts_with = "spp")]
+    time_budget: Option<f64>,
+    /// With --target-error or --time-budget: most samples per pixel any tile gets.
+    #[arg(long, value_name = "N", default_value_t = kestrel_core::adaptive::DEFAULT_MAX_SPP)]
+    max_spp: u64,
     #[arg(long, default_value = "http://127.0.0.1:7878")]
     coordinator: String,
     /// Follow the job to the end.
@@ -272,6 +282,9 @@ async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u
         spp_per_unit: a.spp_per_unit,
         priority: a.priority,
         sampler: a.sampler.clone(),
+        target_error: a.target_error,
+        time_budget: a.time_budget,
+        max_spp: a.max_spp,
     };
     // Validate the output name before any work is done.
     if let Some(o) = &a.output {
@@ -305,6 +318,7 @@ async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u
     let t0 = std::time::Instant::now();
     let status = client::wait(&mut c, &job, |s| {
         if let Some(b) = &bar {
+            b.set_length(s.units_total as u64);
             b.set_position(s.units_done as u64);
             b.set_message(format!(
                 "{:.2} Msamples/s",
@@ -320,8 +334,13 @@ async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u
     if let Some(out) = &a.output {
         let bytes = client::fetch_result(&mut c, &job).await?;
         client::write_output(&bytes, out)?;
+        let adaptive = if status.rounds > 0 {
+            format!(", {} rounds, estimated relative error {:.4}", status.rounds, status.estimated_error)
+        } else {
+            String::new()
+        };
         println!(
-            "{job}: {} units, {} samples in {secs:.2} s ({:.3} Msamples/s) -> {}",
+            "{job}: {} units, {} samples in {secs:.2} s ({:.3} Msamples/s{adaptive}) -> {}",
             status.units_total,
             status.samples_done,
             status.samples_done as f64 / secs / 1e6,

@@ -1,7 +1,7 @@
 //! The gRPC face of the coordinator: decodes messages, calls `FarmState`, encodes.
 //! CPU work (merging partials, writing images) runs on rayon, never on tokio's threads.
 
-use crate::state::{Committed, FarmConfig, FarmState, Reject};
+use crate::state::{Advance, Committed, FarmConfig, FarmState, Reject};
 use crate::store::Store;
 use futures::StreamExt;
 use kestrel_proto::v1::farm_server::Farm;
@@ -58,7 +58,7 @@ impl FarmService {
             let mut state = FarmState::with_boot(config, boot);
             for j in db.load()? {
                 let (db2, id) = (db.clone(), j.id.clone());
-                state.restore_job(&j.id, j.seq, j.header, &j.state, &j.error, &j.committed, |u| {
+                state.restore_job(&j.id, j.seq, j.header, &j.state, &j.error, &j.committed, &j.rounds, |u| {
                     db2.read_partial(&id, u)
                 })?;
             }
@@ -71,7 +71,35 @@ impl FarmService {
         for j in finishing {
             svc.finish_job(j);
         }
+        let resumed = svc.state.lock().unwrap().resume_settled();
+        for a in resumed {
+            svc.handle_advance(a).await;
+        }
         Ok(svc)
+    }
+
+    /// Carry out what a settled job needs: make its new round durable and open it for
+    /// leasing, or write its image.
+    async fn handle_advance(&self, advance: Advance) {
+        match advance {
+            Advance::Complete(job) => self.finish_job(job),
+            Advance::Round { job, round, units } => {
+                let (db, id) = (self.db.clone(), job.clone());
+                let stored = blocking(move || db.insert_round(&id, round, &units))
+                    .await
+                    .map_err(|s| s.message().to_string())
+                    .and_then(|r| r);
+                match stored {
+                    Ok(()) => self.state.lock().unwrap().activate(&job),
+                    Err(e) => {
+                        tracing::error!(job = %job, round, error = %e, "cannot record a round");
+                        self.state.lock().unwrap().mark_done(&job, Err(format!("cannot record round {round}: {e}")));
+                        let db = self.db.clone();
+                        let _ = blocking(move || db.set_state(&job, "failed", &e)).await;
+                    }
+                }
+            }
+        }
     }
 
     /// Record jobs that failed in the durable store.
@@ -86,13 +114,21 @@ impl FarmService {
     }
 
     /// Re-queue expired leases once a second, until the process ends.
+    /// Also ends the rounds of budgeted jobs whose deadline passed.
     pub fn spawn_expiry(&self) {
-        let state = self.state.clone();
+        let svc = self.clone();
         tokio::spawn(async move {
-            let mut tick = tokio::time::interval(std::time::Duration::from_millis(500));
+            let mut tick = tokio::time::interval(std::time::Duration::from_millis(100));
             loop {
                 tick.tick().await;
-                state.lock().unwrap().expire(Instant::now());
+                let advances = {
+                    let mut st = svc.state.lock().unwrap();
+                    st.expire(Instant::now());
+                    st.enforce_deadlines(crate::state::unix_ms())
+                };
+                for a in advances {
+                    svc.handle_advance(a).await;
+                }
             }
         });
     }
@@ -173,10 +209,15 @@ impl Farm for FarmService {
             }
             self.store.put_blob(hash, &data).await.map_err(Status::invalid_argument)?;
         }
-        let stored = SubmitHeader { job: Some(job.clone()), files: header.files.clone() };
+        let files = header.files.clone();
         let (job_id, units) = self.state.lock().unwrap().submit(job, header.files, Instant::now()).map_err(reject)?;
-        // Accepted means durable: the job is in the database before the client hears of it.
-        let seq = self.state.lock().unwrap().job(&job_id).map(|j| j.seq).unwrap_or(0);
+        // Accepted means durable: the job is in the database before the client hears of
+        // it, with the spec as the coordinator completed it (defaults, deadline).
+        let (seq, stored) = {
+            let st = self.state.lock().unwrap();
+            let j = st.job(&job_id).expect("just submitted");
+            (j.seq, SubmitHeader { job: Some(j.spec.clone()), files })
+        };
         let (db, id) = (self.db.clone(), job_id.clone());
         if let Err(e) = blocking(move || db.insert_job(&id, seq, &stored)).await? {
             self.state.lock().unwrap().forget_job(&job_id);
@@ -316,6 +357,10 @@ impl Farm for FarmService {
             Ok(Committed::Unit) => Ok(Response::new(CompleteResponse { accepted: true, reason: String::new() })),
             Ok(Committed::JobComplete(job)) => {
                 self.finish_job(job);
+                Ok(Response::new(CompleteResponse { accepted: true, reason: String::new() }))
+            }
+            Ok(Committed::Round(advance)) => {
+                self.handle_advance(advance).await;
                 Ok(Response::new(CompleteResponse { accepted: true, reason: String::new() }))
             }
             Err(e) => {

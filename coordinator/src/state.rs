@@ -8,7 +8,8 @@
 //! discarded, so no region is ever counted twice.
 
 use crate::plan::{plan, UnitSpec};
-use kestrel_core::film::{Block, Rect, MAX_SPLAT};
+use kestrel_core::adaptive::{self, Controls, ADAPTIVE_TILE};
+use kestrel_core::film::{Block, Rect, MAX_MOMENT, MAX_SPLAT, N, SUM_Y, SUM_YY, W};
 use kestrel_proto::v1;
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
@@ -44,8 +45,14 @@ impl Default for FarmConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub enum UnitState {
     Pending,
-    Leased { lease: u64, worker: String, deadline: Instant },
+    Leased {
+        lease: u64,
+        worker: String,
+        deadline: Instant,
+    },
     Done,
+    /// Planned, but the job's time budget ran out before it was leased.
+    Skipped,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -91,7 +98,99 @@ pub struct Job {
     pub submitted: Instant,
     pub finished: Option<Instant>,
     pub units_done: u32,
+    pub units_skipped: u32,
     pub samples_done: u64,
+    /// Units below this index may be leased; a new round's units become leasable once
+    /// the round is durable, so a committed unit is always one the store can name.
+    pub leasable: usize,
+    pub adaptive: Option<Adaptive>,
+}
+
+/// The rounds of an adaptive job (see kestrel-core's `adaptive` module).
+pub struct Adaptive {
+    pub controls: Controls,
+    pub rects: Vec<Rect>,
+    /// Samples per pixel of each tile once every planned round is done.
+    pub counts: Vec<u64>,
+    pub rounds: u32,
+    /// Units of the first round, which always complete, even past the deadline.
+    pub first_round_units: usize,
+    pub deadline_unix_ms: Option<u64>,
+    /// For the throughput that sizes budgeted rounds: since when, and from how many samples.
+    pub started: Instant,
+    pub samples_at_start: u64,
+    /// The image's estimated relative standard error after the last settled round.
+    pub estimated_error: f64,
+    /// The deadline passed: no more rounds.
+    pub expired: bool,
+}
+
+impl Job {
+    fn settled(&self) -> bool {
+        (self.units_done + self.units_skipped) as usize == self.units.len()
+    }
+}
+
+/// What a job needs after its units settled.
+#[derive(Debug, PartialEq)]
+pub enum Advance {
+    /// A new round: make it durable, then call [`FarmState::activate`].
+    Round { job: String, round: u32, units: Vec<UnitSpec> },
+    /// Nothing more to render: the image is ready to be written.
+    Complete(String),
+}
+
+/// Milliseconds since the Unix epoch.
+pub fn unix_ms() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64)
+}
+
+/// The adaptive controls a job asks for, if any.
+pub fn controls_of(spec: &v1::JobSpec) -> Option<Controls> {
+    if spec.target_error.is_none() && spec.time_budget_seconds.is_none() {
+        return None;
+    }
+    Some(Controls {
+        target_error: spec.target_error,
+        time_budget: spec.time_budget_seconds,
+        max_spp: if spec.max_spp == 0 { adaptive::DEFAULT_MAX_SPP } else { spec.max_spp },
+    })
+}
+
+/// Units that take each tile from `counts` to `next` samples, `per_unit` at a time.
+fn round_units(rects: &[Rect], counts: &[u64], next: &[u64], per_unit: u64, first_index: usize) -> Vec<UnitSpec> {
+    let mut out = Vec::new();
+    for ((r, &n), &m) in rects.iter().zip(counts).zip(next) {
+        let mut s = n;
+        while s < m {
+            let e = (s + per_unit.max(1)).min(m);
+            out.push(UnitSpec { index: (first_index + out.len()) as u32, tile: *r, samples: s..e });
+            s = e;
+        }
+    }
+    out
+}
+
+/// A fresh adaptive job's state and first round (a pure function of its spec).
+fn first_round(spec: &v1::JobSpec, controls: Controls, now: Instant) -> (Adaptive, Vec<UnitSpec>) {
+    let rects = kestrel_core::render::tiles(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height }, ADAPTIVE_TILE);
+    let zero = vec![0; rects.len()];
+    let next = adaptive::next_counts(&zero, &rects, &vec![f64::INFINITY; rects.len()], f64::INFINITY, &controls)
+        .expect("a first round always exists");
+    let units = round_units(&rects, &zero, &next, spec.spp_per_unit as u64, 0);
+    let a = Adaptive {
+        controls,
+        first_round_units: units.len(),
+        rects,
+        counts: next,
+        rounds: 1,
+        deadline_unix_ms: (spec.deadline_unix_ms > 0).then_some(spec.deadline_unix_ms),
+        started: now,
+        samples_at_start: 0,
+        estimated_error: 0.0,
+        expired: false,
+    };
+    (a, units)
 }
 
 pub struct Worker {
@@ -140,6 +239,8 @@ pub enum Committed {
     Unit,
     /// The last unit: the job's image is ready to be written.
     JobComplete(String),
+    /// The last unit of an adaptive job's round: the next round needs making durable.
+    Round(Advance),
 }
 
 impl FarmState {
@@ -172,10 +273,35 @@ impl FarmState {
         state: &str,
         error: &str,
         committed: &[u32],
+        rounds: &[Vec<UnitSpec>],
         partial: impl Fn(u32) -> Result<Block, String>,
     ) -> Result<(), String> {
         let spec = header.job.ok_or("stored job without a spec")?;
-        let units = plan(spec.width, spec.height, spec.resolved_spp as u64, spec.tile_size, spec.spp_per_unit as u64);
+        let now = Instant::now();
+        let (mut units, mut adaptive) = match controls_of(&spec) {
+            None => (
+                plan(spec.width, spec.height, spec.resolved_spp as u64, spec.tile_size, spec.spp_per_unit as u64),
+                None,
+            ),
+            Some(c) => {
+                let (a, u) = first_round(&spec, c, now);
+                (u, Some(a))
+            }
+        };
+        // Later rounds exactly as they were planned.
+        if let Some(a) = adaptive.as_mut() {
+            for round in rounds {
+                for u in round {
+                    if u.index as usize != units.len() {
+                        return Err(format!("job {id}: stored round out of order at unit {}", u.index));
+                    }
+                    let t = a.rects.iter().position(|r| *r == u.tile).ok_or("stored unit on an unknown tile")?;
+                    a.counts[t] = a.counts[t].max(u.samples.end);
+                    units.push(u.clone());
+                }
+                a.rounds += 1;
+            }
+        }
         let n = units.len();
         let mut job = Job {
             id: id.to_string(),
@@ -189,10 +315,13 @@ impl FarmState {
             failed_on: vec![Vec::new(); n],
             state: JobState::Queued,
             error: error.to_string(),
-            submitted: Instant::now(),
+            submitted: now,
             finished: None,
             units_done: 0,
+            units_skipped: 0,
             samples_done: 0,
+            leasable: n,
+            adaptive: None,
         };
         job.state = match state {
             "done" => JobState::Done,
@@ -211,7 +340,11 @@ impl FarmState {
                 job.units_done += 1;
                 job.samples_done += job.units[u].tile.area() * (job.units[u].samples.end - job.units[u].samples.start);
             }
-            if job.units_done as usize == n {
+            if let Some(a) = adaptive.as_mut() {
+                a.samples_at_start = job.samples_done;
+            }
+            job.adaptive = adaptive;
+            if job.settled() && job.adaptive.is_none() {
                 job.state = JobState::Finishing;
             } else if job.units_done > 0 {
                 job.state = JobState::Running;
@@ -221,6 +354,100 @@ impl FarmState {
         self.next_seq = self.next_seq.max(seq + 1);
         self.jobs.push(job);
         Ok(())
+    }
+
+    /// Restored adaptive jobs whose planned units are all settled: plan what follows.
+    pub fn resume_settled(&mut self) -> Vec<Advance> {
+        let settled: Vec<usize> = (0..self.jobs.len())
+            .filter(|&i| {
+                let j = &self.jobs[i];
+                j.adaptive.is_some() && matches!(j.state, JobState::Queued | JobState::Running) && j.settled()
+            })
+            .collect();
+        settled.into_iter().map(|ji| self.advance(ji)).collect()
+    }
+
+    /// A job whose units are all settled: plan its next round, or finish it.
+    fn advance(&mut self, ji: usize) -> Advance {
+        let job = &mut self.jobs[ji];
+        let Some(a) = job.adaptive.as_mut() else {
+            job.state = JobState::Finishing;
+            return Advance::Complete(job.id.clone());
+        };
+        let factor = job.spec.variance_factor.clamp(1e-6, 1.0);
+        let eps = adaptive::block_eps(&job.accum);
+        let tile_mse = adaptive::estimated_rel_mse(&job.accum, &a.rects, factor, eps);
+        let image_mse = adaptive::area_mean(&a.rects, &tile_mse);
+        a.estimated_error = image_mse.sqrt();
+        let mut next = adaptive::next_counts(&a.counts, &a.rects, &tile_mse, image_mse, &a.controls);
+        if let (Some(n), Some(deadline)) = (&next, a.deadline_unix_ms) {
+            let now = unix_ms();
+            let elapsed = a.started.elapsed().as_secs_f64();
+            let samples = (job.samples_done - a.samples_at_start) as f64;
+            next = if now >= deadline || a.expired {
+                None
+            } else if samples > 0.0 && elapsed > 0.0 {
+                let affordable = 0.95 * (deadline - now) as f64 / 1000.0 * samples / elapsed;
+                adaptive::fit_to_budget(&a.counts, n, &a.rects, affordable)
+            } else {
+                Some(n.clone())
+            };
+        }
+        let Some(next) = next else {
+            tracing::info!(job = %job.id, rounds = a.rounds, estimated_error = a.estimated_error, "adaptive job converged or out of time");
+            job.state = JobState::Finishing;
+            return Advance::Complete(job.id.clone());
+        };
+        let units = round_units(&a.rects, &a.counts, &next, job.spec.spp_per_unit as u64, job.units.len());
+        a.counts = next;
+        a.rounds += 1;
+        let k = units.len();
+        job.units.extend(units.iter().cloned());
+        job.unit_state.extend(std::iter::repeat_n(UnitState::Pending, k));
+        job.attempts.extend(std::iter::repeat_n(0, k));
+        job.failed_on.extend(std::iter::repeat_n(Vec::new(), k));
+        tracing::info!(job = %job.id, round = a.rounds, units = k, estimated_error = a.estimated_error, "round planned");
+        Advance::Round { job: job.id.clone(), round: a.rounds, units }
+    }
+
+    /// A round is durable: its units may be leased.
+    pub fn activate(&mut self, job: &str) {
+        if let Some(ji) = self.job_index(job) {
+            self.jobs[ji].leasable = self.jobs[ji].units.len();
+        }
+    }
+
+    /// Past a budgeted job's deadline, units not yet leased (beyond the first round)
+    /// are skipped; a job left with nothing in flight finishes.
+    pub fn enforce_deadlines(&mut self, now_unix_ms: u64) -> Vec<Advance> {
+        let mut out = Vec::new();
+        for ji in 0..self.jobs.len() {
+            let job = &mut self.jobs[ji];
+            if !matches!(job.state, JobState::Queued | JobState::Running) {
+                continue;
+            }
+            let Some(a) = job.adaptive.as_mut() else { continue };
+            if a.deadline_unix_ms.is_none_or(|d| now_unix_ms < d) {
+                continue;
+            }
+            a.expired = true;
+            let from = a.first_round_units;
+            let mut skipped = 0;
+            for s in job.unit_state.iter_mut().skip(from) {
+                if *s == UnitState::Pending {
+                    *s = UnitState::Skipped;
+                    skipped += 1;
+                }
+            }
+            job.units_skipped += skipped;
+            if skipped > 0 {
+                tracing::info!(job = %job.id, skipped, "time budget spent, unleased units skipped");
+            }
+            if job.settled() && job.leasable == job.units.len() {
+                out.push(self.advance(ji));
+            }
+        }
+        out
     }
 
     /// Jobs whose units are all committed but whose image is not written yet.
@@ -269,11 +496,19 @@ impl FarmState {
                 spec.width, spec.height, spec.filter_margin
             )));
         }
-        let samples = spec.width as u64 * spec.height as u64 * spec.resolved_spp as u64;
+        let controls = controls_of(&spec);
+        if let Some(c) = &controls {
+            c.validate().map_err(Reject::BadJob)?;
+            if !(spec.variance_factor > 0.0 && spec.variance_factor <= 1.0) {
+                return Err(Reject::BadJob(format!("variance factor {} is not in (0, 1]", spec.variance_factor)));
+            }
+        }
+        let max_spp = controls.as_ref().map_or(spec.resolved_spp as u64, |c| c.max_spp);
+        let samples = spec.width as u64 * spec.height as u64 * max_spp;
         if samples > self.config.max_samples {
             return Err(Reject::BadJob(format!(
                 "{}x{} at {} spp is {samples} samples, over this coordinator's limit of {}",
-                spec.width, spec.height, spec.resolved_spp, self.config.max_samples
+                spec.width, spec.height, max_spp, self.config.max_samples
             )));
         }
         if !files.iter().any(|f| f.path == spec.scene_path) {
@@ -285,7 +520,19 @@ impl FarmState {
         if spec.spp_per_unit == 0 {
             spec.spp_per_unit = self.config.default_spp_per_unit;
         }
-        let units = plan(spec.width, spec.height, spec.resolved_spp as u64, spec.tile_size, spec.spp_per_unit as u64);
+        if let Some(budget) = controls.as_ref().and_then(|c| c.time_budget) {
+            spec.deadline_unix_ms = unix_ms() + (budget * 1000.0).ceil() as u64;
+        }
+        let (units, adaptive) = match controls {
+            None => (
+                plan(spec.width, spec.height, spec.resolved_spp as u64, spec.tile_size, spec.spp_per_unit as u64),
+                None,
+            ),
+            Some(c) => {
+                let (a, u) = first_round(&spec, c, now);
+                (u, Some(a))
+            }
+        };
         let n = units.len();
         let seq = self.next_seq;
         self.next_seq += 1;
@@ -306,7 +553,10 @@ impl FarmState {
             submitted: now,
             finished: None,
             units_done: 0,
+            units_skipped: 0,
             samples_done: 0,
+            leasable: n,
+            adaptive,
         });
         tracing::info!(job = %id, units = n, "job accepted");
         Ok((id, n as u32))
@@ -349,7 +599,7 @@ impl FarmState {
             self.workers.values().filter(|w| !w.quarantined && w.id != worker).map(|w| &w.id).collect();
         for ji in order {
             let job = &mut self.jobs[ji];
-            let Some(ui) = job.unit_state.iter().enumerate().position(|(u, s)| {
+            let Some(ui) = job.unit_state[..job.leasable].iter().enumerate().position(|(u, s)| {
                 *s == UnitState::Pending
                     && (!job.failed_on[u].iter().any(|w| w == worker)
                         || others.iter().all(|o| job.failed_on[u].contains(o)))
@@ -460,9 +710,11 @@ impl FarmState {
             w.last_heartbeat = now;
         }
         tracing::info!(job = %job.id, unit = ui, lease = h.lease_id, worker = %h.worker_id, "unit committed");
-        if job.units_done as usize == job.units.len() {
-            job.state = JobState::Finishing;
-            return Ok(Committed::JobComplete(job.id.clone()));
+        if job.settled() {
+            return Ok(match self.advance(ji) {
+                Advance::Complete(id) => Committed::JobComplete(id),
+                round => Committed::Round(round),
+            });
         }
         Ok(Committed::Unit)
     }
@@ -606,11 +858,16 @@ impl FarmState {
                 units_total: j.units.len() as u32,
                 units_done: j.units_done,
                 samples_done: j.samples_done,
-                samples_total: j.spec.width as u64 * j.spec.height as u64 * j.spec.resolved_spp as u64,
+                samples_total: match &j.adaptive {
+                    Some(_) => j.units.iter().map(|u| u.tile.area() * (u.samples.end - u.samples.start)).sum(),
+                    None => j.spec.width as u64 * j.spec.height as u64 * j.spec.resolved_spp as u64,
+                },
                 error: j.error.clone(),
                 elapsed_seconds: (j.finished.unwrap_or(now) - j.submitted).as_secs_f64(),
                 scene_path: j.spec.scene_path.clone(),
                 priority: j.spec.priority,
+                rounds: j.adaptive.as_ref().map_or(0, |a| a.rounds),
+                estimated_error: j.adaptive.as_ref().map_or(0.0, |a| a.estimated_error),
             })
             .collect();
         let mut workers: Vec<v1::WorkerStatus> = self
@@ -652,8 +909,16 @@ fn validate_sums(block: &Block, job: &Job, unit: usize) -> Result<(), Reject> {
     let per_pixel = (u.samples.end - u.samples.start) as i128 * m * m;
     let max_w = kestrel_core::film::to_fixed(1.0) * per_pixel;
     let max_c = kestrel_core::film::to_fixed(MAX_SPLAT) * per_pixel;
+    let n = (u.samples.end - u.samples.start) as i128;
+    let max_y = kestrel_core::film::to_fixed(MAX_MOMENT) * n;
     for (i, px) in block.data.iter().enumerate() {
-        if px[3] < 0 || px[3] > max_w || px[..3].iter().any(|c| c.abs() > max_c) {
+        if px[W] < 0
+            || px[W] > max_w
+            || px[..3].iter().any(|c| c.abs() > max_c)
+            || !(0..=n).contains(&px[N])
+            || !(0..=max_y).contains(&px[SUM_Y])
+            || px[SUM_YY] < 0
+        {
             return Err(Reject::Invalid(format!("pixel {i} of the block holds impossible sums {px:?}")));
         }
     }
@@ -687,7 +952,7 @@ mod tests {
         let rect = FarmState::expected_block(job, u.unit_index as usize);
         let mut b = Block::new(rect);
         for px in b.data.iter_mut() {
-            *px = [10, 20, 30, kestrel_core::film::to_fixed(0.5)];
+            *px = [10, 20, 30, kestrel_core::film::to_fixed(0.5), 0, 0, 0];
         }
         let tile: Rect = u.tile.unwrap().into();
         let h = v1::PartialHeader {
@@ -697,10 +962,148 @@ mod tests {
             unit_index: u.unit_index,
             block: Some(rect.into()),
             samples: tile.area() * (u.sample_end - u.sample_start),
-            payload_bytes: rect.area() * 64,
+            payload_bytes: rect.area() * kestrel_proto::PIXEL_BYTES as u64,
             ..Default::default()
         };
         (h, b)
+    }
+
+    /// A partial whose tile pixels have luminance of this mean and per-sample variance.
+    fn noisy_partial(
+        state: &FarmState,
+        worker: &str,
+        l: &v1::Lease,
+        mean: f64,
+        var: f64,
+    ) -> (v1::PartialHeader, Block) {
+        let (h, mut b) = header(state, worker, l);
+        let u = l.unit.as_ref().unwrap();
+        let tile: Rect = u.tile.unwrap().into();
+        let n = (u.sample_end - u.sample_start) as f64;
+        let r = b.rect;
+        for y in tile.y0..tile.y0 + tile.h {
+            for x in tile.x0..tile.x0 + tile.w {
+                let px = &mut b.data[((y - r.y0) * r.w + (x - r.x0)) as usize];
+                let w = kestrel_core::film::to_fixed(n);
+                *px = [w, w, w, w, n as i128, kestrel_core::film::to_fixed(mean * n), 0];
+                px[SUM_YY] = (((mean * mean + var) * n) * (1u64 << kestrel_core::film::SQUARE_SHIFT) as f64) as i128;
+            }
+        }
+        (h, b)
+    }
+
+    fn adaptive_spec(w: u32, h: u32, per: u32, target: Option<f64>, budget: Option<f64>) -> v1::JobSpec {
+        v1::JobSpec {
+            target_error: target,
+            time_budget_seconds: budget,
+            max_spp: 4096,
+            variance_factor: 1.0,
+            ..spec(w, h, 1, 0, per)
+        }
+    }
+
+    /// Lease and complete every leasable unit; the partial's noise depends on its tile.
+    fn drain(
+        s: &mut FarmState,
+        w: &str,
+        now: Instant,
+        var_of: impl Fn(Rect) -> f64,
+    ) -> (Vec<Committed>, Vec<(Rect, std::ops::Range<u64>)>) {
+        let (mut out, mut rendered) = (Vec::new(), Vec::new());
+        while let Some(l) = s.lease(w, now).unwrap() {
+            let u = l.unit.clone().unwrap();
+            let tile: Rect = u.tile.unwrap().into();
+            rendered.push((tile, u.sample_start..u.sample_end));
+            let (h, b) = noisy_partial(s, w, &l, 1.0, var_of(tile));
+            out.push(s.complete(&h, &b, now).unwrap());
+        }
+        (out, rendered)
+    }
+
+    #[test]
+    fn adaptive_rounds_give_noisy_tiles_more_until_the_target_holds() {
+        let now = Instant::now();
+        let mut s = FarmState::new(FarmConfig::default());
+        // Two 32-pixel tiles; 8 spp in units of 4 for the first round.
+        let (job, n) = s.submit(adaptive_spec(64, 32, 4, Some(0.1), None), files(), now).unwrap();
+        assert_eq!(n, 4);
+        let w = s.register("a", 1, now);
+        let left = |r: Rect| r.x0 == 0;
+        // Left tile: no noise. Right tile: per-sample variance 1 (relMSE 1/(8 x 1.01) at 8 spp).
+        let (done, _) = drain(&mut s, &w, now, |r| if left(r) { 0.0 } else { 1.0 });
+        let Some(Committed::Round(Advance::Round { round: 2, units, .. })) = done.last() else {
+            panic!("expected a second round, got {done:?}")
+        };
+        assert!(units.iter().all(|u| !left(u.tile) && u.samples.start >= 8), "{units:?}");
+        // Not leasable until the round is durable.
+        assert!(s.lease(&w, now).unwrap().is_none());
+        s.activate(&job);
+        // The image needs relMSE 0.01: the right tile must reach 0.02, i.e. ~50 spp (x margin).
+        let (done, rendered) = drain(&mut s, &w, now, |r| if left(r) { 0.0 } else { 1.0 });
+        let end = rendered.iter().map(|(_, r)| r.end).max().unwrap();
+        assert!((50..=64).contains(&end), "{rendered:?}");
+        assert_eq!(done.last(), Some(&Committed::JobComplete(job.clone())));
+        let st = s.status(&job, now).jobs.remove(0);
+        assert_eq!(st.rounds, 2);
+        assert!(st.estimated_error > 0.0 && st.estimated_error <= 0.1, "{st:?}");
+        assert_eq!(st.samples_total, 32 * 32 * (8 + end));
+    }
+
+    #[test]
+    fn past_the_deadline_unleased_units_are_skipped() {
+        let now = Instant::now();
+        let mut s = FarmState::new(FarmConfig::default());
+        let w = s.register("a", 1, now);
+        // Deadline during the first round (1 spp): that round still completes, then the
+        // job is done.
+        let (job, _) = s.submit(adaptive_spec(64, 32, 1, None, Some(3600.0)), files(), now).unwrap();
+        assert!(s.job(&job).unwrap().spec.deadline_unix_ms >= unix_ms() + 3_599_000);
+        let l = s.lease(&w, now).unwrap().unwrap();
+        assert!(s.enforce_deadlines(u64::MAX).is_empty());
+        let (h, b) = noisy_partial(&s, &w, &l, 1.0, 1.0);
+        s.complete(&h, &b, now).unwrap();
+        let (done, _) = drain(&mut s, &w, now, |_| 1.0);
+        assert_eq!(done, vec![Committed::JobComplete(job.clone())]);
+        assert!(s.job(&job).unwrap().unit_state.iter().all(|u| *u == UnitState::Done));
+        // Deadline during the second round: the unleased unit is skipped, the leased one
+        // still counts, and then the job is done.
+        let (job, _) = s.submit(adaptive_spec(64, 32, 1, None, Some(3600.0)), files(), now).unwrap();
+        let (done, _) = drain(&mut s, &w, now, |_| 1.0);
+        let Some(Committed::Round(Advance::Round { units, .. })) = done.last() else { panic!("{done:?}") };
+        assert_eq!(units.len(), 2, "both tiles double to 2 spp, one unit each");
+        s.activate(&job);
+        let held = s.lease(&w, now).unwrap().unwrap();
+        assert!(s.enforce_deadlines(u64::MAX).is_empty());
+        assert!(s.lease(&w, now).unwrap().is_none());
+        let (h, b) = noisy_partial(&s, &w, &held, 1.0, 1.0);
+        assert_eq!(s.complete(&h, &b, now).unwrap(), Committed::JobComplete(job.clone()));
+        assert_eq!(s.job(&job).unwrap().units_skipped, 1);
+    }
+
+    #[test]
+    fn restored_adaptive_jobs_keep_their_rounds() {
+        let now = Instant::now();
+        let mut s = FarmState::new(FarmConfig::default());
+        let spec = adaptive_spec(64, 32, 4, Some(0.1), None);
+        let (job, _) = s.submit(spec.clone(), files(), now).unwrap();
+        let w = s.register("a", 1, now);
+        let (done, _) = drain(&mut s, &w, now, |r| if r.x0 == 0 { 0.0 } else { 1.0 });
+        let Some(Committed::Round(Advance::Round { units, .. })) = done.last() else { panic!() };
+        let units = units.clone();
+        s.activate(&job);
+        let before: Vec<UnitSpec> = s.job(&job).unwrap().units.clone();
+        // Restore with the first round committed (its partials merged into one for brevity).
+        let accum = s.job(&job).unwrap().accum.clone();
+        let mut r = FarmState::with_boot(FarmConfig::default(), 1);
+        let header = v1::SubmitHeader { job: Some(s.job(&job).unwrap().spec.clone()), files: files() };
+        r.restore_job(&job, 1, header, "running", "", &[0], std::slice::from_ref(&units), |_| Ok(accum.clone()))
+            .unwrap();
+        let restored = r.job(&job).unwrap();
+        assert_eq!(restored.units, before);
+        assert_eq!(restored.adaptive.as_ref().unwrap().rounds, 2);
+        // Units 1..3 of the first round and the second round are to be leased again.
+        assert_eq!(restored.units_done, 1);
+        assert!(r.resume_settled().is_empty());
     }
 
     #[test]

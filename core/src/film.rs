@@ -5,6 +5,10 @@
 //! integer addition is associative, so any split of the image into tiles and sample
 //! ranges, merged in any order, gives the same bits as one render. A pixel's value is
 //! the weighted sum divided by the weight sum, once, at the end.
+//!
+//! Beside the filtered sums, each pixel keeps the moments of the samples that started
+//! in it (count, sum and sum of squares of their luminance), also as integers. They
+//! give a per-pixel variance estimate (see [`crate::adaptive`]) that merges exactly too.
 
 use crate::math::{Spectrum, Vec2};
 
@@ -126,6 +130,30 @@ impl Filter {
     pub fn margin(&self) -> u32 {
         (self.radius - 0.5).max(0.0).ceil() as u32
     }
+
+    /// How much this filter shrinks the variance of a pixel relative to the plain mean of
+    /// the samples that started in it, for an image whose mean and variance are locally
+    /// constant: `sum_k E[w^2 | k] / (sum_k E[w | k])^2` over the pixels k of the
+    /// footprint (the delta-method variance of the weighted ratio), which for a
+    /// separable filter is the square of the 1-D factor. 1 for the box filter.
+    pub fn variance_factor(&self) -> f64 {
+        const STEPS: usize = 4096;
+        let m = self.margin() as i64 + 1;
+        let (mut m1, mut m2) = (0.0f64, 0.0f64);
+        for k in -m..=m {
+            for s in 0..STEPS {
+                let u = (s as f64 + 0.5) / STEPS as f64;
+                let w = self.eval((0.5 - k as f64 - u) as f32) as f64;
+                m1 += w / STEPS as f64;
+                m2 += w * w / STEPS as f64;
+            }
+        }
+        if m1 <= 0.0 {
+            return 1.0;
+        }
+        let f = m2 / (m1 * m1);
+        f * f
+    }
 }
 
 pub const FIXED_SHIFT: u32 = 60;
@@ -166,8 +194,35 @@ impl Rect {
     }
 }
 
-/// Accumulated sums of one pixel: weighted R, G, B and the weight.
-pub type PixelSums = [i128; 4];
+/// Accumulated sums of one pixel: weighted R, G, B, the weight (all at 2^-60), then the
+/// moments of the samples that started in the pixel: their count (an integer), the sum
+/// of their luminance (2^-60) and of its square (2^-40, for range).
+pub type PixelSums = [i128; SUMS];
+
+/// Values per pixel in [`PixelSums`].
+pub const SUMS: usize = 7;
+pub const W: usize = 3;
+pub const N: usize = 4;
+pub const SUM_Y: usize = 5;
+pub const SUM_YY: usize = 6;
+
+pub const SQUARE_SHIFT: u32 = 40;
+const SQUARE_SCALE: f64 = (1u64 << SQUARE_SHIFT) as f64;
+/// Luminance entering the moments is clamped here, so that a pixel can take ~10^8
+/// samples of it before its sum of squares could overflow. It bounds only the variance
+/// estimate of absurd fireflies, never the image.
+pub const MAX_MOMENT: f64 = 1e9;
+
+/// Rec. 709 luminance of linear RGB, the quantity the variance estimate tracks.
+#[inline]
+pub fn luminance(v: Spectrum) -> f64 {
+    0.2126 * v.x as f64 + 0.7152 * v.y as f64 + 0.0722 * v.z as f64
+}
+
+#[inline]
+pub fn square_from_fixed(v: i128) -> f64 {
+    v as f64 / SQUARE_SCALE
+}
 
 /// Fixed-point sums over a rectangle: a partial render or the whole image.
 #[derive(Debug, Clone, PartialEq)]
@@ -178,7 +233,19 @@ pub struct Block {
 
 impl Block {
     pub fn new(rect: Rect) -> Self {
-        Block { rect, data: vec![[0; 4]; rect.area() as usize] }
+        Block { rect, data: vec![[0; SUMS]; rect.area() as usize] }
+    }
+
+    /// Record a sample that started in pixel (`x`, `y`) (image coordinates, inside this
+    /// block) in that pixel's moments.
+    #[inline]
+    pub fn add_moment(&mut self, x: u32, y: u32, value: Spectrum) {
+        let i = ((y - self.rect.y0) * self.rect.w + (x - self.rect.x0)) as usize;
+        let l = luminance(value).clamp(0.0, MAX_MOMENT);
+        let px = &mut self.data[i];
+        px[N] += 1;
+        px[SUM_Y] += to_fixed(l);
+        px[SUM_YY] += ((l * l) * SQUARE_SCALE).round() as i128;
     }
 
     /// Splat one sample at continuous image position `pos` (pixel centres at +0.5).
@@ -233,7 +300,7 @@ impl Block {
             for x in x0..x1 {
                 let d = &mut self.data[((y - a.y0) * a.w + (x - a.x0)) as usize];
                 let s = &other.data[((y - b.y0) * b.w + (x - b.x0)) as usize];
-                for c in 0..4 {
+                for c in 0..SUMS {
                     d[c] = d[c].wrapping_add(s[c]);
                 }
             }
@@ -244,8 +311,8 @@ impl Block {
     pub fn develop(&self) -> crate::imageio::RgbImage {
         let mut img = crate::imageio::RgbImage::new(self.rect.w as usize, self.rect.h as usize);
         for (o, s) in img.data.iter_mut().zip(&self.data) {
-            if s[3] > 0 {
-                let w = from_fixed(s[3]);
+            if s[W] > 0 {
+                let w = from_fixed(s[W]);
                 *o = Spectrum::new(
                     (from_fixed(s[0]) / w) as f32,
                     (from_fixed(s[1]) / w) as f32,
@@ -287,7 +354,7 @@ mod tests {
         let f = Filter::tent(1.0);
         let mut b = Block::new(Rect { x0: 0, y0: 0, w: 4, h: 4 });
         b.splat(&f, Vec2::new(1.75, 2.25), Spectrum::ONE);
-        let total: f64 = b.data.iter().map(|p| from_fixed(p[3])).sum();
+        let total: f64 = b.data.iter().map(|p| from_fixed(p[W])).sum();
         // Discretised tent weights at offsets 0.25 / 0.75 in x and in y.
         let w = |x: f64| 1.0 - (x * 31.0).floor() / 31.0;
         let expect = (w(0.25) + w(0.75)) * (w(0.25) + w(0.75));
@@ -308,6 +375,7 @@ mod tests {
         let mut whole = Block::new(full_rect);
         for (p, v) in &samples {
             whole.splat(&f, *p, *v);
+            whole.add_moment(p.x as u32, p.y as u32, *v);
         }
         // Two tiles with their margins, merged in reverse order.
         let left = Rect { x0: 0, y0: 0, w: 4, h: 7 };
@@ -318,6 +386,7 @@ mod tests {
             for (p, v) in samples.iter().rev() {
                 if (p.x as u32) >= tile.x0 && (p.x as u32) < tile.x0 + tile.w {
                     b.splat(&f, *p, *v);
+                    b.add_moment(p.x as u32, p.y as u32, *v);
                 }
             }
             parts.push(b);

@@ -6,10 +6,12 @@
 // `!(x > 0.0)` is how this crate rejects NaN along with the out-of-range values.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod adaptive;
 pub mod bsdf;
 pub mod camera;
 pub mod cli;
 pub mod compare;
+pub mod converge;
 pub mod emitter;
 pub mod error;
 pub mod film;

@@ -57,6 +57,7 @@ pub fn render_tile(
                 stats.samples += 1;
                 if l.is_finite() {
                     block.splat(&filter, pos, l);
+                    block.add_moment(x, y, l);
                 } else {
                     stats.nonfinite += 1;
                 }

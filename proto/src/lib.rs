@@ -8,13 +8,13 @@ pub mod v1 {
 use kestrel_core::film::{Block, Rect};
 
 /// Bumped on any incompatible change; checked when a worker registers.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Chunk size for every streamed payload.
 pub const CHUNK_BYTES: usize = 1 << 20;
 
 /// Bytes of one pixel's sums in a partial's payload.
-pub const PIXEL_BYTES: usize = 64;
+pub const PIXEL_BYTES: usize = kestrel_core::film::SUMS * 16;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ProtoError {
@@ -36,7 +36,7 @@ impl From<v1::Rect> for Rect {
     }
 }
 
-/// A block's sums as the partial payload: four little-endian i128 per pixel.
+/// A block's sums as the partial payload: `SUMS` little-endian i128 per pixel.
 pub fn encode_block(b: &Block) -> Vec<u8> {
     let mut out = Vec::with_capacity(b.data.len() * PIXEL_BYTES);
     for px in &b.data {
@@ -108,12 +108,12 @@ mod tests {
         let r = Rect { x0: 3, y0: 4, w: 5, h: 2 };
         let mut b = Block::new(r);
         for (i, px) in b.data.iter_mut().enumerate() {
-            *px = [i as i128 * 7, -(i as i128), i128::MAX - i as i128, 1 << 100];
+            *px = [i as i128 * 7, -(i as i128), i128::MAX - i as i128, 1 << 100, 3, i as i128, 1 << 120];
         }
         let bytes = encode_block(&b);
         assert_eq!(decode_block(r, &bytes).unwrap(), b);
         let err = decode_block(r, &bytes[..bytes.len() - 1]).unwrap_err().to_string();
-        assert!(err.contains("expected 640"), "{err}");
+        assert!(err.contains("expected 1120"), "{err}");
     }
 }
 

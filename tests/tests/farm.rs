@@ -134,3 +134,36 @@ fn bundle_paths_that_escape_the_scene_folder_are_refused() {
         run(bin("kestrel-coord").arg("submit").arg(&scene).args(["--coordinator", "http://127.0.0.1:9"]));
     assert!(!ok && err.contains("outside.obj") && err.contains("outside the scene's folder"), "{err}");
 }
+
+/// A target-error job plans its rounds from exact sums only, so the farm (two worker
+/// processes, units of 3 spp) gives the same bits as `kestrel --target-error`, however
+/// the units were spread. A budgeted job ends near its deadline with a whole image.
+#[test]
+fn adaptive_jobs_on_the_farm() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_coord, url) = start_coordinator(&dir.path().join("coord"), &[]);
+    let _workers: Vec<Proc> =
+        (0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
+    let scene = workspace().join("data/scenes/cornell/cornell.xml");
+    let (farm, reference) = (dir.path().join("farm.exr"), dir.path().join("single.exr"));
+    let args = ["--target-error", "0.12", "-D", "res=72", "--seed", "3"];
+    let p = spawn_submit(&scene, &farm, &[&args[..], &["--spp-per-unit", "3"]].concat(), &url);
+    let (ok, err) = finish_submit(p);
+    assert!(ok, "{err}");
+    single(&scene, &reference, &args);
+    same_pixels(&farm, &reference).unwrap();
+    let status = run_ok(bin("kestrel-coord").args(["status", "--coordinator", &url]));
+    assert!(status.contains("job-1"), "{status}");
+
+    let budgeted = dir.path().join("budget.exr");
+    let t = std::time::Instant::now();
+    let p = spawn_submit(&scene, &budgeted, &["--time-budget", "2", "-D", "res=96"], &url);
+    let (ok, err) = finish_submit(p);
+    let secs = t.elapsed().as_secs_f64();
+    assert!(ok, "{err}");
+    // Loose: the job must stop issuing work at its deadline (not a speed target).
+    assert!(secs < 10.0, "a 2 s budget took {secs} s");
+    let img = kestrel_core::imageio::read_exr(&budgeted).unwrap();
+    let black = img.data.iter().filter(|c| c.max_element() <= 0.0).count();
+    assert!(black < img.data.len() / 4, "{black} black pixels: the first round did not complete");
+}

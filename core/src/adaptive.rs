@@ -1,0 +1,452 @@
+//! Rendering to an error target or a time budget.
+//!
+//! The error measure is the relative MSE of [`rel_mse_of`]: per pixel, the squared error
+//! of its luminance over `mean^2 + eps`, where `eps = (0.1 x the image's mean
+//! luminance)^2` keeps dark pixels from dominating and makes the measure independent of
+//! the scene's radiance scale. The renderer estimates it without a reference from the
+//! moments each pixel carries (see [`crate::film`]): the sample variance of the samples
+//! that started in the pixel, over their count, times the filter's
+//! [`variance_factor`](crate::film::Filter::variance_factor). "Relative standard error"
+//! is its square root, so `--target-error 0.1` asks for an estimated relMSE of 1e-2.
+//!
+//! A target-error render proceeds in rounds over fixed tiles of [`ADAPTIVE_TILE`]
+//! pixels. Every tile starts with [`INITIAL_SPP`] samples; after each round the tiles
+//! whose estimate is above the target get more, as many as `relMSE ~ 1 / n` predicts
+//! they need (rounded up to a power of two, at most 8x per round). The decisions depend
+//! only on the merged sums, which are exact, so a target-error render is the same bits
+//! however it is split, in one process or on the farm. A time budget starts with one
+//! sample per pixel (always completed, so the image has no holes), caps each further
+//! round to what the measured throughput says still fits, and stops starting work at
+//! the deadline.
+
+use crate::film::{from_fixed, luminance, square_from_fixed, Block, PixelSums, Rect, N, SUM_Y, SUM_YY, W};
+use crate::integrator::Integrator;
+use crate::math::Spectrum;
+use crate::render::{render_tile, tiles, RenderStats};
+use crate::scene::Scene;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Side of the square tiles whose sample counts adapt (fixed, so the result does not
+/// depend on how a render is split into work units).
+pub const ADAPTIVE_TILE: u32 = 32;
+/// Samples per pixel of the first round.
+pub const INITIAL_SPP: u64 = 8;
+/// Default cap on samples per pixel when rendering to a target.
+pub const DEFAULT_MAX_SPP: u64 = 1 << 16;
+/// `eps` of the relative MSE, as a fraction of the image's mean luminance.
+pub const EPS_FRACTION: f64 = 0.1;
+/// Largest growth of a tile's sample count in one round.
+const MAX_GROWTH: u64 = 8;
+/// Safety margin on the predicted sample need (the estimate itself is noisy).
+const NEED_MARGIN: f64 = 1.1;
+
+/// What to stop at. With neither target nor budget, a render is not adaptive.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Controls {
+    /// Stop when the estimated relative standard error of the image is at most this.
+    pub target_error: Option<f64>,
+    /// Stop starting work after this many seconds.
+    pub time_budget: Option<f64>,
+    /// No tile gets more samples per pixel than this.
+    pub max_spp: u64,
+}
+
+impl Controls {
+    pub fn is_adaptive(&self) -> bool {
+        self.target_error.is_some() || self.time_budget.is_some()
+    }
+
+    /// Refuse values that cannot mean anything.
+    pub fn validate(&self) -> Result<(), String> {
+        if let Some(e) = self.target_error {
+            if !(e.is_finite() && e > 0.0) {
+                return Err(format!("target error {e} must be a positive number"));
+            }
+        }
+        if let Some(t) = self.time_budget {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(format!("time budget {t} must be a positive number of seconds"));
+            }
+        }
+        if self.max_spp == 0 {
+            return Err("max spp must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// Mean luminance of a developed pixel (black where no weight landed).
+#[inline]
+fn pixel_luminance(px: &PixelSums) -> f64 {
+    if px[W] <= 0 {
+        return 0.0;
+    }
+    let w = from_fixed(px[W]);
+    luminance(Spectrum::new(
+        (from_fixed(px[0]) / w) as f32,
+        (from_fixed(px[1]) / w) as f32,
+        (from_fixed(px[2]) / w) as f32,
+    ))
+}
+
+/// Estimated variance of a pixel's value from its moments, or None with fewer than two
+/// samples. `factor` is the film filter's variance factor.
+pub fn pixel_variance(px: &PixelSums, factor: f64) -> Option<f64> {
+    let n = px[N];
+    if n < 2 {
+        return None;
+    }
+    let n = n as f64;
+    let (s, ss) = (from_fixed(px[SUM_Y]), square_from_fixed(px[SUM_YY]));
+    let sample_var = ((ss - s * s / n) / (n - 1.0)).max(0.0);
+    Some(sample_var / n * factor)
+}
+
+/// `eps` of the relative MSE for an image of this mean luminance.
+pub fn eps_for_mean(mean_luminance: f64) -> f64 {
+    (EPS_FRACTION * mean_luminance).powi(2).max(1e-30)
+}
+
+/// `eps` from a block's own developed image.
+pub fn block_eps(block: &Block) -> f64 {
+    let sum: f64 = block.data.iter().map(pixel_luminance).sum();
+    eps_for_mean(sum / block.data.len().max(1) as f64)
+}
+
+/// Relative squared error of one value against a mean.
+#[inline]
+pub fn rel_mse_of(squared_error: f64, mean: f64, eps: f64) -> f64 {
+    squared_error / (mean * mean + eps)
+}
+
+/// The estimated relative MSE of each rectangle of `block` (mean over its pixels). A
+/// rectangle with a pixel of fewer than two samples is infinitely uncertain.
+pub fn estimated_rel_mse(block: &Block, rects: &[Rect], factor: f64, eps: f64) -> Vec<f64> {
+    let b = block.rect;
+    rects
+        .iter()
+        .map(|r| {
+            let mut total = 0.0;
+            for y in r.y0..r.y0 + r.h {
+                for x in r.x0..r.x0 + r.w {
+                    let px = &block.data[((y - b.y0) * b.w + (x - b.x0)) as usize];
+                    match pixel_variance(px, factor) {
+                        Some(v) => total += rel_mse_of(v, pixel_luminance(px), eps),
+                        None => return f64::INFINITY,
+                    }
+                }
+            }
+            total / r.area().max(1) as f64
+        })
+        .collect()
+}
+
+/// Area-weighted mean of per-rectangle values.
+pub fn area_mean(rects: &[Rect], values: &[f64]) -> f64 {
+    let area: u64 = rects.iter().map(Rect::area).sum();
+    rects.iter().zip(values).map(|(r, v)| r.area() as f64 * v).sum::<f64>() / area.max(1) as f64
+}
+
+/// The next sample count of each tile, or None when the render is done. `counts` are
+/// the tiles' current counts (all zero before the first round), `tile_rel_mse` their
+/// estimates and `image_rel_mse` the image's. Pure, so every mode plans alike.
+///
+/// With a target, counts follow the allocation that reaches the image's target with
+/// the fewest samples: a tile whose estimate is `e` at `n` samples has a per-sample
+/// variance `s^2 = e n`, and minimising the total count subject to
+/// `sum_t area_t s_t^2 / n_t <= target` gives `n_t = s_t sum_u area_u s_u / target`
+/// (areas as fractions), so noisier tiles get more. Without a target every tile doubles.
+pub fn next_counts(
+    counts: &[u64],
+    rects: &[Rect],
+    tile_rel_mse: &[f64],
+    image_rel_mse: f64,
+    c: &Controls,
+) -> Option<Vec<u64>> {
+    if counts.iter().all(|&n| n == 0) {
+        // Under a time budget the first round is the least that makes a full image.
+        let first = if c.time_budget.is_some() { 1 } else { INITIAL_SPP };
+        return Some(vec![first.min(c.max_spp); counts.len()]);
+    }
+    let next: Vec<u64> = match c.target_error.map(|e| e * e) {
+        Some(t) if image_rel_mse <= t => return None,
+        Some(t) => {
+            let area: u64 = rects.iter().map(Rect::area).sum();
+            let sigma: Vec<f64> = counts.iter().zip(tile_rel_mse).map(|(&n, &e)| (e * n as f64).sqrt()).collect();
+            let lambda: f64 = rects
+                .iter()
+                .zip(&sigma)
+                .filter(|(_, s)| s.is_finite())
+                .map(|(r, s)| r.area() as f64 / area.max(1) as f64 * s)
+                .sum::<f64>()
+                / t;
+            counts
+                .iter()
+                .zip(&sigma)
+                .map(|(&n, &s)| {
+                    let cap = (n * MAX_GROWTH).min(c.max_spp).max(n);
+                    if !s.is_finite() {
+                        return cap;
+                    }
+                    ((NEED_MARGIN * lambda * s).ceil() as u64).clamp(n, cap)
+                })
+                .collect()
+        }
+        None => counts.iter().map(|&n| (2 * n).min(c.max_spp).max(n)).collect(),
+    };
+    if next == counts {
+        None
+    } else {
+        Some(next)
+    }
+}
+
+/// Shrink a round's increments in proportion so that it costs at most `affordable`
+/// samples. None when not even one sample per pixel of one tile fits.
+pub fn fit_to_budget(counts: &[u64], next: &[u64], rects: &[Rect], affordable: f64) -> Option<Vec<u64>> {
+    let cost: f64 = counts.iter().zip(next).zip(rects).map(|((&n, &m), r)| ((m - n) * r.area()) as f64).sum();
+    if cost <= affordable {
+        return Some(next.to_vec());
+    }
+    let scale = (affordable / cost).max(0.0);
+    let fitted: Vec<u64> =
+        counts.iter().zip(next).map(|(&n, &m)| n + ((m - n) as f64 * scale).floor() as u64).collect();
+    if fitted == counts {
+        None
+    } else {
+        Some(fitted)
+    }
+}
+
+/// Why an adaptive render stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    TargetReached,
+    TimeBudget,
+    MaxSpp,
+}
+
+impl StopReason {
+    pub fn describe(self) -> &'static str {
+        match self {
+            StopReason::TargetReached => "target error reached",
+            StopReason::TimeBudget => "time budget spent",
+            StopReason::MaxSpp => "max spp reached",
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct AdaptiveReport {
+    pub rounds: u32,
+    /// The estimated relative standard error of the final image.
+    pub estimated_error: f64,
+    pub min_spp: u64,
+    pub max_spp: u64,
+    pub mean_spp: f64,
+    pub stopped: StopReason,
+}
+
+/// Units of at most this many samples per pixel, so a deadline is noticed soon.
+const UNIT_SPP: u64 = 16;
+
+/// Render the whole image adaptively on rayon's pool.
+pub fn render_adaptive(
+    scene: &Scene,
+    integ: &dyn Integrator,
+    seed: u64,
+    controls: &Controls,
+    progress: &(dyn Fn(u64) + Sync),
+) -> (Block, RenderStats, AdaptiveReport) {
+    let crop = scene.film.crop;
+    let image = Rect { x0: 0, y0: 0, w: crop.w, h: crop.h };
+    let rects = tiles(image, ADAPTIVE_TILE);
+    let factor = scene.film.filter.variance_factor();
+    let start = Instant::now();
+    let deadline = controls.time_budget.map(|s| start + Duration::from_secs_f64(s));
+    let block = Mutex::new(Block::new(image));
+    let total = Mutex::new(RenderStats::default());
+    let done = AtomicU64::new(0);
+    let mut counts = vec![0u64; rects.len()];
+    let mut rounds = 0;
+    let mut image_mse;
+    let stopped = loop {
+        let tile_mse = {
+            let b = block.lock().unwrap();
+            estimated_rel_mse(&b, &rects, factor, block_eps(&b))
+        };
+        image_mse = area_mean(&rects, &tile_mse);
+        let Some(mut next) = next_counts(&counts, &rects, &tile_mse, image_mse, controls) else {
+            let reached = controls.target_error.is_some_and(|e| image_mse <= e * e);
+            break if reached { StopReason::TargetReached } else { StopReason::MaxSpp };
+        };
+        if let Some(d) = deadline.filter(|_| rounds > 0) {
+            let now = Instant::now();
+            if now >= d {
+                break StopReason::TimeBudget;
+            }
+            let elapsed = (now - start).as_secs_f64();
+            let samples = done.load(Ordering::Relaxed) as f64;
+            if samples > 0.0 {
+                // Leave a little slack: throughput wobbles.
+                let affordable = 0.95 * (d - now).as_secs_f64() * samples / elapsed;
+                match fit_to_budget(&counts, &next, &rects, affordable) {
+                    Some(n) => next = n,
+                    None => break StopReason::TimeBudget,
+                }
+            }
+        }
+        let mut units = Vec::new();
+        for (t, (&n, &m)) in counts.iter().zip(&next).enumerate() {
+            let mut s = n;
+            while s < m {
+                let e = (s + UNIT_SPP).min(m);
+                units.push((t, s..e));
+                s = e;
+            }
+        }
+        let skipped = AtomicBool::new(false);
+        let first_round = rounds == 0;
+        units.into_par_iter().for_each(|(t, range)| {
+            // The first round always completes, so every pixel has a sample.
+            if !first_round && deadline.is_some_and(|d| Instant::now() >= d) {
+                skipped.store(true, Ordering::Relaxed);
+                return;
+            }
+            let (b, st) = render_tile(scene, integ, rects[t], range, seed);
+            block.lock().unwrap().merge(&b);
+            total.lock().unwrap().add(&st);
+            let d = done.fetch_add(st.samples, Ordering::Relaxed) + st.samples;
+            progress(d);
+        });
+        rounds += 1;
+        counts = next;
+        if skipped.into_inner() {
+            let b = block.lock().unwrap();
+            image_mse = area_mean(&rects, &estimated_rel_mse(&b, &rects, factor, block_eps(&b)));
+            break StopReason::TimeBudget;
+        }
+    };
+    let block = block.into_inner().unwrap();
+    let stats = total.into_inner().unwrap();
+    let spp: Vec<u64> = block.data.iter().map(|p| p[N] as u64).collect();
+    let report = AdaptiveReport {
+        rounds,
+        estimated_error: image_mse.sqrt(),
+        min_spp: spp.iter().copied().min().unwrap_or(0),
+        max_spp: spp.iter().copied().max().unwrap_or(0),
+        mean_spp: spp.iter().sum::<u64>() as f64 / spp.len().max(1) as f64,
+        stopped,
+    };
+    (block, stats, report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::film::Filter;
+    use crate::math::Vec2;
+
+    fn controls(target: Option<f64>, max: u64) -> Controls {
+        Controls { target_error: target, time_budget: None, max_spp: max }
+    }
+
+    #[test]
+    fn first_round_then_growth_by_need() {
+        let r = [Rect { x0: 0, y0: 0, w: 10, h: 10 }, Rect { x0: 10, y0: 0, w: 10, h: 10 }];
+        let c = controls(Some(0.1), 1024);
+        assert_eq!(next_counts(&[0, 0], &r, &[0.0, 0.0], f64::INFINITY, &c), Some(vec![8, 8]));
+        // s = sqrt(0.08), sqrt(0.32); lambda = (s0 + s1) / 2 / 0.01; n = 1.1 lambda s.
+        let next = next_counts(&[8, 8], &r, &[0.01, 0.04], 0.025, &c).unwrap();
+        assert_eq!(next, vec![14, 27]);
+        // ... which meets the target if the estimates hold.
+        let predicted = 0.5 * (0.08 / next[0] as f64 + 0.32 / next[1] as f64);
+        assert!(predicted <= 0.01, "{predicted}");
+        // Never more than 8x a round; an unknown error grows by 8x; counts never shrink.
+        assert_eq!(next_counts(&[8, 8], &r, &[1e-6, f64::INFINITY], 1.0, &c), Some(vec![8, 64]));
+        assert_eq!(next_counts(&[8, 8], &r, &[10.0, 10.0], 10.0, &c), Some(vec![64, 64]));
+        // The image at the target: done, even if one tile is above it.
+        assert_eq!(next_counts(&[8, 8], &r, &[0.001, 0.015], 0.008, &c), None);
+        // Capped by max spp, then done.
+        let c = controls(Some(0.1), 16);
+        assert_eq!(next_counts(&[8, 8], &r, &[1.0, 1.0], 1.0, &c), Some(vec![16, 16]));
+        assert_eq!(next_counts(&[16, 16], &r, &[1.0, 1.0], 1.0, &c), None);
+        // Without a target (time budget only) every tile doubles.
+        assert_eq!(next_counts(&[8, 4], &r, &[0.0, 0.0], 0.0, &controls(None, 1024)), Some(vec![16, 8]));
+    }
+
+    #[test]
+    fn budget_scales_increments() {
+        let r = [Rect { x0: 0, y0: 0, w: 10, h: 10 }, Rect { x0: 10, y0: 0, w: 10, h: 10 }];
+        assert_eq!(fit_to_budget(&[8, 8], &[16, 64], &r, 1e9), Some(vec![16, 64]));
+        // Cost 6400 samples, 3200 affordable: half of each increment.
+        assert_eq!(fit_to_budget(&[8, 8], &[16, 64], &r, 3200.0), Some(vec![12, 36]));
+        assert_eq!(fit_to_budget(&[8, 8], &[16, 64], &r, 10.0), None);
+    }
+
+    #[test]
+    fn bad_controls_are_refused() {
+        for c in [
+            Controls { target_error: Some(f64::NAN), time_budget: None, max_spp: 1 },
+            Controls { target_error: Some(-1.0), time_budget: None, max_spp: 1 },
+            Controls { target_error: None, time_budget: Some(f64::INFINITY), max_spp: 1 },
+            Controls { target_error: None, time_budget: Some(0.0), max_spp: 1 },
+            Controls { target_error: Some(0.1), time_budget: None, max_spp: 0 },
+        ] {
+            assert!(c.validate().is_err(), "{c:?}");
+        }
+    }
+
+    /// The variance estimate, filter factor included, matches the spread of pixel values
+    /// over many independent renders of flat noise. Bound: 5% relative. With 400 renders
+    /// x 36 pixels the empirical variance has ~1.2% relative standard error, and the
+    /// estimate averages over all of them, so 5% is 4 standard errors.
+    #[test]
+    fn variance_estimate_matches_the_spread_of_pixels() {
+        for filter in [Filter::box_filter(), Filter::tent(1.0), Filter::gaussian(0.5)] {
+            let factor = filter.variance_factor();
+            let rect = Rect { x0: 0, y0: 0, w: 10, h: 10 };
+            let inner: Vec<usize> =
+                (0..100).filter(|i| (2..8).contains(&(i % 10)) && (2..8).contains(&(i / 10))).collect();
+            let mut state = 0x9E37_79B9_7F4A_7C15u64;
+            let mut rnd = move || {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state >> 11) as f32 / (1u64 << 53) as f32
+            };
+            let (mut sum, mut sum_sq, mut est, mut count) = (0.0, 0.0, 0.0, 0.0);
+            for _ in 0..400 {
+                let mut b = Block::new(rect);
+                for y in 0..10 {
+                    for x in 0..10 {
+                        for _ in 0..16 {
+                            let pos = Vec2::new(x as f32 + rnd(), y as f32 + rnd());
+                            // Exponential radiance: mean 1, variance 1.
+                            let v = Spectrum::splat(-(1.0 - rnd()).max(1e-12).ln());
+                            b.splat(&filter, pos, v);
+                            b.add_moment(x, y, v);
+                        }
+                    }
+                }
+                for &i in &inner {
+                    let l = pixel_luminance(&b.data[i]);
+                    sum += l;
+                    sum_sq += l * l;
+                    est += pixel_variance(&b.data[i], factor).unwrap();
+                    count += 1.0;
+                }
+            }
+            let empirical = (sum_sq - sum * sum / count) / (count - 1.0);
+            let estimated = est / count;
+            assert!(
+                (estimated / empirical - 1.0).abs() < 0.05,
+                "{:?}: estimated {estimated}, empirical {empirical} (factor {factor})",
+                filter.kind
+            );
+        }
+    }
+}

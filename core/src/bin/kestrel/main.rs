@@ -1,0 +1,165 @@
+//! `kestrel scene.xml -o out.exr [-i path|direct|direct_bsdf] [-s SPP] [-D key=value]`
+//! and `kestrel converge scene.xml -o PREFIX ...`.
+
+mod converge;
+mod plot;
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
+use kestrel_core::{adaptive, imageio, integrator, loader, render};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Parser, Debug)]
+#[command(name = "kestrel", version, about = "Render a Mitsuba XML scene")]
+struct Args {
+    /// Scene file (Mitsuba 3 XML, or a pre-2.0 file).
+    scene: PathBuf,
+    /// Output image: .exr (linear float RGB) or .png (sRGB).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Integrator: path, direct or direct_bsdf (replaces the scene's).
+    #[arg(short, long)]
+    integrator: Option<String>,
+    /// Samples per pixel (replaces the scene's sample_count).
+    #[arg(short = 's', long = "spp")]
+    spp: Option<u32>,
+    /// Scene parameter, overriding a <default>: -D name=value (repeatable).
+    #[arg(short = 'D', value_name = "KEY=VALUE")]
+    defines: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(short = 't', long)]
+    threads: Option<usize>,
+    /// Random seed (replaces the sampler's seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Sampler: independent or sobol (replaces the scene's).
+    #[arg(long)]
+    sampler: Option<String>,
+    /// Render until the estimated relative standard error of the image is at most E
+    /// (0.1 means an estimated relMSE of 1e-2), giving more samples to noisier tiles.
+    #[arg(long, value_name = "E", conflicts_with = "spp")]
+    target_error: Option<f64>,
+    /// Stop starting new work after this many seconds of rendering.
+    #[arg(long, value_name = "SECONDS", conflicts_with = "spp")]
+    time_budget: Option<f64>,
+    /// With --target-error or --time-budget: most samples per pixel any tile gets.
+    #[arg(long, value_name = "N", default_value_t = kestrel_core::adaptive::DEFAULT_MAX_SPP)]
+    max_spp: u64,
+}
+
+fn main() -> std::process::ExitCode {
+    kestrel_core::cli::init_logging("warn");
+    kestrel_core::cli::exit_code(run())
+}
+
+/// `-D key=value` arguments as scene parameters.
+pub(crate) fn parse_defines(defines: &[String]) -> Result<Vec<(String, String)>> {
+    let mut params = Vec::new();
+    for d in defines {
+        let Some((k, v)) = d.split_once('=') else { bail!("-D {d}: expected key=value") };
+        if k.is_empty() {
+            bail!("-D {d}: empty key");
+        }
+        params.push((k.to_string(), v.to_string()));
+    }
+    Ok(params)
+}
+
+pub(crate) fn set_threads(threads: Option<usize>) -> Result<()> {
+    if let Some(t) = threads {
+        if t == 0 {
+            bail!("--threads must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("thread pool")?;
+    }
+    Ok(())
+}
+
+fn run() -> Result<()> {
+    let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if argv.get(1).is_some_and(|a| a == "converge") {
+        let args =
+            converge::ConvergeArgs::parse_from(std::iter::once(argv[0].clone()).chain(argv[2..].iter().cloned()));
+        return converge::run(args);
+    }
+    let args = Args::parse();
+    let params = parse_defines(&args.defines)?;
+    match args.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("exr") | Some("png") => {}
+        _ => bail!("{}: output must end in .exr or .png", args.output.display()),
+    }
+    set_threads(args.threads)?;
+    let sampler = args.sampler.as_deref().map(loader::parse_sampler).transpose()?;
+    let opts =
+        loader::LoadOptions { params, integrator: args.integrator.clone(), spp: args.spp, seed: args.seed, sampler };
+    let t0 = Instant::now();
+    let scene = loader::load_file(&args.scene, &opts)?;
+    let load_time = t0.elapsed();
+    let integ = integrator::create(&scene);
+    let crop = scene.film.crop;
+    let controls =
+        adaptive::Controls { target_error: args.target_error, time_budget: args.time_budget, max_spp: args.max_spp };
+    controls.validate().map_err(anyhow::Error::msg)?;
+    let bar = if !std::io::stderr().is_terminal() {
+        None
+    } else if controls.is_adaptive() {
+        let b = ProgressBar::new_spinner();
+        b.set_style(ProgressStyle::with_template("{spinner} {elapsed_precise} {human_pos} samples").unwrap());
+        Some(b)
+    } else {
+        let b = ProgressBar::new(crop.area() * scene.spp as u64);
+        b.set_style(ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta}").unwrap());
+        Some(b)
+    };
+    let t1 = Instant::now();
+    let progress = |done: u64| {
+        if let Some(b) = &bar {
+            b.set_position(done);
+        }
+    };
+    let (block, stats, report) = if controls.is_adaptive() {
+        let (b, st, r) = adaptive::render_adaptive(&scene, integ.as_ref(), scene.seed, &controls, &progress);
+        (b, st, Some(r))
+    } else {
+        let (b, st) = render::render_image(&scene, integ.as_ref(), &progress);
+        (b, st, None)
+    };
+    let secs = t1.elapsed().as_secs_f64();
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    imageio::write_image(&args.output, &block.develop())?;
+    if stats.nonfinite > 0 {
+        eprintln!("warning: {} samples were NaN or infinite and were left out of the image", stats.nonfinite);
+    }
+    let rays = stats.rays + stats.shadow_rays;
+    let spp = match &report {
+        Some(r) => format!(
+            "{:.1} spp (tiles {}..{}, {} rounds, {}, estimated relative error {:.4})",
+            r.mean_spp,
+            r.min_spp,
+            r.max_spp,
+            r.rounds,
+            r.stopped.describe(),
+            r.estimated_error
+        ),
+        None => format!("{} spp", scene.spp),
+    };
+    println!(
+        "{}: {}x{} {} ({}) in {:.2} s (load {:.2} s): {:.3} Msamples/s, {:.2} Mrays/s -> {}",
+        args.scene.display(),
+        crop.w,
+        crop.h,
+        spp,
+        scene.integrator.name,
+        secs,
+        load_time.as_secs_f64(),
+        stats.samples as f64 / secs / 1e6,
+        rays as f64 / secs / 1e6,
+        args.output.display()
+    );
+    Ok(())
+}
