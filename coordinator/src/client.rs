@@ -213,6 +213,38 @@ pub async fn fetch_result(client: &mut FarmClient, job: &str) -> Result<Vec<u8>,
     .map_err(rpc)
 }
 
+/// Fetch a finished job's image into `out`: an `.exr` is streamed straight to disk (it
+/// may be larger than memory), anything else is converted.
+pub async fn save_result(client: &mut FarmClient, job: &str, out: &Path) -> Result<(), ClientError> {
+    let is_exr = out.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    if !is_exr {
+        let bytes = fetch_result(client, job).await?;
+        return write_output(&bytes, out);
+    }
+    let tmp = kestrel_core::imageio::temp_sibling(out);
+    let io = |e: std::io::Error| ClientError::Bundle(format!("{}: {e}", out.display()));
+    retrying(|| {
+        let mut c = client.clone();
+        let (job_id, tmp) = (job.to_string(), tmp.clone());
+        async move {
+            use tokio::io::AsyncWriteExt;
+            let mut stream = c.result(ResultRequest { job_id }).await?.into_inner();
+            let mut file = tokio::fs::File::create(&tmp).await.map_err(|e| tonic::Status::internal(e.to_string()))?;
+            while let Some(chunk) = stream.next().await {
+                file.write_all(&chunk?.data).await.map_err(|e| tonic::Status::internal(e.to_string()))?;
+            }
+            file.sync_all().await.map_err(|e| tonic::Status::internal(e.to_string()))?;
+            Ok(())
+        }
+    })
+    .await
+    .map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        rpc(e)
+    })?;
+    std::fs::rename(&tmp, out).map_err(io)
+}
+
 /// Write a fetched EXR to `out`, converting to PNG when the name asks for it.
 pub fn write_output(exr: &[u8], out: &Path) -> Result<(), ClientError> {
     let img = kestrel_core::imageio::decode(exr, Path::new("result.exr"), true)?;

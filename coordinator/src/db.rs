@@ -1,8 +1,9 @@
 //! Durable coordinator state: jobs and committed units in SQLite, accepted partials as
 //! files. A unit counts as committed only once its partial is on disk and its row is
 //! in the database, so after a crash (even `kill -9`) every job resumes with exactly
-//! the units it had; the accumulators are rebuilt by merging those partials, which is
-//! exact, so the final image is the same bits as an undisturbed run's.
+//! the units it had; the image is made by merging those partials (and an adaptive job's
+//! in-memory sums are rebuilt from them), which is exact, so the final image is the same
+//! bits as an undisturbed run's.
 
 use crate::plan::UnitSpec;
 use kestrel_core::film::{Block, Rect};
@@ -156,6 +157,13 @@ impl Db {
         let v = |i: usize| u32::from_le_bytes(bytes[i * 4..i * 4 + 4].try_into().unwrap());
         let rect = kestrel_core::film::Rect { x0: v(0), y0: v(1), w: v(2), h: v(3) };
         kestrel_proto::decode_block(rect, &bytes[16..]).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Whether a unit's stored partial exists with the size its block implies (checked
+    /// at restart, without reading it).
+    pub fn partial_is_whole(&self, job: &str, unit: u32, rect: Rect) -> bool {
+        std::fs::metadata(self.partial_path(job, unit))
+            .is_ok_and(|m| m.len() == 16 + rect.area() * kestrel_proto::PIXEL_BYTES as u64)
     }
 
     /// Partials are only needed until the job's image is written.

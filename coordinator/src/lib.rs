@@ -5,6 +5,7 @@
 
 pub mod client;
 pub mod db;
+pub mod develop;
 pub mod local;
 pub mod plan;
 pub mod service;

@@ -248,8 +248,7 @@ async fn run(cli: Cli) -> Result<()> {
         }
         Cmd::Result { job, output, coordinator } => {
             let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
-            let bytes = client::fetch_result(&mut c, &job).await?;
-            client::write_output(&bytes, &output)?;
+            client::save_result(&mut c, &job, &output).await?;
             println!("{job} -> {}", output.display());
             Ok(())
         }
@@ -332,8 +331,7 @@ async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u
     }
     let secs = t0.elapsed().as_secs_f64();
     if let Some(out) = &a.output {
-        let bytes = client::fetch_result(&mut c, &job).await?;
-        client::write_output(&bytes, out)?;
+        client::save_result(&mut c, &job, out).await?;
         let adaptive = if status.rounds > 0 {
             format!(", {} rounds, estimated relative error {:.4}", status.rounds, status.estimated_error)
         } else {

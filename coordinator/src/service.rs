@@ -58,9 +58,17 @@ impl FarmService {
             let mut state = FarmState::with_boot(config, boot);
             for j in db.load()? {
                 let (db2, id) = (db.clone(), j.id.clone());
-                state.restore_job(&j.id, j.seq, j.header, &j.state, &j.error, &j.committed, &j.rounds, |u| {
-                    db2.read_partial(&id, u)
-                })?;
+                state.restore_job(
+                    &j.id,
+                    j.seq,
+                    j.header,
+                    &j.state,
+                    &j.error,
+                    &j.committed,
+                    &j.rounds,
+                    |u| db2.read_partial(&id, u),
+                    |u, rect| db2.partial_is_whole(&id, u, rect),
+                )?;
             }
             Ok((db, state))
         })
@@ -133,19 +141,28 @@ impl FarmService {
         });
     }
 
-    /// Develop a finished job's image and write it, on rayon.
+    /// Develop a finished job's image and write it, on rayon: from the sums in memory
+    /// for an adaptive job, otherwise band by band from the stored partials.
     fn finish_job(&self, job_id: String) {
-        let block = {
+        let source = {
             let st = self.state.lock().unwrap();
-            st.job(&job_id).map(|j| j.accum.clone())
+            st.job(&job_id).map(|j| {
+                let units: Vec<(u32, kestrel_core::film::Rect, kestrel_core::film::Rect)> = (0..j.units.len())
+                    .filter(|&u| j.unit_state[u] == crate::state::UnitState::Done)
+                    .map(|u| (u as u32, j.units[u].tile, FarmState::expected_block(j, u)))
+                    .collect();
+                (j.accum.clone(), units, j.spec.width, j.spec.height)
+            })
         };
-        let Some(block) = block else { return };
+        let Some((accum, units, width, height)) = source else { return };
         let path = self.store.result_path(&job_id);
         let state = self.state.clone();
         let db = self.db.clone();
         rayon::spawn(move || {
-            let img = block.develop();
-            let res = kestrel_core::imageio::write_exr(&path, &img).map_err(|e| e.to_string());
+            let res = match accum {
+                Some(block) => kestrel_core::imageio::write_exr(&path, &block.develop()).map_err(|e| e.to_string()),
+                None => crate::develop::write_from_partials(&db, &job_id, width, height, &units, &path),
+            };
             // The image is durable before the job is recorded as done, then partials go.
             let recorded = match &res {
                 Ok(()) => db.set_state(&job_id, "done", ""),
@@ -246,10 +263,28 @@ impl Farm for FarmService {
                 return Err(Status::failed_precondition(format!("job {id} is {}", job.state.name())));
             }
         }
-        let bytes = tokio::fs::read(self.store.result_path(&id)).await.map_err(|e| Status::internal(e.to_string()))?;
-        let chunks: Vec<Result<ResultResponse, Status>> =
-            bytes.chunks(CHUNK_BYTES).map(|c| Ok(ResultResponse { data: c.to_vec() })).collect();
-        Ok(Response::new(Box::pin(futures::stream::iter(chunks))))
+        // Streamed from the file a chunk at a time: an image may be larger than memory allows.
+        let file =
+            tokio::fs::File::open(self.store.result_path(&id)).await.map_err(|e| Status::internal(e.to_string()))?;
+        let stream = futures::stream::unfold(Some(file), |file| async move {
+            use tokio::io::AsyncReadExt;
+            let mut file = file?;
+            let mut buf = vec![0u8; CHUNK_BYTES];
+            let mut filled = 0;
+            while filled < buf.len() {
+                match file.read(&mut buf[filled..]).await {
+                    Ok(0) => break,
+                    Ok(n) => filled += n,
+                    Err(e) => return Some((Err(Status::internal(e.to_string())), None)),
+                }
+            }
+            if filled == 0 {
+                return None;
+            }
+            buf.truncate(filled);
+            Some((Ok(ResultResponse { data: buf }), Some(file)))
+        });
+        Ok(Response::new(Box::pin(stream)))
     }
 
     async fn cancel(&self, req: Request<CancelRequest>) -> Result<Response<CancelResponse>, Status> {

@@ -92,7 +92,13 @@ pub struct Job {
     pub attempts: Vec<u32>,
     /// Workers a unit failed on: it is retried elsewhere while another worker can take it.
     pub failed_on: Vec<Vec<String>>,
-    pub accum: Block,
+    /// The merged sums, kept in memory only for adaptive jobs (their rounds are planned
+    /// from them); other jobs' images are developed from the stored partials at the end.
+    pub accum: Option<Block>,
+    /// Every unit below this index has been leased at least once.
+    cursor: usize,
+    /// Units put back in the queue (expired, failed, dropped), lowest first.
+    requeued: std::collections::BTreeSet<usize>,
     pub state: JobState,
     pub error: String,
     pub submitted: Instant,
@@ -128,6 +134,45 @@ pub struct Adaptive {
 impl Job {
     fn settled(&self) -> bool {
         (self.units_done + self.units_skipped) as usize == self.units.len()
+    }
+
+    /// Put a unit back in the queue.
+    fn requeue(&mut self, unit: usize) {
+        self.unit_state[unit] = UnitState::Pending;
+        self.requeued.insert(unit);
+    }
+
+    /// The lowest pending unit this worker may take (one that failed on it only if no
+    /// other worker could take it instead), in O(log n) but for units that failed.
+    fn next_pending(&mut self, worker: &str, others: &[&String]) -> Option<usize> {
+        let acceptable = |failed_on: &[String]| {
+            !failed_on.iter().any(|w| w == worker) || others.iter().all(|o| failed_on.contains(o))
+        };
+        let mut stale = Vec::new();
+        let mut found = None;
+        for &u in &self.requeued {
+            if self.unit_state[u] != UnitState::Pending || u >= self.leasable {
+                stale.push(u);
+            } else if acceptable(&self.failed_on[u]) {
+                found = Some(u);
+                break;
+            }
+        }
+        for u in stale {
+            self.requeued.remove(&u);
+        }
+        if let Some(u) = found {
+            self.requeued.remove(&u);
+            return Some(u);
+        }
+        while self.cursor < self.leasable {
+            let u = self.cursor;
+            self.cursor += 1;
+            if self.unit_state[u] == UnitState::Pending {
+                return Some(u);
+            }
+        }
+        None
     }
 }
 
@@ -275,6 +320,7 @@ impl FarmState {
         committed: &[u32],
         rounds: &[Vec<UnitSpec>],
         partial: impl Fn(u32) -> Result<Block, String>,
+        present: impl Fn(u32, Rect) -> bool,
     ) -> Result<(), String> {
         let spec = header.job.ok_or("stored job without a spec")?;
         let now = Instant::now();
@@ -306,7 +352,9 @@ impl FarmState {
         let mut job = Job {
             id: id.to_string(),
             seq,
-            accum: Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height }),
+            accum: adaptive.is_some().then(|| Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height })),
+            cursor: 0,
+            requeued: Default::default(),
             spec,
             files: header.files,
             units,
@@ -335,7 +383,20 @@ impl FarmState {
                 if u >= n || job.unit_state[u] == UnitState::Done {
                     continue;
                 }
-                job.accum.merge(&partial(u as u32)?);
+                match job.accum.as_mut() {
+                    Some(accum) => accum.merge(&partial(u as u32)?),
+                    None => {
+                        // Only its presence matters now; it is read when the image is made.
+                        if !present(u as u32, Self::expected_block(&job, u)) {
+                            tracing::warn!(
+                                job = id,
+                                unit = u,
+                                "committed unit's partial is missing or damaged; it will be rendered again"
+                            );
+                            continue;
+                        }
+                    }
+                }
                 job.unit_state[u] = UnitState::Done;
                 job.units_done += 1;
                 job.samples_done += job.units[u].tile.area() * (job.units[u].samples.end - job.units[u].samples.start);
@@ -343,6 +404,8 @@ impl FarmState {
             if let Some(a) = adaptive.as_mut() {
                 a.samples_at_start = job.samples_done;
             }
+            job.requeued = (0..n).filter(|&u| job.unit_state[u] == UnitState::Pending).collect();
+            job.cursor = n;
             job.adaptive = adaptive;
             if job.settled() && job.adaptive.is_none() {
                 job.state = JobState::Finishing;
@@ -375,8 +438,9 @@ impl FarmState {
             return Advance::Complete(job.id.clone());
         };
         let factor = job.spec.variance_factor.clamp(1e-6, 1.0);
-        let eps = adaptive::block_eps(&job.accum);
-        let tile_mse = adaptive::estimated_rel_mse(&job.accum, &a.rects, factor, eps);
+        let accum = job.accum.as_ref().expect("adaptive jobs keep their sums");
+        let eps = adaptive::block_eps(accum);
+        let tile_mse = adaptive::estimated_rel_mse(accum, &a.rects, factor, eps);
         let image_mse = adaptive::area_mean(&a.rects, &tile_mse);
         a.estimated_error = image_mse.sqrt();
         let mut next = adaptive::next_counts(&a.counts, &a.rects, &tile_mse, image_mse, &a.controls);
@@ -537,7 +601,7 @@ impl FarmState {
         let seq = self.next_seq;
         self.next_seq += 1;
         let id = format!("job-{seq}");
-        let accum = Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height });
+        let accum = adaptive.is_some().then(|| Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height }));
         self.jobs.push(Job {
             id: id.clone(),
             seq,
@@ -548,6 +612,8 @@ impl FarmState {
             attempts: vec![0; n],
             failed_on: vec![Vec::new(); n],
             accum,
+            cursor: 0,
+            requeued: Default::default(),
             state: JobState::Queued,
             error: String::new(),
             submitted: now,
@@ -599,13 +665,7 @@ impl FarmState {
             self.workers.values().filter(|w| !w.quarantined && w.id != worker).map(|w| &w.id).collect();
         for ji in order {
             let job = &mut self.jobs[ji];
-            let Some(ui) = job.unit_state[..job.leasable].iter().enumerate().position(|(u, s)| {
-                *s == UnitState::Pending
-                    && (!job.failed_on[u].iter().any(|w| w == worker)
-                        || others.iter().all(|o| job.failed_on[u].contains(o)))
-            }) else {
-                continue;
-            };
+            let Some(ui) = job.next_pending(worker, &others) else { continue };
             let lease = self.next_lease;
             self.next_lease += 1;
             let deadline = now + Duration::from_secs_f64(self.config.lease_seconds);
@@ -699,7 +759,9 @@ impl FarmState {
         let &(ji, ui) = self.leases.get(&h.lease_id).unwrap();
         self.leases.remove(&h.lease_id);
         let job = &mut self.jobs[ji];
-        job.accum.merge(block);
+        if let Some(accum) = job.accum.as_mut() {
+            accum.merge(block);
+        }
         job.unit_state[ui] = UnitState::Done;
         job.units_done += 1;
         job.samples_done += h.samples;
@@ -747,7 +809,7 @@ impl FarmState {
             self.failed_jobs.push((job.id.clone(), job.error.clone()));
             self.release_job(ji);
         } else {
-            job.unit_state[ui] = UnitState::Pending;
+            job.requeue(ui);
         }
     }
 
@@ -790,7 +852,7 @@ impl FarmState {
             if let UnitState::Leased { worker, .. } = &job.unit_state[ui] {
                 tracing::warn!(job = %job.id, unit = ui, lease = l, worker = %worker, "lease expired, unit re-queued");
             }
-            job.unit_state[ui] = UnitState::Pending;
+            job.requeue(ui);
         }
         expired.len()
     }
@@ -805,7 +867,7 @@ impl FarmState {
             .collect();
         for l in &ls {
             let (ji, ui) = self.leases.remove(l).unwrap();
-            self.jobs[ji].unit_state[ui] = UnitState::Pending;
+            self.jobs[ji].requeue(ui);
             tracing::warn!(job = %self.jobs[ji].id, unit = ui, lease = l, worker, "lease dropped with its worker, unit re-queued");
         }
         ls.len()
@@ -813,9 +875,10 @@ impl FarmState {
 
     fn release_job(&mut self, ji: usize) {
         self.leases.retain(|_, v| v.0 != ji);
-        for s in self.jobs[ji].unit_state.iter_mut() {
-            if matches!(s, UnitState::Leased { .. }) {
-                *s = UnitState::Pending;
+        let job = &mut self.jobs[ji];
+        for u in 0..job.unit_state.len() {
+            if matches!(job.unit_state[u], UnitState::Leased { .. }) {
+                job.requeue(u);
             }
         }
     }
@@ -1093,11 +1156,21 @@ mod tests {
         s.activate(&job);
         let before: Vec<UnitSpec> = s.job(&job).unwrap().units.clone();
         // Restore with the first round committed (its partials merged into one for brevity).
-        let accum = s.job(&job).unwrap().accum.clone();
+        let accum = s.job(&job).unwrap().accum.clone().unwrap();
         let mut r = FarmState::with_boot(FarmConfig::default(), 1);
         let header = v1::SubmitHeader { job: Some(s.job(&job).unwrap().spec.clone()), files: files() };
-        r.restore_job(&job, 1, header, "running", "", &[0], std::slice::from_ref(&units), |_| Ok(accum.clone()))
-            .unwrap();
+        r.restore_job(
+            &job,
+            1,
+            header,
+            "running",
+            "",
+            &[0],
+            std::slice::from_ref(&units),
+            |_| Ok(accum.clone()),
+            |_, _| true,
+        )
+        .unwrap();
         let restored = r.job(&job).unwrap();
         assert_eq!(restored.units, before);
         assert_eq!(restored.adaptive.as_ref().unwrap().rounds, 2);

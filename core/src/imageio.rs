@@ -114,10 +114,21 @@ fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> std::result::Resul
 }
 
 pub fn write_exr(path: &Path, img: &RgbImage) -> Result<()> {
+    let w = img.width;
+    write_exr_with(path, img.width, img.height, |x, y| img.data[y * w + x])
+}
+
+/// Write an EXR whose pixels come from `pixel(x, y)`, asked for row by row from the top
+/// on the calling thread, so that a caller can produce a huge image a band at a time.
+pub fn write_exr_with(
+    path: &Path,
+    width: usize,
+    height: usize,
+    pixel: impl Fn(usize, usize) -> Spectrum + Sync,
+) -> Result<()> {
     write_atomically(path, |tmp| {
-        let w = img.width;
-        exr::prelude::write_rgb_file(tmp, img.width, img.height, |x, y| {
-            let c = img.data[y * w + x];
+        exr::prelude::write_rgb_file(tmp, width, height, |x, y| {
+            let c = pixel(x, y);
             (c.x, c.y, c.z)
         })
         .map_err(|e| e.to_string())

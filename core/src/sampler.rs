@@ -64,7 +64,45 @@ const fn sobol_directions() -> [[u32; 32]; 2] {
 
 const SOBOL: [[u32; 32]; 2] = sobol_directions();
 
+/// The second dimension's generator matrix with its columns bit-reversed, applied a byte
+/// of the index at a time: entry `[b][v]` is the XOR of the reversed direction numbers of
+/// the set bits of `v`, shifted to byte `b`.
+const fn reversed_byte_tables() -> [[u32; 256]; 4] {
+    let mut t = [[0u32; 256]; 4];
+    let mut b = 0;
+    while b < 4 {
+        let mut v = 0;
+        while v < 256 {
+            let mut x = 0u32;
+            let mut j = 0;
+            while j < 8 {
+                if (v >> j) & 1 == 1 {
+                    x ^= SOBOL[1][8 * b + j].reverse_bits();
+                }
+                j += 1;
+            }
+            t[b][v] = x;
+            v += 1;
+        }
+        b += 1;
+    }
+    t
+}
+
+const SOBOL1_REVERSED: [[u32; 256]; 4] = reversed_byte_tables();
+
+/// `sobol(index, 1).reverse_bits()`, by four table lookups.
 #[inline]
+fn sobol1_reversed(index: u32) -> u32 {
+    let t = &SOBOL1_REVERSED;
+    t[0][(index & 255) as usize]
+        ^ t[1][((index >> 8) & 255) as usize]
+        ^ t[2][((index >> 16) & 255) as usize]
+        ^ t[3][(index >> 24) as usize]
+}
+
+#[inline]
+#[cfg(test)]
 fn sobol(index: u32, dim: usize) -> u32 {
     if dim == 0 {
         // Van der Corput: the generator matrix is the bit reversal.
@@ -80,16 +118,23 @@ fn sobol(index: u32, dim: usize) -> u32 {
     x
 }
 
-/// Burley's hash approximating a random nested uniform (Owen) scramble of a 32-bit value.
+/// Burley's improved Laine-Karras permutation: each output bit depends only on the
+/// bits below it, so on bit-reversed values it is a nested uniform (Owen) scramble.
 #[inline]
-fn owen_scramble(x: u32, seed: u32) -> u32 {
-    let mut x = x.reverse_bits();
+fn laine_karras(mut x: u32, seed: u32) -> u32 {
     x = x.wrapping_add(seed);
     x ^= x.wrapping_mul(0x6c50_b47c);
     x ^= x.wrapping_mul(0xb82f_1e52);
     x ^= x.wrapping_mul(0xc7af_e638);
     x ^= x.wrapping_mul(0x8d22_f6e6);
-    x.reverse_bits()
+    x
+}
+
+/// Burley's hash approximating a random nested uniform (Owen) scramble of a 32-bit value.
+#[inline]
+#[cfg(test)]
+fn owen_scramble(x: u32, seed: u32) -> u32 {
+    laine_karras(x.reverse_bits(), seed).reverse_bits()
 }
 
 #[inline]
@@ -107,7 +152,8 @@ pub struct SampleStream {
     kind: SamplerKind,
     /// (seed, pixel) only: the scrambles of a pixel's sequence must not depend on the sample.
     pixel_key: u64,
-    sample: u32,
+    /// The sample index, bit-reversed (the scrambles work on reversed values).
+    sample_reversed: u32,
     group: u64,
     cache: [f32; 2],
 }
@@ -126,7 +172,15 @@ impl SampleStream {
     pub fn with_kind(kind: SamplerKind, seed: u64, pixel: u64, sample: u64) -> Self {
         let pixel_key = mix64(mix64(seed ^ 0x5851_f42d_4c95_7f2d) ^ pixel);
         let key = mix64(pixel_key ^ sample.wrapping_mul(0x9e37_79b9_7f4a_7c15));
-        SampleStream { key, dim: 0, kind, pixel_key, sample: sample as u32, group: u64::MAX, cache: [0.0; 2] }
+        SampleStream {
+            key,
+            dim: 0,
+            kind,
+            pixel_key,
+            sample_reversed: (sample as u32).reverse_bits(),
+            group: u64::MAX,
+            cache: [0.0; 2],
+        }
     }
 
     #[inline]
@@ -153,9 +207,11 @@ impl SampleStream {
         // Three independent 32-bit seeds (index shuffle, two coordinates) from two mixes.
         let h = mix64(self.pixel_key ^ (group + 1).wrapping_mul(0xd1b5_4a32_d192_ed03));
         let h2 = mix64(h);
-        let index = owen_scramble(self.sample, h as u32);
-        self.cache[0] = to_unit(owen_scramble(sobol(index, 0), (h >> 32) as u32));
-        self.cache[1] = to_unit(owen_scramble(sobol(index, 1), h2 as u32));
+        // The point is owen(sobol_d(owen(sample))) per coordinate; written so that bits are
+        // reversed as few times as possible (dimension 0's matrix is the reversal itself).
+        let index = laine_karras(self.sample_reversed, h as u32).reverse_bits();
+        self.cache[0] = to_unit(laine_karras(index, (h >> 32) as u32).reverse_bits());
+        self.cache[1] = to_unit(laine_karras(sobol1_reversed(index), h2 as u32).reverse_bits());
         self.group = group;
     }
     #[inline]
@@ -168,6 +224,23 @@ impl SampleStream {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The fast path (fewer bit reversals, table lookups) gives exactly the points of the
+    /// plain formula owen(sobol_d(owen(sample))).
+    #[test]
+    fn fast_sobol_equals_the_plain_formula() {
+        for sample in (0..5000u64).chain([u32::MAX as u64, 1 << 31, 123_456_789]) {
+            let mut s = SampleStream::with_kind(SamplerKind::Sobol, 42, 777, sample);
+            for group in 0..4u64 {
+                let (a, b) = (s.next_1d(), s.next_1d());
+                let h = mix64(s.pixel_key ^ (group + 1).wrapping_mul(0xd1b5_4a32_d192_ed03));
+                let h2 = mix64(h);
+                let index = owen_scramble(sample as u32, h as u32);
+                assert_eq!(a, to_unit(owen_scramble(sobol(index, 0), (h >> 32) as u32)));
+                assert_eq!(b, to_unit(owen_scramble(sobol(index, 1), h2 as u32)));
+            }
+        }
+    }
 
     /// The unscrambled first two dimensions are the classic Sobol points.
     #[test]

@@ -104,7 +104,12 @@ pub fn error_over_time(path: &Path, title: &str, curves: &[Curve], targets: &[f6
             chart.draw_series(line.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
         }
         if labels {
-            chart.configure_series_labels().background_style(WHITE.mix(0.9)).border_style(BLACK).draw()?;
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerLeft)
+                .background_style(WHITE.mix(0.9))
+                .border_style(BLACK)
+                .draw()?;
         }
         root.present()?;
     }

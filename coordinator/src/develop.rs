@@ -1,0 +1,133 @@
+//! Writing a finished job's image from its stored partials, one band of tiles at a time,
+//! so that the coordinator never holds the whole image: a band is the rows of one row
+//! of tiles, made by merging (exactly) every partial whose block reaches into it.
+
+use crate::db::Db;
+use kestrel_core::film::{Block, Rect};
+use kestrel_core::imageio::RgbImage;
+use kestrel_core::math::Spectrum;
+use std::path::Path;
+use std::sync::Mutex;
+
+/// A committed unit: its index and the block its partial covers.
+pub type StoredBlock = (u32, Rect);
+
+struct Band {
+    index: usize,
+    y0: u32,
+    image: RgbImage,
+}
+
+/// The bands of an image whose units have these tiles: one per distinct tile row.
+fn band_starts(blocks: &[(u32, Rect, Rect)]) -> Vec<u32> {
+    let mut ys: Vec<u32> = blocks.iter().map(|(_, tile, _)| tile.y0).collect();
+    ys.push(0);
+    ys.sort_unstable();
+    ys.dedup();
+    ys
+}
+
+/// Develop and write the image of a `width x height` job whose committed units are
+/// `units` (index, tile, block). Memory: one band of blocks, plus the EXR writer's.
+pub fn write_from_partials(
+    db: &Db,
+    job: &str,
+    width: u32,
+    height: u32,
+    units: &[(u32, Rect, Rect)],
+    path: &Path,
+) -> Result<(), String> {
+    let starts = band_starts(units);
+    let band_of = |y: u32| starts.partition_point(|&s| s <= y) - 1;
+    // For each band, the units whose blocks overlap its rows.
+    let mut members: Vec<Vec<(u32, Rect)>> = vec![Vec::new(); starts.len()];
+    for &(u, _, block) in units {
+        let (first, last) = (band_of(block.y0), band_of(block.y0 + block.h - 1));
+        for m in &mut members[first..=last] {
+            m.push((u, block));
+        }
+    }
+    let error: Mutex<Option<String>> = Mutex::new(None);
+    let current: Mutex<Option<Band>> = Mutex::new(None);
+    let build = |index: usize| -> Result<Band, String> {
+        let y0 = starts[index];
+        let y1 = starts.get(index + 1).copied().unwrap_or(height);
+        let mut block = Block::new(Rect { x0: 0, y0, w: width, h: y1 - y0 });
+        for &(u, rect) in &members[index] {
+            let partial = db.read_partial(job, u)?;
+            if partial.rect != rect {
+                return Err(format!("partial of unit {u} covers {:?}, expected {rect:?}", partial.rect));
+            }
+            block.merge(&partial);
+        }
+        Ok(Band { index, y0, image: block.develop() })
+    };
+    let written = kestrel_core::imageio::write_exr_with(path, width as usize, height as usize, |x, y| {
+        let mut cur = current.lock().unwrap();
+        let index = band_of(y as u32);
+        if cur.as_ref().is_none_or(|b| b.index != index) {
+            match build(index) {
+                Ok(b) => *cur = Some(b),
+                Err(e) => {
+                    error.lock().unwrap().get_or_insert(e);
+                    *cur = None;
+                    return Spectrum::ZERO;
+                }
+            }
+        }
+        let b = cur.as_ref().unwrap();
+        b.image.get(x, y - b.y0 as usize)
+    });
+    if let Some(e) = error.into_inner().unwrap() {
+        let _ = std::fs::remove_file(path);
+        return Err(e);
+    }
+    written.map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kestrel_core::film::Filter;
+    use kestrel_core::math::Vec2;
+
+    /// Tiles rendered apart, stored, and developed band by band give the same pixels as
+    /// one block developed whole.
+    #[test]
+    fn banded_image_equals_the_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let db = Db::open(dir.path()).unwrap();
+        let (w, h) = (37, 29);
+        let f = Filter::gaussian(0.5);
+        let image = Rect { x0: 0, y0: 0, w, h };
+        let mut whole = Block::new(image);
+        let mut units = Vec::new();
+        for (i, tile) in kestrel_core::render::tiles(image, 8).into_iter().enumerate() {
+            let mut b = Block::new(tile.expand_clip(f.margin(), w, h));
+            for k in 0..40 {
+                let p = Vec2::new(
+                    tile.x0 as f32 + (k as f32 * 0.618).fract() * tile.w as f32,
+                    tile.y0 as f32 + (k as f32 * 0.377).fract() * tile.h as f32,
+                );
+                let v = Spectrum::new(p.x, p.y, k as f32);
+                b.splat(&f, p, v);
+                whole.splat(&f, p, v);
+            }
+            db.commit_unit("job-1", i as u32, &b).unwrap();
+            units.push((i as u32, tile, b.rect));
+        }
+        let path = dir.path().join("out.exr");
+        write_from_partials(&db, "job-1", w, h, &units, &path).unwrap();
+        let got = kestrel_core::imageio::read_exr(&path).unwrap();
+        let want = whole.develop();
+        assert_eq!(got.data.len(), want.data.len());
+        for (a, b) in got.data.iter().zip(&want.data) {
+            assert_eq!(a.to_array().map(f32::to_bits), b.to_array().map(f32::to_bits));
+        }
+        // A partial that went missing is an error naming it, and leaves no image.
+        std::fs::remove_file(dir.path().join("partials/job-1/3.bin")).unwrap();
+        let err = write_from_partials(&db, "job-1", w, h, &units, &dir.path().join("bad.exr")).unwrap_err();
+        assert!(err.contains("3.bin"), "{err}");
+        assert!(!dir.path().join("bad.exr").exists());
+    }
+}
