@@ -137,7 +137,8 @@ pub async fn submit(client: &mut FarmClient, p: Prepared) -> Result<(String, u32
 }
 
 pub async fn job_status(client: &mut FarmClient, job: &str) -> Result<JobStatus, ClientError> {
-    let r = client.status(StatusRequest { job_id: job.to_string() }).await.map_err(rpc)?.into_inner();
+    let r =
+        client.status(StatusRequest { job_id: job.to_string(), wait_seconds: 0.0 }).await.map_err(rpc)?.into_inner();
     r.jobs.into_iter().next().ok_or_else(|| ClientError::Job(job.into(), "is unknown".into()))
 }
 
@@ -180,7 +181,8 @@ pub async fn wait(
         let r = retrying(|| {
             let mut c = client.clone();
             let job_id = job.to_string();
-            async move { c.status(StatusRequest { job_id }).await }
+            // Held by the coordinator until the job ends or half a second passes.
+            async move { c.status(StatusRequest { job_id, wait_seconds: 0.5 }).await }
         })
         .await
         .map_err(rpc)?;
@@ -191,7 +193,7 @@ pub async fn wait(
             "done" => return Ok(s),
             "failed" => return Err(ClientError::Job(job.into(), format!("failed: {}", s.error))),
             "cancelled" => return Err(ClientError::Job(job.into(), "was cancelled".into())),
-            _ => tokio::time::sleep(Duration::from_millis(100)).await,
+            _ => tokio::time::sleep(Duration::from_millis(10)).await,
         }
     }
 }

@@ -128,13 +128,18 @@ impl Db {
 
     /// Make a unit's partial durable, then record the unit as committed.
     pub fn commit_unit(&self, job: &str, unit: u32, block: &Block) -> Result<(), String> {
+        self.commit_payload(job, unit, block.rect, &kestrel_proto::encode_block(block))
+    }
+
+    /// As `commit_unit`, from the partial's payload as it arrived (already validated).
+    pub fn commit_payload(&self, job: &str, unit: u32, rect: Rect, payload: &[u8]) -> Result<(), String> {
         let path = self.partial_path(job, unit);
         std::fs::create_dir_all(path.parent().unwrap()).map_err(err)?;
-        let mut bytes = Vec::with_capacity(16 + block.data.len() * kestrel_proto::PIXEL_BYTES);
-        for v in [block.rect.x0, block.rect.y0, block.rect.w, block.rect.h] {
+        let mut bytes = Vec::with_capacity(16 + payload.len());
+        for v in [rect.x0, rect.y0, rect.w, rect.h] {
             bytes.extend_from_slice(&v.to_le_bytes());
         }
-        bytes.extend_from_slice(&kestrel_proto::encode_block(block));
+        bytes.extend_from_slice(payload);
         let tmp = kestrel_core::imageio::temp_sibling(&path);
         {
             use std::io::Write;

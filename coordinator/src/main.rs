@@ -210,7 +210,7 @@ async fn run(cli: Cli) -> Result<()> {
         Cmd::Status { job, coordinator } => {
             let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
             let r = c
-                .status(kestrel_proto::v1::StatusRequest { job_id: job.unwrap_or_default() })
+                .status(kestrel_proto::v1::StatusRequest { job_id: job.unwrap_or_default(), wait_seconds: 0.0 })
                 .await
                 .map_err(|s| anyhow::anyhow!("{}", s.message()))?
                 .into_inner();

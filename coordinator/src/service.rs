@@ -33,7 +33,14 @@ pub struct FarmService {
     pub store: Store,
     pub limits: Limits,
     pub db: crate::db::Db,
+    /// Woken whenever units may have become leasable, for workers waiting in `lease`.
+    pub work: Arc<tokio::sync::Notify>,
+    /// Woken whenever a job ends, for clients waiting in `status`.
+    pub job_ended: Arc<tokio::sync::Notify>,
 }
+
+/// How long a `lease` call waits for work before answering "nothing now".
+const LEASE_WAIT: std::time::Duration = std::time::Duration::from_secs(1);
 
 fn reject(r: Reject) -> Status {
     match r {
@@ -74,7 +81,14 @@ impl FarmService {
         })
         .await
         .map_err(|e| e.to_string())??;
-        let svc = FarmService { state: Arc::new(Mutex::new(state)), store, limits, db };
+        let svc = FarmService {
+            state: Arc::new(Mutex::new(state)),
+            store,
+            limits,
+            db,
+            work: Default::default(),
+            job_ended: Default::default(),
+        };
         let finishing = svc.state.lock().unwrap().finishing_jobs();
         for j in finishing {
             svc.finish_job(j);
@@ -98,10 +112,14 @@ impl FarmService {
                     .map_err(|s| s.message().to_string())
                     .and_then(|r| r);
                 match stored {
-                    Ok(()) => self.state.lock().unwrap().activate(&job),
+                    Ok(()) => {
+                        self.state.lock().unwrap().activate(&job);
+                        self.work.notify_waiters();
+                    }
                     Err(e) => {
                         tracing::error!(job = %job, round, error = %e, "cannot record a round");
                         self.state.lock().unwrap().mark_done(&job, Err(format!("cannot record round {round}: {e}")));
+                        self.job_ended.notify_waiters();
                         let db = self.db.clone();
                         let _ = blocking(move || db.set_state(&job, "failed", &e)).await;
                     }
@@ -113,6 +131,9 @@ impl FarmService {
     /// Record jobs that failed in the durable store.
     async fn persist_failures(&self) {
         let failed: Vec<(String, String)> = std::mem::take(&mut self.state.lock().unwrap().failed_jobs);
+        if !failed.is_empty() {
+            self.job_ended.notify_waiters();
+        }
         for (job, error) in failed {
             let db = self.db.clone();
             if let Ok(Err(e)) = blocking(move || db.set_state(&job, "failed", &error)).await {
@@ -129,11 +150,13 @@ impl FarmService {
             let mut tick = tokio::time::interval(std::time::Duration::from_millis(100));
             loop {
                 tick.tick().await;
-                let advances = {
+                let (expired, advances) = {
                     let mut st = svc.state.lock().unwrap();
-                    st.expire(Instant::now());
-                    st.enforce_deadlines(crate::state::unix_ms())
+                    (st.expire(Instant::now()), st.enforce_deadlines(crate::state::unix_ms()))
                 };
+                if expired > 0 {
+                    svc.work.notify_waiters();
+                }
                 for a in advances {
                     svc.handle_advance(a).await;
                 }
@@ -158,6 +181,7 @@ impl FarmService {
         let path = self.store.result_path(&job_id);
         let state = self.state.clone();
         let db = self.db.clone();
+        let ended = self.job_ended.clone();
         rayon::spawn(move || {
             let res = match accum {
                 Some(block) => kestrel_core::imageio::write_exr(&path, &block.develop()).map_err(|e| e.to_string()),
@@ -174,6 +198,7 @@ impl FarmService {
                 db.drop_partials(&job_id);
             }
             state.lock().unwrap().mark_done(&job_id, res);
+            ended.notify_waiters();
         });
     }
 }
@@ -240,16 +265,35 @@ impl Farm for FarmService {
             self.state.lock().unwrap().forget_job(&job_id);
             return Err(Status::internal(format!("cannot record the job: {e}")));
         }
+        self.work.notify_waiters();
         Ok(Response::new(SubmitResponse { job_id, units }))
     }
 
     async fn status(&self, req: Request<StatusRequest>) -> Result<Response<StatusResponse>, Status> {
-        let id = req.into_inner().job_id;
-        let st = self.state.lock().unwrap();
-        if !id.is_empty() && st.job(&id).is_none() {
-            return Err(Status::not_found(format!("no job {id}")));
+        let r = req.into_inner();
+        let (id, wait) = (r.job_id, r.wait_seconds);
+        if !wait.is_finite() || wait < 0.0 {
+            return Err(Status::invalid_argument(format!("wait_seconds {wait} is not a duration")));
         }
-        Ok(Response::new(st.status(&id, Instant::now())))
+        let deadline = tokio::time::Instant::now() + std::time::Duration::from_secs_f64(wait.min(10.0));
+        loop {
+            let ended = self.job_ended.notified();
+            tokio::pin!(ended);
+            ended.as_mut().enable();
+            {
+                let st = self.state.lock().unwrap();
+                if id.is_empty() {
+                    return Ok(Response::new(st.status(&id, Instant::now())));
+                }
+                let job = st.job(&id).ok_or_else(|| Status::not_found(format!("no job {id}")))?;
+                if job.state.is_final() || wait == 0.0 {
+                    return Ok(Response::new(st.status(&id, Instant::now())));
+                }
+            }
+            if tokio::time::timeout_at(deadline, ended).await.is_err() {
+                return Ok(Response::new(self.state.lock().unwrap().status(&id, Instant::now())));
+            }
+        }
     }
 
     type ResultStream = ByteStream<ResultResponse>;
@@ -297,6 +341,7 @@ impl Farm for FarmService {
             st.cancel(&id)
         };
         if cancelled {
+            self.job_ended.notify_waiters();
             let db = self.db.clone();
             blocking(move || db.set_state(&id, "cancelled", "")).await?.map_err(Status::internal)?;
         }
@@ -313,14 +358,27 @@ impl Farm for FarmService {
         }
         let mut st = self.state.lock().unwrap();
         let id = st.register(&r.name, r.threads, Instant::now());
+        // A new worker may take units that failed on every other one.
+        self.work.notify_waiters();
         let heartbeat_seconds = st.config.heartbeat_seconds;
         Ok(Response::new(RegisterResponse { worker_id: id, protocol_version: PROTOCOL_VERSION, heartbeat_seconds }))
     }
 
+    /// Waits up to a second for work, so that idle workers start the moment a job
+    /// arrives instead of polling.
     async fn lease(&self, req: Request<LeaseRequest>) -> Result<Response<LeaseResponse>, Status> {
         let w = req.into_inner().worker_id;
-        let lease = self.state.lock().unwrap().lease(&w, Instant::now()).map_err(reject)?;
-        Ok(Response::new(LeaseResponse { lease }))
+        let deadline = tokio::time::Instant::now() + LEASE_WAIT;
+        loop {
+            // Registered before looking, so that work arriving in between is not missed.
+            let notified = self.work.notified();
+            tokio::pin!(notified);
+            notified.as_mut().enable();
+            let lease = self.state.lock().unwrap().lease(&w, Instant::now()).map_err(reject)?;
+            if lease.is_some() || tokio::time::timeout_at(deadline, notified).await.is_err() {
+                return Ok(Response::new(LeaseResponse { lease }));
+            }
+        }
     }
 
     type FetchFileStream = ByteStream<FetchFileResponse>;
@@ -382,9 +440,9 @@ impl Farm for FarmService {
             state.lock().unwrap().validate_partial(&h, &block)?;
             // If the lease lapses meanwhile, the unit's next render is the same bits, so a
             // partial recorded here is never wrong, only early.
-            db.commit_unit(&h.job_id, h.unit_index, &block)
+            db.commit_payload(&h.job_id, h.unit_index, rect, &payload)
                 .map_err(|e| Reject::BadJob(format!("cannot store the partial: {e}")))?;
-            state.lock().unwrap().complete(&h, &block, Instant::now())
+            state.lock().unwrap().complete_validated(&h, &block, Instant::now())
         })
         .await?;
         self.persist_failures().await;
@@ -408,6 +466,7 @@ impl Farm for FarmService {
     async fn fail(&self, req: Request<FailRequest>) -> Result<Response<FailResponse>, Status> {
         let r = req.into_inner();
         self.state.lock().unwrap().fail(&r.worker_id, r.lease_id, &r.error);
+        self.work.notify_waiters();
         self.persist_failures().await;
         Ok(Response::new(FailResponse {}))
     }
@@ -420,7 +479,7 @@ impl Farm for FarmService {
             return Err(Status::not_found(format!("unknown worker {worker}")));
         }
         let (tx, rx) = tokio::sync::mpsc::channel::<Result<AttachResponse, Status>>(1);
-        let state = self.state.clone();
+        let (state, work) = (self.state.clone(), self.work.clone());
         tokio::spawn(async move {
             // A ping every 200 ms: when the worker's connection is gone the send fails.
             let mut tick = tokio::time::interval(std::time::Duration::from_millis(200));
@@ -428,6 +487,7 @@ impl Farm for FarmService {
                 tick.tick().await;
                 if tx.send(Ok(AttachResponse {})).await.is_err() {
                     let n = state.lock().unwrap().drop_worker_leases(&worker);
+                    work.notify_waiters();
                     tracing::warn!(worker = %worker, leases = n, "worker connection lost, its units re-queued");
                     break;
                 }
@@ -457,8 +517,17 @@ pub async fn serve(
     let server =
         v1::farm_server::FarmServer::new(service).max_decoding_message_size(8 << 20).max_encoding_message_size(8 << 20);
     let server = tonic::service::interceptor::InterceptedService::new(server, kestrel_proto::auth::CheckToken(token));
-    let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
-    let mut builder = tonic::transport::Server::builder();
+    // Without TCP_NODELAY the server's small HTTP/2 frames (window updates, responses)
+    // wait out the peer's delayed ACK: 40 ms per uploaded partial.
+    let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener).map(|s| {
+        if let Ok(s) = &s {
+            let _ = s.set_nodelay(true);
+        }
+        s
+    });
+    let mut builder = tonic::transport::Server::builder()
+        .initial_stream_window_size(Some(4 << 20))
+        .initial_connection_window_size(Some(16 << 20));
     if let Some((cert, key)) = tls {
         let identity = tonic::transport::Identity::from_pem(cert, key);
         builder = builder

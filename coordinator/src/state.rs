@@ -746,16 +746,19 @@ impl FarmState {
     /// Commit a unit's partial: validate, merge exactly, mark done. A stale result is
     /// dropped; an invalid one sends its unit back to be rendered again (a failed attempt).
     pub fn complete(&mut self, h: &v1::PartialHeader, block: &Block, now: Instant) -> Result<Committed, Reject> {
-        let checked = self.check_header(h).and_then(|_| {
-            let &(ji, ui) = self.leases.get(&h.lease_id).unwrap();
-            validate_sums(block, &self.jobs[ji], ui)
-        });
-        if let Err(e) = checked {
-            if let Reject::Invalid(why) = &e {
-                self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}"));
-            }
-            return Err(e);
-        }
+        self.validate_partial(h, block)?;
+        self.complete_validated(h, block, now)
+    }
+
+    /// `complete` for a partial that passed `validate_partial` (its sums cannot have
+    /// changed; the lease is checked again, it may have lapsed meanwhile).
+    pub fn complete_validated(
+        &mut self,
+        h: &v1::PartialHeader,
+        block: &Block,
+        now: Instant,
+    ) -> Result<Committed, Reject> {
+        self.check_header(h)?;
         let &(ji, ui) = self.leases.get(&h.lease_id).unwrap();
         self.leases.remove(&h.lease_id);
         let job = &mut self.jobs[ji];

@@ -46,6 +46,11 @@ pub async fn connect(url: &str, token: &Token, tls_ca: Option<&[u8]>) -> Result<
     let fail = |e: &dyn std::fmt::Display| WorkerError::Connect(url.into(), e.to_string());
     let mut endpoint =
         Channel::from_shared(url.to_string()).map_err(|e| fail(&e))?.connect_timeout(Duration::from_secs(5));
+    // Partials are hundreds of KiB: windows that take one in a single flight.
+    endpoint = endpoint
+        .tcp_nodelay(true)
+        .initial_stream_window_size(Some(4 << 20))
+        .initial_connection_window_size(Some(16 << 20));
     match (tls_ca, url.starts_with("https://")) {
         (Some(ca), true) => {
             let tls =
@@ -152,7 +157,7 @@ impl Worker {
     /// Lease and render until `max_units` (or forever).
     pub async fn run(mut self) -> Result<(), WorkerError> {
         let mut done = 0u64;
-        let mut idle = Duration::from_millis(20);
+        let mut idle = Duration::from_millis(5);
         loop {
             if self.opts.max_units.is_some_and(|m| done >= m) {
                 return Ok(());
@@ -179,12 +184,14 @@ impl Worker {
                     }
                 },
             };
+            // The coordinator holds an empty answer back until it has work or a second
+            // has passed, so an empty answer needs no long wait here.
             let Some(lease) = lease else {
                 tokio::time::sleep(idle).await;
-                idle = (idle * 2).min(Duration::from_millis(250));
+                idle = (idle * 2).min(Duration::from_millis(100));
                 continue;
             };
-            idle = Duration::from_millis(20);
+            idle = Duration::from_millis(5);
             let lease_id = lease.lease_id;
             self.active.lock().unwrap().push(lease_id);
             let outcome = self.work(lease).await;
