@@ -161,9 +161,31 @@ const FIXED_SCALE: f64 = (1u64 << FIXED_SHIFT) as f64;
 /// Larger per-splat values are clamped, so that a pixel can take ~10^8 of them before the i128 sum could overflow.
 pub const MAX_SPLAT: f64 = 1e12;
 
+/// `x` rounded to the nearest integer, ties to even, in plain SSE2 arithmetic: below
+/// 2^52 in magnitude, adding and removing 2^52 (with x's sign) rounds; at or above it
+/// every f64 is an integer already.
+#[inline]
+fn round_to_integer(x: f64) -> f64 {
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    if x.abs() < TWO_52 {
+        let m = TWO_52.copysign(x);
+        (x + m) - m
+    } else {
+        x
+    }
+}
+
+/// A value in the film's fixed point, rounded to nearest. Hot (several per splat): the
+/// common case converts through i64 in one instruction instead of the generic f64 ->
+/// i128 routine.
 #[inline]
 pub fn to_fixed(v: f64) -> i128 {
-    (v.clamp(-MAX_SPLAT, MAX_SPLAT) * FIXED_SCALE).round() as i128
+    let x = round_to_integer(v.clamp(-MAX_SPLAT, MAX_SPLAT) * FIXED_SCALE);
+    if x.abs() < 9.0e18 {
+        x as i64 as i128
+    } else {
+        x as i128
+    }
 }
 
 #[inline]
@@ -347,6 +369,25 @@ mod tests {
         assert_eq!(g.margin(), 2);
         assert_eq!(Filter::box_filter().margin(), 0);
         assert_eq!(t.margin(), 1);
+    }
+
+    /// The fast conversion rounds to nearest (ties to even) exactly as the generic one,
+    /// on both sides of the i64 and 2^52 thresholds.
+    #[test]
+    fn fixed_point_conversion_is_exact() {
+        let reference = |v: f64| (v.clamp(-MAX_SPLAT, MAX_SPLAT) * FIXED_SCALE).round_ties_even() as i128;
+        let mut x = 1e-19f64;
+        while x < 1e13 {
+            for v in
+                [x, -x, x * 1.37, x * (1.0 + f64::EPSILON), 0.5 / FIXED_SCALE, 1.5 / FIXED_SCALE, 7.9 / FIXED_SCALE]
+            {
+                assert_eq!(to_fixed(v), reference(v), "{v:e}");
+            }
+            x *= 1.9;
+        }
+        assert_eq!(to_fixed(0.0), 0);
+        assert_eq!(to_fixed(f64::INFINITY), reference(MAX_SPLAT));
+        assert_eq!(from_fixed(to_fixed(0.25)), 0.25);
     }
 
     #[test]
