@@ -1328,5 +1328,19 @@ mod tests {
         let mut s = FarmState::new(FarmConfig { max_samples: 1000, ..Default::default() });
         let err = s.submit(spec(100, 100, 1, 4, 1), files(), Instant::now()).unwrap_err().to_string();
         assert!(err.contains("limit of 1000"), "{err}");
+        // An adaptive job is judged by its max spp, and its controls must make sense.
+        let mut s = FarmState::new(FarmConfig::default());
+        let huge = v1::JobSpec { max_spp: 1 << 40, ..adaptive_spec(64, 64, 4, Some(0.1), None) };
+        assert!(s.submit(huge, files(), Instant::now()).unwrap_err().to_string().contains("limit"));
+        for (bad, why) in [
+            (adaptive_spec(64, 64, 4, Some(f64::NAN), None), "target error"),
+            (adaptive_spec(64, 64, 4, None, Some(-5.0)), "time budget"),
+            (v1::JobSpec { variance_factor: 0.0, ..adaptive_spec(64, 64, 4, Some(0.1), None) }, "variance factor"),
+            (v1::JobSpec { variance_factor: f64::NAN, ..adaptive_spec(64, 64, 4, Some(0.1), None) }, "variance factor"),
+        ] {
+            let err = s.submit(bad, files(), Instant::now()).unwrap_err().to_string();
+            assert!(err.contains(why), "{err}");
+        }
+        assert!(s.jobs.is_empty());
     }
 }

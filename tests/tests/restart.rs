@@ -31,10 +31,12 @@ fn coordinator_killed_and_restarted_mid_job() {
     let scene = workspace().join("data/scenes/cornell/cornell.xml");
     let args = ["-s", "64", "-D", "res=120"];
     let out = dir.path().join("farm.exr");
-    let submit = spawn_submit(&scene, &out, &[&args[..], &["--tile", "24", "--spp-per-unit", "4"]].concat(), &url);
+    // The default tile size: the restored plan must use the coordinator's completed spec,
+    // not the client's (which leaves the tile size 0).
+    let submit = spawn_submit(&scene, &out, &[&args[..], &["--spp-per-unit", "4"]].concat(), &url);
     // Let some units commit, then crash the coordinator.
     let t0 = Instant::now();
-    while commits(&log1).len() < 40 {
+    while commits(&log1).len() < 20 {
         assert!(t0.elapsed() < Duration::from_secs(60), "no progress before the crash");
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -59,7 +61,7 @@ fn coordinator_killed_and_restarted_mid_job() {
     same_pixels(&out, &reference).unwrap();
     // No unit is committed twice within a run, none committed before the crash is
     // committed again after it, and what the restart restored plus what it committed
-    // covers every unit (25 tiles x 16 sample ranges). (A unit made durable just before
+    // covers every unit (4 tiles of 64 x 16 sample ranges). (A unit made durable just before
     // the kill may have no log line in the first run: it is restored, not re-rendered.)
     let after = commits(&log2);
     let mut seen: HashMap<(String, u32), u32> = HashMap::new();
@@ -76,5 +78,43 @@ fn coordinator_killed_and_restarted_mid_job() {
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("no restore line: {restored_log}"));
     assert!(restored >= before.len(), "restored {restored} units, {} were committed", before.len());
-    assert_eq!(restored + after.len(), 25 * 16);
+    assert_eq!(restored + after.len(), 4 * 16);
+}
+
+/// The same for an adaptive job: its rounds are in SQLite before they can be leased, so
+/// a coordinator killed mid-job resumes the very plan, and the image still equals
+/// `kestrel --target-error`'s bit for bit.
+#[test]
+fn adaptive_job_survives_a_coordinator_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("coord");
+    let (log1, log2) = (dir.path().join("coord1.log"), dir.path().join("coord2.log"));
+    let (mut coord, url) = start_coordinator_at(&data, "127.0.0.1:0", &["--lease-seconds", "2"], Some(&log1));
+    let listen = url.trim_start_matches("http://").to_string();
+    let _workers: Vec<Proc> =
+        (0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
+    let scene = workspace().join("data/scenes/cornell/cornell.xml");
+    let args = ["--target-error", "0.06", "-D", "res=96", "--seed", "11"];
+    let out = dir.path().join("farm.exr");
+    let submit = spawn_submit(&scene, &out, &[&args[..], &["--spp-per-unit", "4"]].concat(), &url);
+    // Crash once the second round is being rendered.
+    let t0 = Instant::now();
+    loop {
+        let log = std::fs::read_to_string(&log1).unwrap_or_default();
+        if log.contains("round planned") && commits(&log1).len() > 20 {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "no second round before the crash");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    coord.0.kill().unwrap();
+    coord.0.wait().unwrap();
+    let (_coord2, _) = start_coordinator_at(&data, &listen, &["--lease-seconds", "2"], Some(&log2));
+    let (ok, err) = finish_submit(submit);
+    assert!(ok, "submit failed across the restart: {err}");
+    let reference = dir.path().join("single.exr");
+    run_ok(bin("kestrel").arg(&scene).arg("-o").arg(&reference).args(args));
+    same_pixels(&out, &reference).unwrap();
+    let restored_log = std::fs::read_to_string(&log2).unwrap();
+    assert!(restored_log.contains("job restored"), "{restored_log}");
 }
