@@ -117,4 +117,21 @@ fn converge_writes_csv_markdown_and_plot() {
         .output()
         .unwrap();
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("increasing"));
+    let refused = |res: &str, extra: &[&str], why: &str| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_kestrel"))
+            .args(["converge"])
+            .arg(workspace().join("data/scenes/cornell/cornell.xml"))
+            .args(["-o", prefix.to_str().unwrap(), "-D", &format!("res={res}"), "--spp", "1,2"])
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(why), "{extra:?}: {err}");
+    };
+    // The reference from the run above is 32 x 32: a 16 x 16 render cannot use it.
+    let reference = dir.path().join("out/cornell_reference.exr");
+    refused("16", &["--reference", reference.to_str().unwrap()], "the reference is 32x32, the render 16x16");
+    refused("32", &["--region", "no_such_shape"], "no shape with that id");
+    refused("32", &["--region", "box=30,30,8,8"], "not inside the 32x32 image");
+    refused("32", &["--targets", "nan"], "not a positive error");
 }
