@@ -103,16 +103,8 @@ struct SubmitArgs {
     /// Higher runs first; FIFO within a priority.
     #[arg(long, default_value_t = 0)]
     priority: i32,
-    /// Render in rounds until the image's estimated relative standard error is at most
-    /// E, giving more samples to the noisier 32-pixel tiles (as `kestrel --target-error`).
-    #[arg(long, value_name = "E", conflicts_with = "spp")]
-    target_error: Option<f64>,
-    /// Stop issuing new work this many seconds after the job is accepted.
-    #[arg(long, value_name = "SECONDS", conflicts_with = "spp")]
-    time_budget: Option<f64>,
-    /// With --target-error or --time-budget: most samples per pixel any tile gets.
-    #[arg(long, value_name = "N", default_value_t = kestrel_core::adaptive::DEFAULT_MAX_SPP)]
-    max_spp: u64,
+    #[command(flatten)]
+    adaptive: kestrel_core::cli::AdaptiveArgs,
     #[arg(long, default_value = "http://127.0.0.1:7878")]
     coordinator: String,
     /// Follow the job to the end.
@@ -281,9 +273,9 @@ async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u
         spp_per_unit: a.spp_per_unit,
         priority: a.priority,
         sampler: a.sampler.clone(),
-        target_error: a.target_error,
-        time_budget: a.time_budget,
-        max_spp: a.max_spp,
+        target_error: a.adaptive.target_error,
+        time_budget: a.adaptive.time_budget,
+        max_spp: a.adaptive.max_spp,
     };
     // Validate the output name before any work is done.
     if let Some(o) = &a.output {

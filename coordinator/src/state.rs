@@ -216,6 +216,20 @@ fn round_units(rects: &[Rect], counts: &[u64], next: &[u64], per_unit: u64, firs
     out
 }
 
+/// A job's units as first planned (all of them, or an adaptive job's first round),
+/// a pure function of its spec.
+fn initial_units(spec: &v1::JobSpec, controls: Option<Controls>, now: Instant) -> (Vec<UnitSpec>, Option<Adaptive>) {
+    match controls {
+        None => {
+            (plan(spec.width, spec.height, spec.resolved_spp as u64, spec.tile_size, spec.spp_per_unit as u64), None)
+        }
+        Some(c) => {
+            let (a, u) = first_round(spec, c, now);
+            (u, Some(a))
+        }
+    }
+}
+
 /// A fresh adaptive job's state and first round (a pure function of its spec).
 fn first_round(spec: &v1::JobSpec, controls: Controls, now: Instant) -> (Adaptive, Vec<UnitSpec>) {
     let rects = kestrel_core::render::tiles(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height }, ADAPTIVE_TILE);
@@ -324,16 +338,7 @@ impl FarmState {
     ) -> Result<(), String> {
         let spec = header.job.ok_or("stored job without a spec")?;
         let now = Instant::now();
-        let (mut units, mut adaptive) = match controls_of(&spec) {
-            None => (
-                plan(spec.width, spec.height, spec.resolved_spp as u64, spec.tile_size, spec.spp_per_unit as u64),
-                None,
-            ),
-            Some(c) => {
-                let (a, u) = first_round(&spec, c, now);
-                (u, Some(a))
-            }
-        };
+        let (mut units, mut adaptive) = initial_units(&spec, controls_of(&spec), now);
         // Later rounds exactly as they were planned.
         if let Some(a) = adaptive.as_mut() {
             for round in rounds {
@@ -587,16 +592,7 @@ impl FarmState {
         if let Some(budget) = controls.as_ref().and_then(|c| c.time_budget) {
             spec.deadline_unix_ms = unix_ms() + (budget * 1000.0).ceil() as u64;
         }
-        let (units, adaptive) = match controls {
-            None => (
-                plan(spec.width, spec.height, spec.resolved_spp as u64, spec.tile_size, spec.spp_per_unit as u64),
-                None,
-            ),
-            Some(c) => {
-                let (a, u) = first_round(&spec, c, now);
-                (u, Some(a))
-            }
-        };
+        let (units, adaptive) = initial_units(&spec, controls, now);
         let n = units.len();
         let seq = self.next_seq;
         self.next_seq += 1;

@@ -19,3 +19,29 @@ pub fn exit_code(result: anyhow::Result<()>) -> std::process::ExitCode {
         }
     }
 }
+
+/// The flags that make a render adaptive, shared by `kestrel` and `kestrel-coord submit`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct AdaptiveArgs {
+    /// Render until the estimated relative error of the image is at most E (0.1 means an
+    /// estimated relMSE of 1e-2), giving more samples to the noisier 32-pixel tiles.
+    #[arg(long, value_name = "E", conflicts_with = "spp")]
+    pub target_error: Option<f64>,
+    /// Stop starting new work this many seconds after rendering starts (on the farm:
+    /// after the job is accepted).
+    #[arg(long, value_name = "SECONDS", conflicts_with = "spp")]
+    pub time_budget: Option<f64>,
+    /// With --target-error or --time-budget: most samples per pixel any tile gets.
+    #[arg(long, value_name = "N", default_value_t = crate::adaptive::DEFAULT_MAX_SPP)]
+    pub max_spp: u64,
+}
+
+impl AdaptiveArgs {
+    pub fn controls(&self) -> crate::adaptive::Controls {
+        crate::adaptive::Controls {
+            target_error: self.target_error,
+            time_budget: self.time_budget,
+            max_spp: self.max_spp,
+        }
+    }
+}

@@ -19,15 +19,35 @@ fn commits(log: &std::path::Path) -> Vec<(String, u32)> {
         .collect()
 }
 
+/// A coordinator (short leases, logging to `log1`) and two workers, with the paths a
+/// restart needs.
+struct Farm {
+    dir: tempfile::TempDir,
+    data: std::path::PathBuf,
+    log1: std::path::PathBuf,
+    log2: std::path::PathBuf,
+    coord: Proc,
+    url: String,
+    listen: String,
+    _workers: Vec<Proc>,
+}
+
+impl Farm {
+    fn start() -> Farm {
+        let dir = tempfile::tempdir().unwrap();
+        let data = dir.path().join("coord");
+        let (log1, log2) = (dir.path().join("coord1.log"), dir.path().join("coord2.log"));
+        let (coord, url) = start_coordinator_at(&data, "127.0.0.1:0", &["--lease-seconds", "2"], Some(&log1));
+        let listen = url.trim_start_matches("http://").to_string();
+        let _workers =
+            (0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
+        Farm { dir, data, log1, log2, coord, url, listen, _workers }
+    }
+}
+
 #[test]
 fn coordinator_killed_and_restarted_mid_job() {
-    let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("coord");
-    let (log1, log2) = (dir.path().join("coord1.log"), dir.path().join("coord2.log"));
-    let (mut coord, url) = start_coordinator_at(&data, "127.0.0.1:0", &["--lease-seconds", "2"], Some(&log1));
-    let listen = url.trim_start_matches("http://").to_string();
-    let _workers: Vec<Proc> =
-        (0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
+    let Farm { dir, data, log1, log2, mut coord, url, listen, _workers } = Farm::start();
     let scene = workspace().join("data/scenes/cornell/cornell.xml");
     let args = ["-s", "64", "-D", "res=120"];
     let out = dir.path().join("farm.exr");
@@ -86,13 +106,7 @@ fn coordinator_killed_and_restarted_mid_job() {
 /// `kestrel --target-error`'s bit for bit.
 #[test]
 fn adaptive_job_survives_a_coordinator_restart() {
-    let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("coord");
-    let (log1, log2) = (dir.path().join("coord1.log"), dir.path().join("coord2.log"));
-    let (mut coord, url) = start_coordinator_at(&data, "127.0.0.1:0", &["--lease-seconds", "2"], Some(&log1));
-    let listen = url.trim_start_matches("http://").to_string();
-    let _workers: Vec<Proc> =
-        (0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
+    let Farm { dir, data, log1, log2, mut coord, url, listen, _workers } = Farm::start();
     let scene = workspace().join("data/scenes/cornell/cornell.xml");
     let args = ["--target-error", "0.06", "-D", "res=96", "--seed", "11"];
     let out = dir.path().join("farm.exr");

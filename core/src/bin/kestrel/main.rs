@@ -38,16 +38,8 @@ struct Args {
     /// Sampler: independent or sobol (replaces the scene's).
     #[arg(long)]
     sampler: Option<String>,
-    /// Render until the estimated relative standard error of the image is at most E
-    /// (0.1 means an estimated relMSE of 1e-2), giving more samples to noisier tiles.
-    #[arg(long, value_name = "E", conflicts_with = "spp")]
-    target_error: Option<f64>,
-    /// Stop starting new work after this many seconds of rendering.
-    #[arg(long, value_name = "SECONDS", conflicts_with = "spp")]
-    time_budget: Option<f64>,
-    /// With --target-error or --time-budget: most samples per pixel any tile gets.
-    #[arg(long, value_name = "N", default_value_t = kestrel_core::adaptive::DEFAULT_MAX_SPP)]
-    max_spp: u64,
+    #[command(flatten)]
+    adaptive: kestrel_core::cli::AdaptiveArgs,
 }
 
 fn main() -> std::process::ExitCode {
@@ -100,8 +92,7 @@ fn run() -> Result<()> {
     let load_time = t0.elapsed();
     let integ = integrator::create(&scene);
     let crop = scene.film.crop;
-    let controls =
-        adaptive::Controls { target_error: args.target_error, time_budget: args.time_budget, max_spp: args.max_spp };
+    let controls = args.adaptive.controls();
     controls.validate().map_err(anyhow::Error::msg)?;
     let bar = if !std::io::stderr().is_terminal() {
         None
