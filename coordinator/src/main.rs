@@ -258,11 +258,7 @@ async fn run(cli: Cli) -> Result<()> {
 }
 
 async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u8>>) -> Result<()> {
-    let mut defines = Vec::new();
-    for d in &a.defines {
-        let Some((k, v)) = d.split_once('=') else { bail!("-D {d}: expected key=value") };
-        defines.push((k.to_string(), v.to_string()));
-    }
+    let defines = kestrel_core::cli::parse_defines(&a.defines)?;
     let opts = SubmitOptions {
         scene: a.scene.clone(),
         defines,

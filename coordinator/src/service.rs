@@ -165,16 +165,19 @@ impl FarmService {
     }
 
     /// Develop a finished job's image and write it, on rayon: from the sums in memory
-    /// for an adaptive job, otherwise band by band from the stored partials.
+    /// for an adaptive job (which it then no longer holds), otherwise band by band from
+    /// the stored partials.
     fn finish_job(&self, job_id: String) {
         let source = {
-            let st = self.state.lock().unwrap();
-            st.job(&job_id).map(|j| {
+            let mut st = self.state.lock().unwrap();
+            st.jobs.iter_mut().find(|j| j.id == job_id).map(|j| {
                 let units: Vec<(u32, kestrel_core::film::Rect, kestrel_core::film::Rect)> = (0..j.units.len())
                     .filter(|&u| j.unit_state[u] == crate::state::UnitState::Done)
                     .map(|u| (u as u32, j.units[u].tile, FarmState::expected_block(j, u)))
                     .collect();
-                (j.accum.clone(), units, j.spec.width, j.spec.height)
+                // Taken, not copied: nothing reads a finishing job's sums again, and an
+                // adaptive job's can be gigabytes.
+                (j.accum.take(), units, j.spec.width, j.spec.height)
             })
         };
         let Some((accum, units, width, height)) = source else { return };

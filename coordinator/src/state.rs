@@ -132,6 +132,41 @@ pub struct Adaptive {
 }
 
 impl Job {
+    /// A job with every unit pending. Only an adaptive job keeps its sums in memory.
+    fn new(
+        id: String,
+        seq: u64,
+        spec: v1::JobSpec,
+        files: Vec<v1::BundleFile>,
+        units: Vec<UnitSpec>,
+        adaptive: Option<Adaptive>,
+        now: Instant,
+    ) -> Job {
+        let n = units.len();
+        Job {
+            id,
+            seq,
+            accum: adaptive.is_some().then(|| Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height })),
+            cursor: 0,
+            requeued: Default::default(),
+            spec,
+            files,
+            units,
+            unit_state: vec![UnitState::Pending; n],
+            attempts: vec![0; n],
+            failed_on: vec![Vec::new(); n],
+            state: JobState::Queued,
+            error: String::new(),
+            submitted: now,
+            finished: None,
+            units_done: 0,
+            units_skipped: 0,
+            samples_done: 0,
+            leasable: n,
+            adaptive,
+        }
+    }
+
     fn settled(&self) -> bool {
         (self.units_done + self.units_skipped) as usize == self.units.len()
     }
@@ -354,34 +389,17 @@ impl FarmState {
             }
         }
         let n = units.len();
-        let mut job = Job {
-            id: id.to_string(),
-            seq,
-            accum: adaptive.is_some().then(|| Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height })),
-            cursor: 0,
-            requeued: Default::default(),
-            spec,
-            files: header.files,
-            units,
-            unit_state: vec![UnitState::Pending; n],
-            attempts: vec![0; n],
-            failed_on: vec![Vec::new(); n],
-            state: JobState::Queued,
-            error: error.to_string(),
-            submitted: now,
-            finished: None,
-            units_done: 0,
-            units_skipped: 0,
-            samples_done: 0,
-            leasable: n,
-            adaptive: None,
-        };
-        job.state = match state {
+        let state = match state {
             "done" => JobState::Done,
             "failed" => JobState::Failed,
             "cancelled" => JobState::Cancelled,
             _ => JobState::Queued,
         };
+        // A job that ended needs neither its rounds nor its sums again.
+        let adaptive = if state.is_final() { None } else { adaptive };
+        let mut job = Job::new(id.to_string(), seq, spec, header.files, units, adaptive, now);
+        job.state = state;
+        job.error = error.to_string();
         if !job.state.is_final() {
             for &u in committed {
                 let u = u as usize;
@@ -406,12 +424,11 @@ impl FarmState {
                 job.units_done += 1;
                 job.samples_done += job.units[u].tile.area() * (job.units[u].samples.end - job.units[u].samples.start);
             }
-            if let Some(a) = adaptive.as_mut() {
+            if let Some(a) = job.adaptive.as_mut() {
                 a.samples_at_start = job.samples_done;
             }
             job.requeued = (0..n).filter(|&u| job.unit_state[u] == UnitState::Pending).collect();
             job.cursor = n;
-            job.adaptive = adaptive;
             if job.settled() && job.adaptive.is_none() {
                 job.state = JobState::Finishing;
             } else if job.units_done > 0 {
@@ -597,29 +614,7 @@ impl FarmState {
         let seq = self.next_seq;
         self.next_seq += 1;
         let id = format!("job-{seq}");
-        let accum = adaptive.is_some().then(|| Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height }));
-        self.jobs.push(Job {
-            id: id.clone(),
-            seq,
-            spec,
-            files,
-            units,
-            unit_state: vec![UnitState::Pending; n],
-            attempts: vec![0; n],
-            failed_on: vec![Vec::new(); n],
-            accum,
-            cursor: 0,
-            requeued: Default::default(),
-            state: JobState::Queued,
-            error: String::new(),
-            submitted: now,
-            finished: None,
-            units_done: 0,
-            units_skipped: 0,
-            samples_done: 0,
-            leasable: n,
-            adaptive,
-        });
+        self.jobs.push(Job::new(id.clone(), seq, spec, files, units, adaptive, now));
         tracing::info!(job = %id, units = n, "job accepted");
         Ok((id, n as u32))
     }

@@ -20,6 +20,18 @@ pub fn exit_code(result: anyhow::Result<()>) -> std::process::ExitCode {
     }
 }
 
+/// `-D key=value` arguments as scene parameters.
+pub fn parse_defines(defines: &[String]) -> anyhow::Result<Vec<(String, String)>> {
+    defines
+        .iter()
+        .map(|d| match d.split_once('=') {
+            Some(("", _)) => anyhow::bail!("-D {d}: empty key"),
+            Some((k, v)) => Ok((k.to_string(), v.to_string())),
+            None => anyhow::bail!("-D {d}: expected key=value"),
+        })
+        .collect()
+}
+
 /// The flags that make a render adaptive, shared by `kestrel` and `kestrel-coord submit`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct AdaptiveArgs {

@@ -47,19 +47,6 @@ fn main() -> std::process::ExitCode {
     kestrel_core::cli::exit_code(run())
 }
 
-/// `-D key=value` arguments as scene parameters.
-pub(crate) fn parse_defines(defines: &[String]) -> Result<Vec<(String, String)>> {
-    let mut params = Vec::new();
-    for d in defines {
-        let Some((k, v)) = d.split_once('=') else { bail!("-D {d}: expected key=value") };
-        if k.is_empty() {
-            bail!("-D {d}: empty key");
-        }
-        params.push((k.to_string(), v.to_string()));
-    }
-    Ok(params)
-}
-
 pub(crate) fn set_threads(threads: Option<usize>) -> Result<()> {
     if let Some(t) = threads {
         if t == 0 {
@@ -78,7 +65,7 @@ fn run() -> Result<()> {
         return converge::run(args);
     }
     let args = Args::parse();
-    let params = parse_defines(&args.defines)?;
+    let params = kestrel_core::cli::parse_defines(&args.defines)?;
     match args.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("exr") | Some("png") => {}
         _ => bail!("{}: output must end in .exr or .png", args.output.display()),
