@@ -39,3 +39,10 @@ impl Conductor {
         false
     }
 }
+
+/// `type="conductor"`.
+pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<super::Bsdf> {
+    let (eta, k) = crate::loader::common::conductor_ior(p)?;
+    let specular_reflectance = b.texture_param(p, "specular_reflectance", 1.0, true)?;
+    Ok(super::Bsdf::Conductor(Conductor { eta, k, specular_reflectance }))
+}

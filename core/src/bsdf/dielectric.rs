@@ -51,3 +51,11 @@ impl Dielectric {
         false
     }
 }
+
+/// `type="dielectric"`.
+pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<super::Bsdf> {
+    let eta = crate::loader::common::relative_ior(p, "bk7")?;
+    let specular_reflectance = b.texture_param(p, "specular_reflectance", 1.0, true)?;
+    let specular_transmittance = b.texture_param(p, "specular_transmittance", 1.0, true)?;
+    Ok(super::Bsdf::Dielectric(Dielectric { eta, specular_reflectance, specular_transmittance }))
+}

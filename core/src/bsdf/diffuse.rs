@@ -44,3 +44,8 @@ impl Diffuse {
         true
     }
 }
+
+/// `type="diffuse"`.
+pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<super::Bsdf> {
+    Ok(super::Bsdf::Diffuse(Diffuse { reflectance: b.texture_param(p, "reflectance", 0.5, true)? }))
+}

@@ -100,3 +100,21 @@ impl Plastic {
         true
     }
 }
+
+/// `type="plastic"` (and the shared part of `roughplastic`): eta, diffuse and specular
+/// reflectance, nonlinear.
+pub fn load_common<'a>(
+    b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+) -> crate::Result<(f32, Texture, Texture, bool)> {
+    let eta = crate::loader::common::relative_ior(p, "polypropylene")?;
+    let diffuse = b.texture_param(p, "diffuse_reflectance", 0.5, true)?;
+    let specular = b.texture_param(p, "specular_reflectance", 1.0, true)?;
+    Ok((eta, diffuse, specular, p.bool_or("nonlinear", false)?))
+}
+
+/// `type="plastic"`.
+pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<super::Bsdf> {
+    let (eta, diffuse, specular, nonlinear) = load_common(b, p)?;
+    Ok(super::Bsdf::Plastic(Plastic::new(eta, diffuse, specular, nonlinear)))
+}

@@ -79,3 +79,19 @@ impl RoughConductor {
         true
     }
 }
+
+/// `type="roughconductor"`.
+pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<super::Bsdf> {
+    let m = crate::loader::common::microfacet_params(b, p)?;
+    let (eta, k) = crate::loader::common::conductor_ior(p)?;
+    let specular_reflectance = b.texture_param(p, "specular_reflectance", 1.0, true)?;
+    Ok(super::Bsdf::RoughConductor(RoughConductor {
+        kind: m.kind,
+        alpha_u: m.alpha_u,
+        alpha_v: m.alpha_v,
+        sample_visible: m.sample_visible,
+        eta,
+        k,
+        specular_reflectance,
+    }))
+}

@@ -160,3 +160,20 @@ impl RoughDielectric {
         true
     }
 }
+
+/// `type="roughdielectric"`.
+pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<super::Bsdf> {
+    let eta = crate::loader::common::relative_ior(p, "bk7")?;
+    let specular_reflectance = b.texture_param(p, "specular_reflectance", 1.0, true)?;
+    let specular_transmittance = b.texture_param(p, "specular_transmittance", 1.0, true)?;
+    let m = crate::loader::common::microfacet_params(b, p)?;
+    Ok(super::Bsdf::RoughDielectric(RoughDielectric {
+        kind: m.kind,
+        alpha_u: m.alpha_u,
+        alpha_v: m.alpha_v,
+        sample_visible: m.sample_visible,
+        eta,
+        specular_reflectance,
+        specular_transmittance,
+    }))
+}

@@ -220,6 +220,20 @@ impl RoughPlastic {
     }
 }
 
+/// `type="roughplastic"`.
+pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<super::Bsdf> {
+    let (eta, diffuse, specular, nonlinear) = super::plastic::load_common(b, p)?;
+    let m = crate::loader::common::microfacet_params(b, p)?;
+    let (Texture::Constant(au), Texture::Constant(av)) = (&m.alpha_u, &m.alpha_v) else {
+        return Err(p.err("roughplastic takes a constant alpha (its tables are precomputed)"));
+    };
+    if au != av {
+        return Err(p.err("roughplastic is isotropic: give 'alpha', not alpha_u / alpha_v"));
+    }
+    let distr = Microfacet::new(m.kind, au.x, av.x, m.sample_visible);
+    Ok(super::Bsdf::RoughPlastic(Box::new(RoughPlastic::new(distr, eta, diffuse, specular, nonlinear))))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

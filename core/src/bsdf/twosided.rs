@@ -49,3 +49,21 @@ impl TwoSided {
         self.sides[0].has_smooth() || self.sides[1].has_smooth()
     }
 }
+
+/// `type="twosided"`: one nested BSDF for both sides, or two (front, back).
+pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<Bsdf> {
+    let kids = p.objects("bsdf")?;
+    let built = match kids.as_slice() {
+        [a] => {
+            let a = b.bsdf(a)?;
+            [a, a]
+        }
+        [a, bk] => [b.bsdf(a)?, b.bsdf(bk)?],
+        _ => return Err(p.err(format!("needs one or two nested <bsdf>, found {}", kids.len()))),
+    };
+    let sides = built.map(|i| b.bsdfs[i as usize].clone());
+    if sides.iter().any(|s| matches!(s, Bsdf::TwoSided(_))) {
+        return Err(p.err("a twosided BSDF cannot nest another twosided BSDF"));
+    }
+    Ok(Bsdf::TwoSided(TwoSided { sides: Box::new(sides) }))
+}

@@ -1,6 +1,9 @@
 //! Sensors: `perspective` and `thinlens`, with Mitsuba's framing. Camera space looks
 //! down +z with +y up and +x towards the *left* of the image; `to_world` places it.
 
+pub mod perspective;
+pub mod thinlens;
+
 use crate::math::{warp, Mat4, Vec2, Vec3};
 use crate::shape::Ray;
 

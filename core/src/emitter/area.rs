@@ -45,3 +45,24 @@ impl AreaLight {
         geom.shapes[self.shape as usize].pdf_direction(r, hit.p, hit.ng)
     }
 }
+
+/// `type="area"`, inside a `<shape>` (or declared with an id and referenced by one).
+pub fn load<'a>(
+    _b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+    shape: Option<u32>,
+) -> crate::Result<super::Emitter> {
+    use crate::xml::props::TexSource;
+    let shape = shape.ok_or_else(|| p.err("an area emitter must be placed inside a <shape>"))?;
+    let radiance = match p.texture("radiance")? {
+        Some(TexSource::Constant(c, _)) => c,
+        Some(TexSource::Node(t)) => {
+            return Err(crate::Error::at(&t.loc, "textured area light radiance is not supported; give a colour"))
+        }
+        None => return Err(p.err("needs a 'radiance'")),
+    };
+    if radiance.min_element() < 0.0 {
+        return Err(p.err("'radiance' must not be negative"));
+    }
+    Ok(super::Emitter::Area(AreaLight { shape, radiance }))
+}

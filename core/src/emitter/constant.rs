@@ -36,3 +36,14 @@ impl ConstantLight {
         INV_FOUR_PI
     }
 }
+
+/// `type="constant"`.
+pub fn load<'a>(
+    _b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+    shape: Option<u32>,
+) -> crate::Result<super::Emitter> {
+    crate::loader::emitters::standalone(p, shape)?;
+    let radiance = crate::loader::emitters::nonnegative(p, "radiance", Spectrum::ONE)?;
+    Ok(super::Emitter::Constant(ConstantLight { radiance }))
+}

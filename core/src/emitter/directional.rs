@@ -23,3 +23,17 @@ impl DirectionalLight {
         Some(LightSample { p: wi, n: None, wi, dist: f32::INFINITY, value: self.irradiance, pdf: 1.0, delta: true })
     }
 }
+
+/// `type="directional"`.
+pub fn load<'a>(
+    _b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+    shape: Option<u32>,
+) -> crate::Result<super::Emitter> {
+    crate::loader::emitters::standalone(p, shape)?;
+    let irradiance = crate::loader::emitters::nonnegative(p, "irradiance", Spectrum::ONE)?;
+    let d =
+        crate::loader::common::vector_or_to_world(p, "direction", |m| m.transform_vector3(glam::DVec3::Z), Vec3::Z)?;
+    let direction = d.try_normalize().ok_or_else(|| p.err("the direction must not be zero"))?;
+    Ok(super::Emitter::Directional(DirectionalLight { direction, irradiance }))
+}

@@ -137,6 +137,29 @@ impl Envmap {
     }
 }
 
+/// `type="envmap"`.
+pub fn load<'a>(
+    b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+    shape: Option<u32>,
+) -> crate::Result<super::Emitter> {
+    crate::loader::emitters::standalone(p, shape)?;
+    let (path, bytes) = b.read_asset(p, "filename")?;
+    let img = crate::imageio::decode(&bytes, &path, false).map_err(|e| e.within(p.loc()))?;
+    if img.width < 2 || img.height < 3 {
+        return Err(p.err("the environment map must be at least 2 x 3 pixels"));
+    }
+    if img.data.iter().any(|c| !c.is_finite() || c.min_element() < 0.0) {
+        return Err(p.err(format!("{}: the environment map has negative or non-finite pixels", path.display())));
+    }
+    let scale = p.float_or("scale", 1.0)?;
+    if !(scale >= 0.0) {
+        return Err(p.err("scale must not be negative"));
+    }
+    let tw = p.transform("to_world")?.unwrap_or(crate::math::DMat4::IDENTITY);
+    Ok(super::Emitter::Envmap(Box::new(Envmap::new(Arc::new(img), scale, tw.as_mat4()))))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

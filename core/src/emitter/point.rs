@@ -35,3 +35,20 @@ impl PointLight {
         })
     }
 }
+
+/// `type="point"`.
+pub fn load<'a>(
+    _b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+    shape: Option<u32>,
+) -> crate::Result<super::Emitter> {
+    crate::loader::emitters::standalone(p, shape)?;
+    let intensity = crate::loader::emitters::nonnegative(p, "intensity", Spectrum::ONE)?;
+    let position = crate::loader::common::vector_or_to_world(
+        p,
+        "position",
+        |m| m.transform_point3(glam::DVec3::ZERO),
+        Vec3::ZERO,
+    )?;
+    Ok(super::Emitter::Point(PointLight { position, intensity }))
+}

@@ -62,3 +62,20 @@ impl SpotLight {
         Some(ls)
     }
 }
+
+/// `type="spot"`.
+pub fn load<'a>(
+    _b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+    shape: Option<u32>,
+) -> crate::Result<super::Emitter> {
+    crate::loader::emitters::standalone(p, shape)?;
+    let intensity = crate::loader::emitters::nonnegative(p, "intensity", Spectrum::ONE)?;
+    let cutoff = p.float_or("cutoff_angle", 20.0)?;
+    let beam = p.float_or("beam_width", cutoff * 0.75)?;
+    if !(cutoff > 0.0 && cutoff <= 180.0 && beam >= 0.0 && beam <= cutoff) {
+        return Err(p.err(format!("need 0 <= beam_width <= cutoff_angle <= 180, got {beam} and {cutoff}")));
+    }
+    let tw = p.transform("to_world")?.unwrap_or(crate::math::DMat4::IDENTITY);
+    Ok(super::Emitter::Spot(SpotLight::new(tw.as_mat4(), intensity, cutoff, beam)))
+}

@@ -34,6 +34,14 @@ pub fn mesh() -> Mesh {
     m
 }
 
+/// `type="cube"`.
+pub fn load<'a>(
+    _b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+) -> crate::Result<super::ShapeGeom> {
+    crate::loader::shapes::builtin_mesh(p, mesh())
+}
+
 #[cfg(test)]
 mod tests {
     #[test]

@@ -61,3 +61,16 @@ impl Disk {
         self.to_world.transform_point3(Vec3::new(q.x, q.y, 0.0))
     }
 }
+
+/// `type="disk"`.
+pub fn load<'a>(
+    _b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+) -> crate::Result<super::ShapeGeom> {
+    let tw = crate::loader::shapes::to_world(p)?;
+    let d = Disk::new(tw.as_mat4(), p.bool_or("flip_normals", false)?);
+    if !(d.area > 0.0) || !d.normal.is_finite() {
+        return Err(p.err("to_world collapses the disk (zero area or not finite)"));
+    }
+    Ok(super::ShapeGeom::Disk(d))
+}

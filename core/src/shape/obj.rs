@@ -17,7 +17,7 @@ use crate::error::{Error, Result};
 use crate::math::{Vec2, Vec3};
 use std::path::Path;
 
-pub fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
+pub fn decode(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let mut reader = std::io::BufReader::new(bytes);
     let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
@@ -60,4 +60,12 @@ pub fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
         mesh.uvs = Some(uvs);
     }
     Ok(mesh)
+}
+
+/// `type="obj"`.
+pub fn load<'a>(
+    b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+) -> crate::Result<super::ShapeGeom> {
+    crate::loader::shapes::file_mesh(p, b, decode)
 }

@@ -104,7 +104,7 @@ impl<'a> Cursor<'a> {
     }
 }
 
-pub fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
+pub fn decode(bytes: &[u8], path: &Path) -> Result<Mesh> {
     parse(bytes).map_err(|msg| Error::file(path, format!("cannot read PLY: {msg}")))
 }
 
@@ -233,6 +233,14 @@ fn parse(bytes: &[u8]) -> std::result::Result<Mesh, String> {
         mesh.uvs = Some(uvs);
     }
     Ok(mesh)
+}
+
+/// `type="ply"`.
+pub fn load<'a>(
+    b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+) -> crate::Result<super::ShapeGeom> {
+    crate::loader::shapes::file_mesh(p, b, decode)
 }
 
 #[cfg(test)]

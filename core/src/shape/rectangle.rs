@@ -21,3 +21,11 @@ pub fn mesh() -> Mesh {
         indices: vec![[0, 1, 2], [2, 3, 0]],
     }
 }
+
+/// `type="rectangle"`.
+pub fn load<'a>(
+    _b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+) -> crate::Result<super::ShapeGeom> {
+    crate::loader::shapes::builtin_mesh(p, mesh())
+}

@@ -124,3 +124,25 @@ impl Sphere {
         }
     }
 }
+
+/// `type="sphere"`.
+pub fn load<'a>(
+    _b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+) -> crate::Result<super::ShapeGeom> {
+    let to_world = crate::loader::shapes::to_world(p)?;
+    let flip = p.bool_or("flip_normals", false)?;
+    let center = p.point("center")?.unwrap_or(Vec3::ZERO);
+    let radius = p.float_or("radius", 1.0)?;
+    if !(radius > 0.0) {
+        return Err(p.err(format!("radius must be positive, got {radius}")));
+    }
+    let c = to_world.transform_point3(center.as_dvec3());
+    let sx = to_world.x_axis.truncate().length();
+    let sy = to_world.y_axis.truncate().length();
+    let sz = to_world.z_axis.truncate().length();
+    if (sx - sy).abs() > 1e-4 * sx || (sx - sz).abs() > 1e-4 * sx {
+        return Err(p.err("to_world of a sphere may only scale uniformly"));
+    }
+    Ok(super::ShapeGeom::Sphere(Sphere { center: c.as_vec3(), radius: (radius as f64 * sx) as f32, flip }))
+}

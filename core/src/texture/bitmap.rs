@@ -74,3 +74,38 @@ impl Bitmap {
         self.image.data.iter().fold(0.0f32, |m, v| m.max(v.max_element()))
     }
 }
+
+/// `type="bitmap"`; an image used by several textures is decoded once.
+pub fn load<'a>(
+    b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+    _bounded: bool,
+) -> crate::Result<super::Texture> {
+    let to_uv = crate::loader::common::to_uv(p)?;
+    let raw = p.bool_or("raw", false)?;
+    let (path, bytes) = b.read_asset(p, "filename")?;
+    let key = (path.clone(), raw);
+    let image = match b.images.get(&key) {
+        Some(i) => i.clone(),
+        None => {
+            let img = Arc::new(crate::imageio::decode(&bytes, &path, raw).map_err(|e| e.within(p.loc()))?);
+            b.images.insert(key, img.clone());
+            img
+        }
+    };
+    let bilinear = match p.string_or("filter_type", "bilinear")? {
+        "bilinear" => true,
+        "nearest" => false,
+        o => return Err(p.err(format!("filter_type '{o}' (use bilinear or nearest)"))),
+    };
+    let wrap = match p.string_or("wrap_mode", "repeat")? {
+        "repeat" => Wrap::Repeat,
+        "mirror" => Wrap::Mirror,
+        "clamp" => Wrap::Clamp,
+        o => return Err(p.err(format!("wrap_mode '{o}' (use repeat, mirror or clamp)"))),
+    };
+    if image.width == 0 || image.height == 0 {
+        return Err(p.err("the image is empty"));
+    }
+    Ok(super::Texture::Bitmap(Bitmap { image, bilinear, wrap, to_uv }))
+}

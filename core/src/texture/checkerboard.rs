@@ -30,3 +30,15 @@ impl Checkerboard {
         }
     }
 }
+
+/// `type="checkerboard"`.
+pub fn load<'a>(
+    b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+    bounded: bool,
+) -> crate::Result<Texture> {
+    let to_uv = crate::loader::common::to_uv(p)?;
+    let color0 = b.texture_param(p, "color0", 0.4, bounded)?;
+    let color1 = b.texture_param(p, "color1", 0.2, bounded)?;
+    Ok(Texture::Checkerboard(Box::new(Checkerboard { color0, color1, to_uv })))
+}

@@ -1,0 +1,101 @@
+//! The integrator: `path`, `direct` and `direct_bsdf` with Mitsuba's parameters, and
+//! `-i NAME` replacing the file's choice.
+
+use crate::error::{Error, Loc, Result};
+use crate::scene::{IntegratorKind, IntegratorSpec};
+use crate::xml::props::{Ids, Plugin};
+use crate::xml::Node;
+
+pub const INTEGRATORS: &[&str] = &["path", "direct", "direct_bsdf"];
+const MAX_DEPTH_CAP: u32 = 64;
+
+pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -> Result<IntegratorSpec> {
+    let file_type = node.map(|n| n.req_attr("type")).transpose()?;
+    let name = cli.or(file_type).unwrap_or("path").to_string();
+    let loc = node.map(|n| &n.loc).unwrap_or(root_loc);
+    if !INTEGRATORS.contains(&name.as_str()) {
+        let msg = format!("unknown integrator '{name}' (kestrel has: {})", INTEGRATORS.join(", "));
+        return Err(match cli {
+            Some(_) => Error::Params(msg),
+            None => Error::at(loc, msg),
+        });
+    }
+    let empty = Node { tag: "integrator".into(), attrs: vec![], children: vec![], loc: loc.clone() };
+    let node = node.unwrap_or(&empty);
+    let p = Plugin::new(node, ids);
+    let hide_emitters = p.bool_or("hide_emitters", false)?;
+    let count = |v: i64, what: &str| -> Result<u32> {
+        u32::try_from(v).map_err(|_| p.err(format!("'{what}' must be >= 0, got {v}")))
+    };
+    let mut spec = IntegratorSpec {
+        kind: IntegratorKind::Path,
+        max_depth: MAX_DEPTH_CAP,
+        rr_depth: 3,
+        hide_emitters,
+        emitter_samples: 1,
+        bsdf_samples: 0,
+        name: name.clone(),
+    };
+    match name.as_str() {
+        "path" => {
+            let md = p.int_or("max_depth", -1)?;
+            if md < -1 {
+                return Err(p.err(format!("max_depth must be -1 (unlimited) or >= 0, got {md}")));
+            }
+            spec.max_depth = if md == -1 { MAX_DEPTH_CAP } else { (md as u32).min(MAX_DEPTH_CAP) };
+            let rr = p.int_or("rr_depth", 3)?;
+            if rr < 1 {
+                return Err(p.err(format!("rr_depth must be >= 1, got {rr}")));
+            }
+            spec.rr_depth = rr as u32;
+        }
+        _ => {
+            spec.kind = IntegratorKind::Direct;
+            let shading = p.int("shading_samples")?;
+            let mut em = count(p.int_or("emitter_samples", shading.unwrap_or(1))?, "emitter_samples")?;
+            let mut bs = count(
+                p.int_or("bsdf_samples", shading.unwrap_or(if name == "direct_bsdf" { 1 } else { 0 }))?,
+                "bsdf_samples",
+            )?;
+            // On the command line the two names always mean the two single strategies.
+            match (cli, name.as_str()) {
+                (Some(_), "direct") => {
+                    em = em.max(1);
+                    bs = 0;
+                }
+                (_, "direct_bsdf") => {
+                    bs = bs.max(1);
+                    em = 0;
+                }
+                _ => {}
+            }
+            if em == 0 && bs == 0 {
+                return Err(p.err("emitter_samples and bsdf_samples are both 0: nothing to estimate"));
+            }
+            spec.emitter_samples = em;
+            spec.bsdf_samples = bs;
+        }
+    }
+    if cli.is_some() && file_type != Some(name.as_str()) {
+        // Parameters of the file's integrator that this one does not understand.
+        let mut dropped = Vec::new();
+        let finish = p.finish();
+        if finish.is_err() {
+            for c in &node.children {
+                if let Some(n) = c.attr("name") {
+                    let known = match name.as_str() {
+                        "path" => ["max_depth", "rr_depth", "hide_emitters"].contains(&n),
+                        _ => ["emitter_samples", "bsdf_samples", "shading_samples", "hide_emitters"].contains(&n),
+                    };
+                    if !known {
+                        dropped.push(n.to_string());
+                    }
+                }
+            }
+            tracing::warn!(integrator = %name, dropped = ?dropped, "integrator parameters not understood by the chosen integrator were dropped");
+        }
+    } else {
+        p.finish()?;
+    }
+    Ok(spec)
+}

@@ -1,0 +1,326 @@
+//! Building a [`Scene`] from the XML tree with Mitsuba 3's object model, parameter
+//! names and defaults.
+//!
+//! One file per plugin family, each with a [`Registry`] from XML type name to
+//! constructor: `shapes`, `bsdfs`, `emitters`, `textures`, `sensors` (sensors, films,
+//! filters, samplers) and `integrator`. A constructor lives beside its plugin
+//! (`bsdf/roughconductor.rs` reads `type="roughconductor"`), so adding a plugin is its
+//! file plus one table line; "kestrel has: ..." in errors comes from the table.
+//!
+//! The object model: any object may be declared with an `id` (at the top level or
+//! nested) and used by `<ref id>` anywhere, before or after its declaration; an object
+//! referenced twice is built once.
+
+pub mod bsdfs;
+pub mod common;
+pub mod emitters;
+pub mod integrator;
+pub mod sensors;
+pub mod shapes;
+pub mod textures;
+
+use crate::bsdf::Bsdf;
+use crate::emitter::Emitter;
+use crate::error::{Error, Result};
+use crate::resolver::Resolver;
+use crate::sampler::SamplerKind;
+use crate::scene::Scene;
+use crate::shape::{Geometry, Shape};
+use crate::texture::Texture;
+use crate::xml::props::{Ids, Plugin, TexSource};
+use crate::xml::{self, Node, Params};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+pub use integrator::INTEGRATORS;
+
+/// What the command line (or a job) may override.
+#[derive(Debug, Clone, Default)]
+pub struct LoadOptions {
+    /// `-D key=value`.
+    pub params: Params,
+    /// `-i NAME`: replaces the type of the scene's integrator.
+    pub integrator: Option<String>,
+    /// `-s N`: replaces the sampler's sample_count.
+    pub spp: Option<u32>,
+    /// `--seed N`: replaces the sampler's seed.
+    pub seed: Option<u64>,
+    /// `--sampler NAME`: replaces the kind of the scene's sampler.
+    pub sampler: Option<SamplerKind>,
+}
+
+/// A sampler named on the command line: `independent` or `sobol`.
+pub fn parse_sampler(name: &str) -> Result<SamplerKind> {
+    match name {
+        "independent" => Ok(SamplerKind::Independent),
+        "sobol" => Ok(SamplerKind::Sobol),
+        o => Err(Error::Params(format!("unknown sampler '{o}' (independent or sobol)"))),
+    }
+}
+
+pub fn load_file(path: &Path, opts: &LoadOptions) -> Result<Scene> {
+    let mut resolver = Resolver::for_scene(path);
+    let root = xml::parse_file(path, &opts.params, &mut resolver)?;
+    build(&root, &resolver, opts)
+}
+
+/// Load scene text as if it were the file at `path` (tests, farm bundles).
+pub fn load_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Scene> {
+    let mut resolver = Resolver::for_scene(path);
+    let root = xml::parse_str(text, path, &opts.params, &mut resolver)?;
+    build(&root, &resolver, opts)
+}
+
+/// A family's table from XML type name to constructor (`F` is the constructor's type).
+pub struct Registry<F: 'static> {
+    /// As errors name it: "unknown {family} type".
+    pub family: &'static str,
+    pub entries: &'static [(&'static str, F)],
+}
+
+impl<F: Copy> Registry<F> {
+    /// The constructor for the plugin's `type`, or an error that lists what kestrel has.
+    pub fn lookup(&self, p: &Plugin) -> Result<F> {
+        let ty = p.ty()?;
+        self.entries.iter().find(|(name, _)| *name == ty).map(|(_, f)| *f).ok_or_else(|| {
+            let names: Vec<&str> = self.entries.iter().map(|(n, _)| *n).collect();
+            p.err(format!("unknown {} type '{ty}' (kestrel has: {})", self.family, names.join(", ")))
+        })
+    }
+}
+
+/// Everything built so far, shared by the families' constructors.
+pub struct Builder<'a> {
+    pub ids: &'a Ids<'a>,
+    pub resolver: &'a Resolver,
+    pub bsdfs: Vec<Bsdf>,
+    pub emitters: Vec<Emitter>,
+    pub shapes: Vec<Shape>,
+    /// Index into `emitters` of the environment light, if any.
+    pub environment: Option<u32>,
+    /// Objects already built, by the node that declares them (so a `<ref>` used twice
+    /// builds once).
+    bsdf_cache: HashMap<usize, u32>,
+    emitter_cache: HashMap<usize, u32>,
+    texture_cache: HashMap<usize, Texture>,
+    pub images: HashMap<(PathBuf, bool), Arc<crate::imageio::RgbImage>>,
+}
+
+/// Identity of a node in the tree, for the caches.
+pub fn node_key(n: &Node) -> usize {
+    n as *const Node as usize
+}
+
+fn collect_ids<'a>(n: &'a Node, ids: &mut Ids<'a>) -> Result<()> {
+    if n.tag != "ref" {
+        if let Some(id) = n.attr("id") {
+            if let Some(prev) = ids.insert(id.to_string(), n) {
+                return Err(Error::at(&n.loc, format!("id '{id}' is already used at {}", prev.loc)));
+            }
+        }
+    }
+    for c in &n.children {
+        collect_ids(c, ids)?;
+    }
+    Ok(())
+}
+
+/// Ids that some `<ref>` in the tree points at.
+fn collect_refs<'a>(n: &'a Node, out: &mut std::collections::HashSet<&'a str>) {
+    if n.tag == "ref" {
+        if let Some(id) = n.attr("id") {
+            out.insert(id);
+        }
+    }
+    for c in &n.children {
+        collect_refs(c, out);
+    }
+}
+
+fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> {
+    let mut ids = Ids::new();
+    collect_ids(root, &mut ids)?;
+    let mut referenced = std::collections::HashSet::new();
+    collect_refs(root, &mut referenced);
+    let mut b = Builder {
+        ids: &ids,
+        resolver,
+        bsdfs: Vec::new(),
+        emitters: Vec::new(),
+        shapes: Vec::new(),
+        environment: None,
+        bsdf_cache: HashMap::new(),
+        emitter_cache: HashMap::new(),
+        texture_cache: HashMap::new(),
+        images: HashMap::new(),
+    };
+    let mut integrator_node = None;
+    let mut sensor_node = None;
+    // Declared at the top level and used by reference from inside the sensor, a shape...
+    let is_declaration = |c: &Node| c.attr("id").is_some_and(|id| referenced.contains(id));
+    for c in &root.children {
+        match c.tag.as_str() {
+            "integrator" => {
+                if integrator_node.replace(c).is_some() {
+                    return Err(Error::at(&c.loc, "more than one <integrator>"));
+                }
+            }
+            "sensor" => {
+                if sensor_node.is_some() {
+                    tracing::warn!(at = %c.loc, "more than one sensor: rendering the first, as Mitsuba does");
+                } else {
+                    sensor_node = Some(c);
+                }
+            }
+            "shape" => b.shape(c)?,
+            "bsdf" => {
+                b.bsdf(c)?;
+            }
+            "texture" => {
+                b.texture(TexSource::Node(c), false)?;
+            }
+            // An area emitter declared here belongs to the shape that references it.
+            "emitter" if c.attr("type") == Some("area") && is_declaration(c) => {}
+            "emitter" => {
+                b.emitter(c, None)?;
+            }
+            // Built where the sensor references them; one that nothing references is
+            // still checked, as Mitsuba instantiates it.
+            "sampler" | "film" | "rfilter" => {
+                if !is_declaration(c) {
+                    tracing::warn!(at = %c.loc, "{} outside a <sensor> is not used", c.describe());
+                }
+                sensors::check_declaration(&mut b, c)?;
+            }
+            "medium" | "phase" | "volume" => {
+                return Err(Error::at(&c.loc, format!("{}: participating media are not supported", c.describe())))
+            }
+            t if xml::props::PROPERTY_TAGS.contains(&t) => {
+                return Err(Error::at(&c.loc, format!("<{t}> cannot stand directly inside <scene>")))
+            }
+            t => return Err(Error::at(&c.loc, format!("unknown element <{t}>"))),
+        }
+    }
+    let sensor_node = sensor_node.ok_or_else(|| Error::at(&root.loc, "the scene has no <sensor>"))?;
+    let sensors::SensorParts { camera, film, mut spp, mut seed, mut sampler } = b.sensor(sensor_node)?;
+    if let Some(k) = opts.sampler {
+        sampler = k;
+    }
+    if let Some(s) = opts.spp {
+        spp = s;
+    }
+    if let Some(s) = opts.seed {
+        seed = s;
+    }
+    if spp == 0 {
+        return Err(Error::Params("sample count must be at least 1".into()));
+    }
+    let integrator = integrator::spec(integrator_node, &ids, opts.integrator.as_deref(), &root.loc)?;
+
+    let mut area_lights = Vec::new();
+    let mut delta_lights = Vec::new();
+    for (i, e) in b.emitters.iter().enumerate() {
+        match e {
+            Emitter::Area(a) if b.shapes[a.shape as usize].area > 0.0 => area_lights.push(i as u32),
+            e if e.is_delta() => delta_lights.push(i as u32),
+            _ => {}
+        }
+    }
+    let t = std::time::Instant::now();
+    let geometry = Geometry::build(std::mem::take(&mut b.shapes));
+    let bvh_seconds = t.elapsed().as_secs_f64();
+    Ok(Scene {
+        geometry,
+        bsdfs: b.bsdfs,
+        emitters: b.emitters,
+        area_lights,
+        delta_lights,
+        environment: b.environment,
+        camera,
+        film,
+        spp,
+        seed,
+        sampler,
+        integrator,
+        files: resolver.accessed(),
+        bvh_seconds,
+    })
+}
+
+impl<'a> Builder<'a> {
+    /// Read the file a string property names (resolved on the scene's search path).
+    pub fn read_asset(&self, p: &Plugin<'a>, key: &str) -> Result<(PathBuf, Vec<u8>)> {
+        let (name, loc) = p.string(key)?.ok_or_else(|| p.err(format!("needs <string name=\"{key}\">")))?;
+        let path = self.resolver.resolve(name).map_err(|e| e.within(loc))?;
+        let bytes = self.resolver.read(&path).map_err(|e| e.within(loc))?;
+        Ok((path, bytes))
+    }
+
+    /// A BSDF by its node, built once however often it is referenced.
+    pub fn bsdf(&mut self, n: &'a Node) -> Result<u32> {
+        if let Some(&i) = self.bsdf_cache.get(&node_key(n)) {
+            return Ok(i);
+        }
+        if n.tag != "bsdf" {
+            return Err(Error::at(&n.loc, format!("expected a <bsdf>, found <{}>", n.tag)));
+        }
+        let p = Plugin::new(n, self.ids);
+        let b = (bsdfs::BSDFS.lookup(&p)?)(self, &p)?;
+        p.finish()?;
+        self.bsdfs.push(b);
+        let i = (self.bsdfs.len() - 1) as u32;
+        self.bsdf_cache.insert(node_key(n), i);
+        Ok(i)
+    }
+
+    /// An emitter, standing alone (`shape` None) or attached to shape index `shape`.
+    pub fn emitter(&mut self, n: &'a Node, shape: Option<u32>) -> Result<u32> {
+        if self.emitter_cache.contains_key(&node_key(n)) {
+            // Mitsuba: "an endpoint can be only be attached to a single shape".
+            return Err(Error::at(&n.loc, format!("{} is attached to more than one shape", n.describe())));
+        }
+        let p = Plugin::new(n, self.ids);
+        let e = (emitters::EMITTERS.lookup(&p)?)(self, &p, shape)?;
+        p.finish()?;
+        if e.is_environment() {
+            if self.environment.is_some() {
+                return Err(Error::at(&n.loc, "only one environment emitter (constant or envmap) per scene"));
+            }
+            self.environment = Some(self.emitters.len() as u32);
+        }
+        self.emitters.push(e);
+        let i = (self.emitters.len() - 1) as u32;
+        self.emitter_cache.insert(node_key(n), i);
+        Ok(i)
+    }
+
+    /// A texture-valued parameter with a constant default. `bounded`: reflectance-like.
+    pub fn texture_param(&mut self, p: &Plugin<'a>, name: &str, default: f32, bounded: bool) -> Result<Texture> {
+        match p.texture(name)? {
+            None => Ok(Texture::Constant(crate::math::Spectrum::splat(default))),
+            Some(src) => self.texture(src, bounded),
+        }
+    }
+
+    /// A constant or a `<texture>` (built once per node).
+    pub fn texture(&mut self, src: TexSource<'a>, bounded: bool) -> Result<Texture> {
+        let n = match src {
+            TexSource::Constant(c, loc) => {
+                if bounded && (c.min_element() < 0.0 || c.max_element() > 1.0) {
+                    tracing::warn!(at = %loc, value = ?c, "reflectance outside [0, 1]: the material may create energy");
+                }
+                return Ok(Texture::Constant(c));
+            }
+            TexSource::Node(n) => n,
+        };
+        if let Some(t) = self.texture_cache.get(&node_key(n)) {
+            return Ok(t.clone());
+        }
+        let p = Plugin::new(n, self.ids);
+        let t = (textures::TEXTURES.lookup(&p)?)(self, &p, bounded)?;
+        p.finish()?;
+        self.texture_cache.insert(node_key(n), t.clone());
+        Ok(t)
+    }
+}
