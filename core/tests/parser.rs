@@ -301,3 +301,90 @@ fn meshes_from_files() {
     let e = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap_err().to_string();
     assert!(e.contains("s.xml:4:1:") && e.contains("bad.obj"), "{e}");
 }
+
+fn mesh(s: &Scene, i: usize) -> &kestrel_core::shape::mesh::Mesh {
+    match &s.geometry.shapes[i].geom {
+        ShapeGeom::Mesh(m) => m,
+        other => panic!("not a mesh: {other:?}"),
+    }
+}
+
+#[test]
+fn ply_texture_coordinates_are_kept_as_stored_obj_ones_flipped() {
+    let dir = tempfile::tempdir().unwrap();
+    let ply = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+               property float u\nproperty float v\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
+               0 0 0 0.25 0.125\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n";
+    std::fs::write(dir.path().join("t.ply"), ply).unwrap();
+    std::fs::write(
+        dir.path().join("t.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0.25 0.125\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("s.xml"),
+        scene(
+            r#"<shape type="ply"><string name="filename" value="t.ply"/></shape>
+               <shape type="obj"><string name="filename" value="t.obj"/></shape>"#,
+        ),
+    )
+    .unwrap();
+    let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap();
+    assert_eq!(mesh(&s, 0).uvs.as_ref().unwrap()[0], glam::Vec2::new(0.25, 0.125), "PLY: as stored");
+    assert_eq!(mesh(&s, 1).uvs.as_ref().unwrap()[0], glam::Vec2::new(0.25, 0.875), "OBJ: v flipped");
+}
+
+#[test]
+fn rotate_takes_the_axis_as_given_like_mitsuba() {
+    // Mitsuba 3.9.1: mi.ScalarTransform4f().rotate([0, 1, 1], 15).matrix (rows), det 1.103344.
+    let expected =
+        [[0.9659258, -0.25881904, 0.25881904], [0.25881904, 1.0, 0.03407419], [-0.25881904, 0.03407419, 1.0]];
+    let s = load(&scene(
+        r#"<shape type="rectangle"><transform name="to_world"><rotate x="0" y="1" z="1" angle="15"/></transform></shape>"#,
+    ))
+    .unwrap();
+    // The rectangle's corners are (+-1, +-1, 0): each maps to M (x, y, 0).
+    for (p, local) in mesh(&s, 0).positions.iter().zip([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]) {
+        for (r, row) in expected.iter().enumerate() {
+            let want = row[0] * local.0 + row[1] * local.1;
+            assert!((p[r] - want).abs() < 1e-5, "row {r}: {p:?} vs {want}");
+        }
+    }
+    // A unit axis is a plain rotation.
+    let m = kestrel_core::xml::props::mitsuba_rotate(glam::DVec3::Z, 90f64.to_radians());
+    assert!((m.transform_vector3(glam::DVec3::X) - glam::DVec3::Y).length() < 1e-12);
+}
+
+#[test]
+fn objects_declared_at_the_top_level_are_used_by_reference_before_or_after() {
+    let xml = r#"<scene version="3.0.0">
+  <sensor type="perspective"><float name="fov" value="40"/><float name="focus_distance" value="3"/>
+    <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="6"/><ref id="filt"/></film>
+    <ref id="smp"/></sensor>
+  <shape type="sphere"><ref id="light"/><ref id="mat"/></shape>
+  <shape type="sphere"><point name="center" x="3" y="0" z="0"/><ref id="mat"/></shape>
+  <emitter type="area" id="light"><rgb name="radiance" value="1, 2, 3"/></emitter>
+  <sampler type="independent" id="smp"><integer name="sample_count" value="5"/></sampler>
+  <rfilter type="box" id="filt"/>
+  <bsdf type="diffuse" id="mat"/>
+  <bsdf type="conductor" id="unused"/>
+</scene>"#;
+    let s = load(xml).unwrap();
+    assert_eq!(s.spp, 5);
+    assert_eq!(s.emitters.len(), 1, "the declared area emitter belongs to the shape, not the scene");
+    assert_eq!(s.geometry.shapes[0].emitter, Some(0));
+    assert_eq!(s.geometry.shapes[1].emitter, None);
+    assert_eq!(s.film.filter.kind, kestrel_core::film::FilterKind::Box);
+    assert_eq!(s.geometry.shapes[0].bsdf, s.geometry.shapes[1].bsdf, "a BSDF referenced twice is built once");
+    // As in Mitsuba, one emitter cannot light two shapes.
+    let twice = xml.replace(r#"<point name="center" x="3" y="0" z="0"/><ref id="mat"/>"#, r#"<ref id="light"/>"#);
+    let e = err(&twice);
+    assert!(e.starts_with("t.xml:7:3:") && e.contains("more than one shape"), "{e}");
+    // Declarations are checked even where nothing uses them.
+    let bad = xml.replace(
+        r#"<bsdf type="conductor" id="unused"/>"#,
+        r#"<sampler type="independent" id="other"><float name="x" value="1"/></sampler>"#,
+    );
+    let e = err(&bad);
+    assert!(e.starts_with("t.xml:11:") && e.contains("'x'"), "{e}");
+}

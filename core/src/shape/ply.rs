@@ -9,7 +9,8 @@
 //! </shape>
 //! ```
 //! Reads `vertex` (x y z, optional nx ny nz, u v / s t / texture_u texture_v) and
-//! `face` (a list of vertex indices, polygons fanned into triangles).
+//! `face` (a list of vertex indices, polygons fanned into triangles). Texture
+//! coordinates are kept as stored: Mitsuba 3 flips v for OBJ files only.
 
 use super::mesh::Mesh;
 use crate::error::{Error, Result};
@@ -210,7 +211,8 @@ fn parse(bytes: &[u8]) -> std::result::Result<Mesh, String> {
                     normals.push(Vec3::new(vals[a] as f32, vals[b] as f32, vals[c] as f32));
                 }
                 if let (Some(a), Some(b)) = (iu, iv) {
-                    uvs.push(Vec2::new(vals[a] as f32, 1.0 - vals[b] as f32));
+                    // Unlike OBJ, Mitsuba 3 keeps PLY texture coordinates as stored.
+                    uvs.push(Vec2::new(vals[a] as f32, vals[b] as f32));
                 }
             } else if e.name == "face" && list.len() >= 3 {
                 for k in 1..list.len() - 1 {

@@ -9,7 +9,7 @@
 //!     <transform name="to_uv"> ... </transform>
 //! </texture>
 //! ```
-//! uv (0, 0) is the top-left of the image, as in Mitsuba (whose mesh loaders flip v).
+//! uv (0, 0) is the top-left of the image, as in Mitsuba (whose OBJ loader flips v; PLY keeps v).
 //! 8- and 16-bit images are sRGB-decoded unless `raw`; float images are linear.
 
 use crate::math::{Mat3, Spectrum, Vec2};

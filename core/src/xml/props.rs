@@ -299,7 +299,10 @@ pub fn parse_transform(n: &Node) -> Result<DMat4> {
                 if axis.length_squared() == 0.0 {
                     return Err(Error::at(&op.loc, "rotate needs a non-zero axis"));
                 }
-                DMat4::from_axis_angle(axis.normalize(), a[0].to_radians())
+                if (axis.length() - 1.0).abs() > 1e-6 {
+                    tracing::warn!(at = %op.loc, axis = ?axis, "rotate: the axis is not unit length; used as given, as Mitsuba 3 does (the matrix also scales and shears)");
+                }
+                mitsuba_rotate(axis, a[0].to_radians())
             }
             "matrix" => {
                 op.check_attrs(&["value"])?;
@@ -339,6 +342,20 @@ pub fn parse_transform(n: &Node) -> Result<DMat4> {
         return Err(Error::at(&n.loc, "transform is not finite"));
     }
     Ok(m)
+}
+
+/// Mitsuba 3's `Transform4f::rotate`: `c I + (1 - c) a a^T + s [a]x`, with the axis
+/// as given. For a unit axis this is the rotation; for any other it is what Mitsuba's
+/// renders show, so kestrel builds the same matrix.
+pub fn mitsuba_rotate(a: DVec3, angle: f64) -> DMat4 {
+    let (s, c) = angle.sin_cos();
+    let k = 1.0 - c;
+    DMat4::from_cols(
+        glam::DVec4::new(k * a.x * a.x + c, k * a.x * a.y + s * a.z, k * a.x * a.z - s * a.y, 0.0),
+        glam::DVec4::new(k * a.y * a.x - s * a.z, k * a.y * a.y + c, k * a.y * a.z + s * a.x, 0.0),
+        glam::DVec4::new(k * a.z * a.x + s * a.y, k * a.z * a.y - s * a.x, k * a.z * a.z + c, 0.0),
+        glam::DVec4::W,
+    )
 }
 
 /// Mitsuba's `Transform4f::look_at`: columns left, up, forward, origin.
