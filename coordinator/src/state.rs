@@ -958,7 +958,8 @@ impl FarmState {
     }
 }
 
-/// Sums a genuine partial can hold: weights in [0, samples that can reach a pixel], colour
+/// Sums a genuine partial can hold: weights within +-(samples that can reach a pixel)
+/// (filters with negative lobes give negative ones; no filter weight exceeds 1), colour
 /// sums bounded by the clamp on single splats.
 fn validate_sums(block: &Block, job: &Job, unit: usize) -> Result<(), Reject> {
     let u = &job.units[unit];
@@ -969,8 +970,7 @@ fn validate_sums(block: &Block, job: &Job, unit: usize) -> Result<(), Reject> {
     let n = (u.samples.end - u.samples.start) as i128;
     let max_y = kestrel_core::film::to_fixed(MAX_MOMENT) * n;
     for (i, px) in block.data.iter().enumerate() {
-        if px[W] < 0
-            || px[W] > max_w
+        if px[W].abs() > max_w
             || px[..3].iter().any(|c| c.abs() > max_c)
             || !(0..=n).contains(&px[N])
             || !(0..=max_y).contains(&px[SUM_Y])

@@ -81,7 +81,7 @@ impl Controls {
 /// Mean luminance of a developed pixel (black where no weight landed).
 #[inline]
 fn pixel_luminance(px: &PixelSums) -> f64 {
-    if px[W] <= 0 {
+    if px[W] == 0 {
         return 0.0;
     }
     let w = from_fixed(px[W]);

@@ -21,6 +21,11 @@ pub enum FilterKind {
     Tent,
     /// `gaussian`: stddev 0.5 by default, radius 4 stddev, shifted to reach 0 at the radius.
     Gaussian { stddev: f32 },
+    /// `mitchell` (B = C = 1/3 by default) and `catmullrom` (B = 0, C = 1/2): Mitchell and
+    /// Netravali's cubics, radius 2, with negative lobes.
+    Cubic { b: f32, c: f32 },
+    /// `lanczos`: the windowed sinc with `lobes` lobes (default 3), radius = lobes.
+    Lanczos,
 }
 
 /// Entries of the discretised filter, as Mitsuba's `MI_FILTER_RESOLUTION`.
@@ -99,6 +104,12 @@ impl Filter {
     pub fn gaussian(stddev: f32) -> Self {
         Self::new(FilterKind::Gaussian { stddev }, 4.0 * stddev)
     }
+    pub fn cubic(b: f32, c: f32) -> Self {
+        Self::new(FilterKind::Cubic { b, c }, 2.0)
+    }
+    pub fn lanczos(lobes: u32) -> Self {
+        Self::new(FilterKind::Lanczos, lobes as f32)
+    }
     pub fn radius(&self) -> f32 {
         self.radius
     }
@@ -117,6 +128,28 @@ impl Filter {
             FilterKind::Gaussian { stddev } => {
                 let alpha = -1.0 / (2.0 * stddev * stddev);
                 ((alpha * x * x).exp() - (alpha * self.radius * self.radius).exp()).max(0.0)
+            }
+            FilterKind::Cubic { b, c } => {
+                let (x2, x3) = (x * x, x * x * x);
+                let v = if x < 1.0 {
+                    (12.0 - 9.0 * b - 6.0 * c) * x3 + (-18.0 + 12.0 * b + 6.0 * c) * x2 + (6.0 - 2.0 * b)
+                } else if x < 2.0 {
+                    (-b - 6.0 * c) * x3 + (6.0 * b + 30.0 * c) * x2 + (-12.0 * b - 48.0 * c) * x + (8.0 * b + 24.0 * c)
+                } else {
+                    0.0
+                };
+                v / 6.0
+            }
+            FilterKind::Lanczos => {
+                if x < 1e-4 {
+                    1.0
+                } else if x < self.radius {
+                    let a = std::f32::consts::PI * x;
+                    let b = a / self.radius;
+                    (a.sin() * b.sin()) / (a * b)
+                } else {
+                    0.0
+                }
             }
         }
     }
@@ -330,10 +363,12 @@ impl Block {
     }
 
     /// Divide once: the developed image of this block (black where no weight landed).
+    /// Filters with negative lobes can leave a weight sum below zero; it divides like
+    /// any other, as in Mitsuba.
     pub fn develop(&self) -> crate::imageio::RgbImage {
         let mut img = crate::imageio::RgbImage::new(self.rect.w as usize, self.rect.h as usize);
         for (o, s) in img.data.iter_mut().zip(&self.data) {
-            if s[W] > 0 {
+            if s[W] != 0 {
                 let w = from_fixed(s[W]);
                 *o = Spectrum::new(
                     (from_fixed(s[0]) / w) as f32,
@@ -369,6 +404,56 @@ mod tests {
         assert_eq!(g.margin(), 2);
         assert_eq!(Filter::box_filter().margin(), 0);
         assert_eq!(t.margin(), 1);
+    }
+
+    /// Filters with negative lobes against Mitsuba 3.9.1's own discretised values
+    /// (`mi.load_dict({...}).eval_discretized(x)`), an independent expectation.
+    #[test]
+    fn negative_lobe_filters_match_mitsuba() {
+        let xs = [0.0, 0.3, 0.9, 1.2, 1.7, 2.4, 2.9];
+        let cases: [(Filter, [f32; 7]); 5] = [
+            (Filter::cubic(1.0 / 3.0, 1.0 / 3.0), [0.888889, 0.775745, 0.170327, -0.005043, -0.021632, 0.0, 0.0]),
+            (Filter::cubic(0.2, 0.6), [0.933333, 0.819044, 0.17544, -0.048408, -0.041176, 0.0, 0.0]),
+            (Filter::cubic(0.0, 0.5), [1.0, 0.859286, 0.126381, -0.056729, -0.035246, 0.0, 0.0]),
+            (Filter::lanczos(3), [1.0, 0.853712, 0.124957, -0.102575, -0.099666, 0.031148, 0.004438]),
+            (Filter::lanczos(2), [1.0, 0.869713, 0.135341, -0.070594, -0.029661, 0.0, 0.0]),
+        ];
+        for (f, want) in cases {
+            for (x, w) in xs.iter().zip(want) {
+                assert!((f.eval(*x) - w).abs() < 2e-6, "{:?} at {x}: {} vs {w}", f.kind, f.eval(*x));
+            }
+        }
+        assert_eq!(Filter::lanczos(3).margin(), 3);
+    }
+
+    /// Negative lobes: tiles merged in any order still give the bits of one block, and a
+    /// pixel whose weight sum is negative develops by dividing, not to black.
+    #[test]
+    fn negative_weights_merge_exactly_and_develop() {
+        let f = Filter::lanczos(3);
+        let rect = Rect { x0: 0, y0: 0, w: 12, h: 5 };
+        let samples: Vec<(Vec2, Spectrum)> = (0..300)
+            .map(|i| {
+                (
+                    Vec2::new((i as f32 * 0.618_034).fract() * 12.0, (i as f32 * 0.414_213).fract() * 5.0),
+                    Spectrum::splat(1.0 + i as f32),
+                )
+            })
+            .collect();
+        let mut whole = Block::new(rect);
+        let mut parts = [Block::new(Rect { x0: 0, y0: 0, w: 9, h: 5 }), Block::new(Rect { x0: 3, y0: 0, w: 9, h: 5 })];
+        for (p, v) in &samples {
+            whole.splat(&f, *p, *v);
+            parts[usize::from(p.x >= 6.0)].splat(&f, *p, *v);
+        }
+        let mut merged = Block::new(rect);
+        merged.merge(&parts[1]);
+        merged.merge(&parts[0]);
+        assert_eq!(merged, whole);
+        let mut lone = Block::new(Rect { x0: 0, y0: 0, w: 3, h: 1 });
+        lone.splat(&f, Vec2::new(1.7, 0.5), Spectrum::splat(2.0));
+        assert!(lone.data[0][W] < 0, "1.2 px away the lanczos weight is negative");
+        assert!((lone.develop().data[0].x - 2.0).abs() < 1e-4, "{:?}", lone.develop().data[0]);
     }
 
     /// The fast conversion rounds to nearest (ties to even) exactly as the generic one,

@@ -1,6 +1,7 @@
-//! Sensors: `perspective` and `thinlens`, with Mitsuba's framing. Camera space looks
+//! Sensors: `perspective`, `thinlens` and `orthographic`, with Mitsuba's framing. Camera space looks
 //! down +z with +y up and +x towards the *left* of the image; `to_world` places it.
 
+pub mod orthographic;
 pub mod perspective;
 pub mod thinlens;
 
@@ -19,6 +20,9 @@ pub struct Camera {
     /// Thin lens: aperture radius (0 = pinhole) and focus distance.
     pub aperture_radius: f32,
     pub focus_distance: f32,
+    /// Parallel rays along +z from the near plane; the film spans [-1, 1] in camera x
+    /// (and [-1, 1] / aspect in y), so `to_world`'s scale sets the view's size.
+    pub orthographic: bool,
 }
 
 /// Mitsuba's conversion of `fov` along `fov_axis` to the horizontal field of view (degrees).
@@ -53,6 +57,13 @@ pub fn fov_x_degrees(fov: f32, axis: &str, aspect: f32) -> Option<f32> {
 impl Camera {
     /// A primary ray through film position `film` in [0,1]^2 of the full film (x right, y down).
     pub fn sample_ray(&self, film: Vec2, aperture: Vec2) -> Ray {
+        if self.orthographic {
+            let local = Vec3::new(1.0 - 2.0 * film.x, (1.0 - 2.0 * film.y) / self.aspect, self.near_clip);
+            let o = self.to_world.transform_point3(local);
+            let dw = self.to_world.transform_vector3(Vec3::Z);
+            let len = dw.length();
+            return Ray { o, d: dw / len, tmin: 0.0, tmax: (self.far_clip - self.near_clip) * len };
+        }
         let near = Vec3::new(
             (1.0 - 2.0 * film.x) * self.tan_half_x,
             (1.0 - 2.0 * film.y) * self.tan_half_x / self.aspect,

@@ -66,6 +66,7 @@ pub fn projective(p: &Plugin, film: &FilmSpec) -> Result<Camera> {
         far_clip,
         aperture_radius: 0.0,
         focus_distance: 1.0,
+        orthographic: false,
     })
 }
 

@@ -105,6 +105,8 @@ pub struct Builder<'a> {
     emitter_cache: HashMap<usize, u32>,
     texture_cache: HashMap<usize, Texture>,
     pub images: HashMap<(PathBuf, bool), Arc<crate::imageio::RgbImage>>,
+    /// Files that several objects read (one `.serialized` file holds many meshes).
+    shared_files: HashMap<PathBuf, Arc<[u8]>>,
 }
 
 /// Identity of a node in the tree, for the caches.
@@ -154,6 +156,7 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
         emitter_cache: HashMap::new(),
         texture_cache: HashMap::new(),
         images: HashMap::new(),
+        shared_files: HashMap::new(),
     };
     let mut integrator_node = None;
     let mut sensor_node = None;
@@ -254,6 +257,18 @@ impl<'a> Builder<'a> {
         let (name, loc) = p.string(key)?.ok_or_else(|| p.err(format!("needs <string name=\"{key}\">")))?;
         let path = self.resolver.resolve(name).map_err(|e| e.within(loc))?;
         let bytes = self.resolver.read(&path).map_err(|e| e.within(loc))?;
+        Ok((path, bytes))
+    }
+
+    /// As [`Self::read_asset`], for files that several objects read: read once.
+    pub fn read_asset_shared(&mut self, p: &Plugin<'a>, key: &str) -> Result<(PathBuf, Arc<[u8]>)> {
+        let (name, loc) = p.string(key)?.ok_or_else(|| p.err(format!("needs <string name=\"{key}\">")))?;
+        let path = self.resolver.resolve(name).map_err(|e| e.within(loc))?;
+        if let Some(bytes) = self.shared_files.get(&path) {
+            return Ok((path, bytes.clone()));
+        }
+        let bytes: Arc<[u8]> = self.resolver.read(&path).map_err(|e| e.within(loc))?.into();
+        self.shared_files.insert(path.clone(), bytes.clone());
         Ok((path, bytes))
     }
 

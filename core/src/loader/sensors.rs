@@ -19,13 +19,26 @@ pub type SamplerCtor = for<'a, 'b> fn(&'b Plugin<'a>) -> Result<SamplerKind>;
 
 pub static SENSORS: Registry<SensorCtor> = Registry {
     family: "sensor",
-    entries: &[("perspective", camera::perspective::load), ("thinlens", camera::thinlens::load)],
+    entries: &[
+        ("perspective", camera::perspective::load),
+        ("thinlens", camera::thinlens::load),
+        ("orthographic", camera::orthographic::load),
+    ],
 };
 
 pub static FILMS: Registry<FilmCtor> = Registry { family: "film", entries: &[("hdrfilm", hdrfilm)] };
 
-pub static RFILTERS: Registry<FilterCtor> =
-    Registry { family: "rfilter", entries: &[("box", box_filter), ("tent", tent), ("gaussian", gaussian)] };
+pub static RFILTERS: Registry<FilterCtor> = Registry {
+    family: "rfilter",
+    entries: &[
+        ("box", box_filter),
+        ("tent", tent),
+        ("gaussian", gaussian),
+        ("mitchell", mitchell),
+        ("catmullrom", catmullrom),
+        ("lanczos", lanczos),
+    ],
+};
 
 pub static SAMPLERS: Registry<SamplerCtor> = Registry {
     family: "sampler",
@@ -128,6 +141,23 @@ fn tent(p: &Plugin) -> Result<Filter> {
 }
 fn gaussian(p: &Plugin) -> Result<Filter> {
     Ok(Filter::gaussian(p.float_or("stddev", 0.5)?))
+}
+fn mitchell(p: &Plugin) -> Result<Filter> {
+    let (b, c) = (p.float_or("B", 1.0 / 3.0)?, p.float_or("C", 1.0 / 3.0)?);
+    if !(b.is_finite() && c.is_finite()) {
+        return Err(p.err("B and C must be finite"));
+    }
+    Ok(Filter::cubic(b, c))
+}
+fn catmullrom(_p: &Plugin) -> Result<Filter> {
+    Ok(Filter::cubic(0.0, 0.5))
+}
+fn lanczos(p: &Plugin) -> Result<Filter> {
+    let lobes = p.int_or("lobes", 3)?;
+    if !(1..=7).contains(&lobes) {
+        return Err(p.err(format!("lobes must be in 1..=7, got {lobes}")));
+    }
+    Ok(Filter::lanczos(lobes as u32))
 }
 
 /// Sample count, seed and kind of a `<sampler>`.

@@ -20,10 +20,12 @@ pub static SHAPES: Registry<ShapeCtor> = Registry {
     entries: &[
         ("obj", shape::obj::load),
         ("ply", shape::ply::load),
+        ("serialized", shape::serialized::load),
         ("rectangle", shape::rectangle::load),
         ("cube", shape::cube::load),
         ("sphere", shape::sphere::load),
         ("disk", shape::disk::load),
+        ("cylinder", shape::cylinder::load),
     ],
 };
 

@@ -1,17 +1,20 @@
 //! Shapes and the acceleration structure over all of them.
 //!
 //! Meshes (`obj`, `ply`, `rectangle`, `cube`) are triangles in one obvhs CWBVH,
-//! analytic `sphere` and `disk` primitives sit in the same tree as boxes.
+//! analytic `sphere`, `disk` and `cylinder` primitives sit in the same tree as boxes.
 
 pub mod cube;
+pub mod cylinder;
 pub mod disk;
 pub mod mesh;
 pub mod obj;
 pub mod ply;
 pub mod rectangle;
+pub mod serialized;
 pub mod sphere;
 
 use crate::math::{warp, Vec2, Vec3, Vec3A};
+use cylinder::Cylinder;
 use disk::Disk;
 use mesh::Mesh;
 use obvhs::{aabb::Aabb, cwbvh::CwBvh, ray::RayHit, BvhBuildParams};
@@ -22,6 +25,7 @@ pub enum ShapeGeom {
     Mesh(Mesh),
     Sphere(Sphere),
     Disk(Disk),
+    Cylinder(Cylinder),
 }
 
 #[derive(Debug, Clone)]
@@ -43,6 +47,7 @@ impl Shape {
             ShapeGeom::Mesh(m) => (0..m.indices.len()).map(|i| m.tri_area(i) as f64).sum::<f64>() as f32,
             ShapeGeom::Sphere(sp) => sp.area(),
             ShapeGeom::Disk(d) => d.area,
+            ShapeGeom::Cylinder(c) => c.area,
         };
         if emitter.is_some() {
             if let ShapeGeom::Mesh(m) = &s.geom {
@@ -63,6 +68,7 @@ impl Shape {
         let (p, n) = match &self.geom {
             ShapeGeom::Sphere(s) => return s.sample_direction(r, u),
             ShapeGeom::Disk(d) => (d.sample_position(u), d.normal),
+            ShapeGeom::Cylinder(c) => c.sample_position(u),
             ShapeGeom::Mesh(m) => {
                 let total = *self.area_cdf.last()?;
                 let target = u.x * total;
@@ -227,6 +233,12 @@ impl Geometry {
                     aabbs.push(Aabb::from_points(&pts));
                     tri_verts.push([Vec3A::ZERO; 3]);
                 }
+                ShapeGeom::Cylinder(c) => {
+                    let pts = c.corners().map(Vec3A::from);
+                    prims.push(PrimRef { shape: si as u32, index: 0 });
+                    aabbs.push(Aabb::from_points(&pts));
+                    tri_verts.push([Vec3A::ZERO; 3]);
+                }
             }
         }
         let mut bmin = Vec3::splat(f32::INFINITY);
@@ -282,6 +294,7 @@ impl Geometry {
             }
             ShapeGeom::Sphere(sp) => sp.intersect(o.into(), d.into(), tmin, tmax),
             ShapeGeom::Disk(dk) => dk.intersect(o.into(), d.into(), tmin, tmax),
+            ShapeGeom::Cylinder(c) => c.intersect(o.into(), d.into(), tmin, tmax),
         }
     }
 
@@ -379,6 +392,10 @@ impl Geometry {
                 let p = dk.to_world.transform_point3(l);
                 let (uv, dpdu) = dk.uv_at(p);
                 Hit { t, p, ng: dk.normal, ns: dk.normal, uv, dpdu, shape: pr.shape }
+            }
+            ShapeGeom::Cylinder(c) => {
+                let (p, n, uv, dpdu) = c.surface_at(ray.at(t));
+                Hit { t, p, ng: n, ns: n, uv, dpdu, shape: pr.shape }
             }
         }
     }

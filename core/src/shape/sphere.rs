@@ -4,7 +4,7 @@
 //! <shape type="sphere">
 //!     <point name="center" x="0" y="0" z="0"/>
 //!     <float name="radius" value="1"/>
-//!     <transform name="to_world"> ... </transform>   <!-- translation and uniform scale -->
+//!     <transform name="to_world"> ... </transform>   <!-- translation, rotation, uniform scale -->
 //!     <boolean name="flip_normals" value="false"/>
 //! </shape>
 //! ```
@@ -16,6 +16,9 @@ pub struct Sphere {
     pub center: Vec3,
     pub radius: f32,
     pub flip: bool,
+    /// The rotation of `to_world` (columns: local x, y, z in world space): the uv
+    /// parameterization turns with the sphere, as in Mitsuba.
+    pub frame: glam::Mat3,
 }
 
 impl Sphere {
@@ -56,13 +59,13 @@ impl Sphere {
 
     /// Mitsuba's sphere uv: (phi / 2pi, theta / pi) in the local frame.
     pub fn uv_at(&self, p: Vec3) -> (Vec2, Vec3) {
-        let l = (p - self.center) / self.radius;
+        let l = self.frame.transpose() * ((p - self.center) / self.radius);
         let mut phi = l.y.atan2(l.x);
         if phi < 0.0 {
             phi += 2.0 * PI;
         }
         let theta = l.z.clamp(-1.0, 1.0).acos();
-        let dpdu = Vec3::new(-l.y, l.x, 0.0) * (2.0 * PI * self.radius);
+        let dpdu = self.frame * Vec3::new(-l.y, l.x, 0.0) * (2.0 * PI * self.radius);
         (Vec2::new(phi / (2.0 * PI), theta / PI), dpdu)
     }
 
@@ -144,5 +147,8 @@ pub fn load<'a>(
     if (sx - sy).abs() > 1e-4 * sx || (sx - sz).abs() > 1e-4 * sx {
         return Err(p.err("to_world of a sphere may only scale uniformly"));
     }
-    Ok(super::ShapeGeom::Sphere(Sphere { center: c.as_vec3(), radius: (radius as f64 * sx) as f32, flip }))
+    let m3 = glam::DMat3::from_mat4(to_world);
+    // Orthogonal (a mirror included), so its transpose maps world to local.
+    let frame = (m3 * (1.0 / sx)).as_mat3();
+    Ok(super::ShapeGeom::Sphere(Sphere { center: c.as_vec3(), radius: (radius as f64 * sx) as f32, flip, frame }))
 }

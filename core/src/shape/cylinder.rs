@@ -1,0 +1,149 @@
+//! An open cylinder (no caps), analytic, as Mitsuba's `cylinder`.
+//!
+//! ```xml
+//! <shape type="cylinder">
+//!     <point name="p0" x="0" y="0" z="0"/>    <!-- centre of one end; default origin -->
+//!     <point name="p1" x="0" y="0" z="1"/>    <!-- centre of the other; default (0, 0, 1) -->
+//!     <float name="radius" value="1"/>
+//!     <boolean name="flip_normals" value="false"/>   <!-- default: normals point outwards -->
+//!     <transform name="to_world"> ... </transform>
+//! </shape>
+//! ```
+//! Local space is the unit cylinder x^2 + y^2 = 1, 0 <= z <= 1, placed by
+//! `to_world * translate(p0) * frame(p1 - p0) * scale(radius, radius, length)` with
+//! Mitsuba's frame about the axis, so uv = (phi / 2pi, z) lines up with Mitsuba's.
+//! As an area light it is sampled uniformly by area.
+
+use crate::math::{Frame, Mat4, Vec2, Vec3, PI};
+
+#[derive(Debug, Clone)]
+pub struct Cylinder {
+    pub to_world: Mat4,
+    pub to_local: Mat4,
+    pub flip: bool,
+    pub area: f32,
+}
+
+impl Cylinder {
+    /// Ray parameter of the nearest hit in (tmin, tmax), in f64 like the sphere.
+    pub fn intersect(&self, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
+        let m = self.to_local.as_dmat4();
+        let o = m.transform_point3(o.as_dvec3());
+        let d = m.transform_vector3(d.as_dvec3());
+        let a = d.x * d.x + d.y * d.y;
+        if a == 0.0 {
+            return f32::INFINITY;
+        }
+        let b = o.x * d.x + o.y * d.y;
+        let c = o.x * o.x + o.y * o.y - 1.0;
+        let disc = b * b - a * c;
+        if disc < 0.0 {
+            return f32::INFINITY;
+        }
+        let q = -b - b.signum() * (a * disc).sqrt();
+        let (t0, t1) = if q == 0.0 { (0.0, 0.0) } else { (q / a, c / q) };
+        let (near, far) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
+        for t in [near, far] {
+            let z = o.z + d.z * t;
+            let tf = t as f32;
+            if tf > tmin && tf < tmax && (0.0..=1.0).contains(&z) {
+                return tf;
+            }
+        }
+        f32::INFINITY
+    }
+
+    /// The point on the surface nearest `p` (cancels the error of o + t d), its normal,
+    /// uv and dp/du.
+    pub fn surface_at(&self, p: Vec3) -> (Vec3, Vec3, Vec2, Vec3) {
+        let l = self.to_local.transform_point3(p);
+        let radial = Vec2::new(l.x, l.y).normalize_or(Vec2::X);
+        let local = Vec3::new(radial.x, radial.y, l.z.clamp(0.0, 1.0));
+        let p = self.to_world.transform_point3(local);
+        let n = self.normal_local(radial);
+        let mut phi = radial.y.atan2(radial.x);
+        if phi < 0.0 {
+            phi += 2.0 * PI;
+        }
+        let dpdu = self.to_world.transform_vector3(Vec3::new(-radial.y, radial.x, 0.0)) * (2.0 * PI);
+        (p, n, Vec2::new(phi / (2.0 * PI), local.z), dpdu)
+    }
+
+    fn normal_local(&self, radial: Vec2) -> Vec3 {
+        let n = self.to_local.transpose().transform_vector3(Vec3::new(radial.x, radial.y, 0.0)).normalize_or(Vec3::Z);
+        if self.flip {
+            -n
+        } else {
+            n
+        }
+    }
+
+    /// A point uniform by area, and its normal.
+    pub fn sample_position(&self, u: Vec2) -> (Vec3, Vec3) {
+        let (s, c) = (2.0 * PI * u.y).sin_cos();
+        let p = self.to_world.transform_point3(Vec3::new(c, s, u.x));
+        (p, self.normal_local(Vec2::new(c, s)))
+    }
+
+    /// Corners of the local bounding box in world space.
+    pub fn corners(&self) -> [Vec3; 8] {
+        let mut out = [Vec3::ZERO; 8];
+        for (i, o) in out.iter_mut().enumerate() {
+            let l =
+                Vec3::new(if i & 1 == 0 { -1.0 } else { 1.0 }, if i & 2 == 0 { -1.0 } else { 1.0 }, (i >> 2) as f32);
+            *o = self.to_world.transform_point3(l);
+        }
+        out
+    }
+}
+
+/// `type="cylinder"`.
+pub fn load<'a>(
+    _b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+) -> crate::Result<super::ShapeGeom> {
+    let p0 = p.point("p0")?.unwrap_or(Vec3::ZERO);
+    let p1 = p.point("p1")?.unwrap_or(Vec3::Z);
+    let radius = p.float_or("radius", 1.0)?;
+    if !(radius > 0.0) {
+        return Err(p.err(format!("radius must be positive, got {radius}")));
+    }
+    let axis = p1 - p0;
+    let length = axis.length();
+    if !(length > 0.0) || !length.is_finite() {
+        return Err(p.err("p0 and p1 must be distinct"));
+    }
+    let f = Frame::from_normal(axis / length);
+    let local = glam::DMat4::from_cols(
+        (f.s * radius).as_dvec3().extend(0.0),
+        (f.t * radius).as_dvec3().extend(0.0),
+        (f.n * length).as_dvec3().extend(0.0),
+        p0.as_dvec3().extend(1.0),
+    );
+    let to_world = crate::loader::shapes::to_world(p)? * local;
+    let m3 = glam::DMat3::from_mat4(to_world);
+    if !(m3.determinant().abs() > 0.0) || !to_world.is_finite() {
+        return Err(p.err("to_world collapses the cylinder"));
+    }
+    // Sampling by area needs a circular cross-section at right angles to the axis.
+    let (x, y, z) = (m3.x_axis, m3.y_axis, m3.z_axis);
+    let r_world = x.length();
+    let len_world = z.length();
+    let tol = 1e-4 * r_world.max(len_world);
+    if (y.length() - r_world).abs() > 1e-4 * r_world
+        || x.dot(y).abs() > tol * r_world
+        || x.dot(z).abs() > tol * len_world
+        || y.dot(z).abs() > tol * len_world
+    {
+        return Err(
+            p.err("to_world may rotate, translate and scale a cylinder, but not shear it or squash its cross-section")
+        );
+    }
+    let area = (2.0 * std::f64::consts::PI * r_world * len_world) as f32;
+    Ok(super::ShapeGeom::Cylinder(Cylinder {
+        to_world: to_world.as_mat4(),
+        to_local: to_world.inverse().as_mat4(),
+        flip: p.bool_or("flip_normals", false)?,
+        area,
+    }))
+}
