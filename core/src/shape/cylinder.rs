@@ -40,7 +40,7 @@ impl Cylinder {
         if disc < 0.0 {
             return f32::INFINITY;
         }
-        let q = -b - b.signum() * (a * disc).sqrt();
+        let q = -b - b.signum() * disc.sqrt();
         let (t0, t1) = if q == 0.0 { (0.0, 0.0) } else { (q / a, c / q) };
         let (near, far) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
         for t in [near, far] {
@@ -146,4 +146,55 @@ pub fn load<'a>(
         flip: p.bool_or("flip_normals", false)?,
         area,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit() -> Cylinder {
+        // Radius 0.5 around the y axis, from y = 1 to y = 3.
+        let m = glam::Mat4::from_cols(
+            glam::Vec4::new(0.5, 0.0, 0.0, 0.0),
+            glam::Vec4::new(0.0, 0.0, -0.5, 0.0),
+            glam::Vec4::new(0.0, 2.0, 0.0, 0.0),
+            glam::Vec4::new(0.0, 1.0, 0.0, 1.0),
+        );
+        Cylinder { to_world: m, to_local: m.inverse(), flip: false, area: 2.0 * PI }
+    }
+
+    #[test]
+    fn hits_lie_on_the_surface_where_the_closed_form_says() {
+        let c = unit();
+        for x in [-0.49f32, -0.3, 0.0, 0.2, 0.45] {
+            let t = c.intersect(Vec3::new(x, 2.0, 5.0), Vec3::new(0.0, 0.0, -1.0), 0.0, f32::INFINITY);
+            let want = 5.0 - (0.25 - x * x).sqrt();
+            assert!((t - want).abs() < 1e-5, "x {x}: t {t} vs {want}");
+            let (p, n, uv, _) = c.surface_at(Vec3::new(x, 2.0, 5.0 - t));
+            assert!((Vec2::new(p.x, p.z).length() - 0.5).abs() < 1e-6 && (n.y).abs() < 1e-6 && n.z > 0.0);
+            assert!((uv.y - 0.5).abs() < 1e-6, "v runs along the axis");
+        }
+        // Past the radius, past the ends, or along the axis: no hit; from inside: the wall.
+        assert!(c.intersect(Vec3::new(0.51, 2.0, 5.0), Vec3::new(0.0, 0.0, -1.0), 0.0, 1e9).is_infinite());
+        assert!(c.intersect(Vec3::new(0.0, 3.1, 5.0), Vec3::new(0.0, 0.0, -1.0), 0.0, 1e9).is_infinite());
+        assert!(c.intersect(Vec3::new(0.0, 9.0, 0.0), Vec3::new(0.0, -1.0, 0.0), 0.0, 1e9).is_infinite());
+        let t = c.intersect(Vec3::new(0.0, 2.0, 0.0), Vec3::new(1.0, 0.0, 0.0), 0.0, 1e9);
+        assert!((t - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn samples_are_uniform_on_the_surface() {
+        let c = unit();
+        let (mut mean_y, n) = (0.0f64, 4096);
+        for i in 0..n {
+            let u = Vec2::new((i as f32 + 0.5) / n as f32, (i as f32 * 0.618_034).fract());
+            let (p, nrm) = c.sample_position(u);
+            assert!(
+                (Vec2::new(p.x, p.z).length() - 0.5).abs() < 1e-5
+                    && (Vec2::new(nrm.x, nrm.z).length() - 1.0).abs() < 1e-5
+            );
+            mean_y += p.y as f64 / n as f64;
+        }
+        assert!((mean_y - 2.0).abs() < 1e-3, "{mean_y}");
+    }
 }
