@@ -78,7 +78,7 @@ impl Scene {
     }
 
     pub fn bsdf_of(&self, hit: &Hit) -> &Bsdf {
-        &self.bsdfs[self.geometry.shapes[hit.shape as usize].bsdf as usize]
+        &self.bsdfs[hit.bsdf as usize]
     }
 
     /// For each image pixel, the index of the shape its centre ray hits first (pinhole).

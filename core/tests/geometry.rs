@@ -40,6 +40,11 @@ fn orthographic_scene_matches_mitsuba() {
     check_reference("geometry/orthographic.xml", "orthographic.exr", 64);
 }
 
+#[test]
+fn instanced_scene_matches_mitsuba() {
+    check_reference("geometry/instances.xml", "instances.exr", 64);
+}
+
 /// The committed `.serialized` files are what kestrel's writer makes of the meshes in
 /// `examples/geometry_assets.rs`, and read back to exactly those meshes.
 #[test]

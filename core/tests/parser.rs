@@ -241,8 +241,9 @@ fn sensor_and_film_parameters() {
         <integer name="crop_width" value="9"/></film></sensor></scene>"#,
     );
     assert!(e.contains("does not fit"), "{e}");
-    let e = err(r#"<scene version="3.0.0"><sensor type="orthographic"/></scene>"#);
-    assert!(e.starts_with("t.xml:1:24:") && e.contains("orthographic"), "{e}");
+    let e = err(r#"<scene version="3.0.0"><sensor type="radiancemeter"/></scene>"#);
+    assert!(e.starts_with("t.xml:1:24:") && e.contains("unknown sensor type 'radiancemeter'"), "{e}");
+    assert!(e.contains("kestrel has: perspective, thinlens, orthographic"), "the list comes from the registry: {e}");
     let e = err(r#"<scene version="3.0.0"></scene>"#);
     assert!(e.contains("no <sensor>"), "{e}");
 }
@@ -387,4 +388,34 @@ fn objects_declared_at_the_top_level_are_used_by_reference_before_or_after() {
     );
     let e = err(&bad);
     assert!(e.starts_with("t.xml:11:") && e.contains("'x'"), "{e}");
+}
+
+#[test]
+fn shape_groups_are_built_once_and_refuse_what_mitsuba_refuses() {
+    let group = |inner: &str| {
+        scene(&format!(
+            r#"<shape type="shapegroup" id="g">{inner}</shape>
+  <shape type="instance"><ref id="g"/><transform name="to_world"><translate x="2"/></transform></shape>
+  <shape type="instance"><ref id="g"/></shape>"#
+        ))
+    };
+    let s = load(&group(r#"<shape type="sphere"/><shape type="cube"/>"#)).unwrap();
+    assert_eq!(s.geometry.shapes.len(), 2, "two instances; the group itself is not a scene shape");
+    let (ShapeGeom::Instance(a), ShapeGeom::Instance(b)) = (&s.geometry.shapes[0].geom, &s.geometry.shapes[1].geom)
+    else {
+        panic!()
+    };
+    assert!(std::sync::Arc::ptr_eq(&a.group, &b.group), "one group, shared");
+    assert_eq!(a.group.prim_count(), 13);
+    let e =
+        err(&group(r#"<shape type="sphere"><emitter type="area"><rgb name="radiance" value="1"/></emitter></shape>"#));
+    assert!(e.contains("t.xml:4:54:") && e.contains("cannot hold emitters"), "{e}");
+    let e = err(&group(r#"<shape type="instance"><ref id="g"/></shape>"#));
+    assert!(e.contains("t.xml:4:33:") && e.contains("cannot be nested"), "{e}");
+    let e = err(&group(""));
+    assert!(e.contains("holds no shapes"), "{e}");
+    let e = err(&scene(r#"<bsdf type="diffuse" id="d"/><shape type="instance"><ref id="d"/></shape>"#));
+    assert!(e.contains("needs a <ref> to a shapegroup"), "{e}");
+    let e = err(&scene(r#"<shape type="sphere" id="s"/><shape type="instance"><ref id="s"/></shape>"#));
+    assert!(e.contains("needs a shapegroup"), "{e}");
 }

@@ -105,6 +105,10 @@ pub struct Builder<'a> {
     emitter_cache: HashMap<usize, u32>,
     texture_cache: HashMap<usize, Texture>,
     pub images: HashMap<(PathBuf, bool), Arc<crate::imageio::RgbImage>>,
+    /// Shape groups by their node, each built once for all its instances.
+    groups: HashMap<usize, Arc<Geometry>>,
+    /// The shared default BSDFs (black for emitters, grey otherwise).
+    default_bsdfs: [Option<u32>; 2],
     /// Files that several objects read (one `.serialized` file holds many meshes).
     shared_files: HashMap<PathBuf, Arc<[u8]>>,
 }
@@ -157,6 +161,8 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
         texture_cache: HashMap::new(),
         images: HashMap::new(),
         shared_files: HashMap::new(),
+        groups: HashMap::new(),
+        default_bsdfs: [None; 2],
     };
     let mut integrator_node = None;
     let mut sensor_node = None;

@@ -6,11 +6,12 @@ use super::{Builder, Registry};
 use crate::bsdf::{Bsdf, Diffuse};
 use crate::error::Result;
 use crate::math::{DMat4, Spectrum};
-use crate::shape::{self, mesh::Mesh, Shape, ShapeGeom};
+use crate::shape::{self, mesh::Mesh, Geometry, Shape, ShapeGeom};
 use crate::texture::Texture;
 use crate::xml::props::Plugin;
 use crate::xml::Node;
 use std::path::Path;
+use std::sync::Arc;
 
 /// Reads the plugin's geometry (its `to_world`, `flip_normals` and own parameters).
 pub type ShapeCtor = for<'a, 'b, 'c> fn(&'b mut Builder<'a>, &'c Plugin<'a>) -> Result<ShapeGeom>;
@@ -26,6 +27,8 @@ pub static SHAPES: Registry<ShapeCtor> = Registry {
         ("sphere", shape::sphere::load),
         ("disk", shape::disk::load),
         ("cylinder", shape::cylinder::load),
+        ("instance", shape::instance::load),
+        ("shapegroup", shape::instance::load_group),
     ],
 };
 
@@ -76,26 +79,75 @@ pub fn builtin_mesh(p: &Plugin, mut mesh: Mesh) -> Result<ShapeGeom> {
 }
 
 impl<'a> Builder<'a> {
-    /// A `<shape>` with its BSDF and area emitter, added to the scene.
+    /// A `<shape>` with its BSDF and area emitter, added to the scene. A shape group
+    /// here is only a declaration, built when an instance places it.
     pub fn shape(&mut self, n: &'a Node) -> Result<()> {
+        if n.attr("type") == Some("shapegroup") && n.attr("id").is_some() {
+            return Ok(());
+        }
+        let shape = self.make_shape(n, Some(self.shapes.len() as u32))?;
+        self.shapes.push(shape);
+        Ok(())
+    }
+
+    /// `scene_index`: where the shape will sit among the scene's shapes, for its area
+    /// emitter; None inside a shape group, where emitters are refused.
+    fn make_shape(&mut self, n: &'a Node, scene_index: Option<u32>) -> Result<Shape> {
         let p = Plugin::new(n, self.ids);
         let geom = (SHAPES.lookup(&p)?)(self, &p)?;
-        let shape_index = self.shapes.len() as u32;
         let emitter_node = p.object("emitter")?;
         let bsdf = match p.object("bsdf")? {
             Some(bn) => self.bsdf(bn)?,
-            None => {
-                // Mitsuba's default: diffuse 0.5, but black on emitters.
-                let albedo = if emitter_node.is_some() { 0.0 } else { 0.5 };
-                self.bsdfs.push(Bsdf::Diffuse(Diffuse { reflectance: Texture::Constant(Spectrum::splat(albedo)) }));
-                (self.bsdfs.len() - 1) as u32
-            }
+            // Mitsuba's default: diffuse 0.5, but black on emitters.
+            None => self.default_bsdf(if emitter_node.is_some() { 0.0 } else { 0.5 }),
         };
         p.finish()?;
-        let emitter = emitter_node.map(|en| self.emitter(en, Some(shape_index))).transpose()?;
+        let emitter = match (emitter_node, scene_index) {
+            (Some(en), Some(i)) => Some(self.emitter(en, Some(i))?),
+            (Some(en), None) => {
+                return Err(crate::Error::at(&en.loc, "a shapegroup cannot hold emitters (as in Mitsuba)"))
+            }
+            (None, _) => None,
+        };
         let mut shape = Shape::new(geom, bsdf, emitter);
         shape.id = n.attr("id").map(str::to_string);
-        self.shapes.push(shape);
-        Ok(())
+        Ok(shape)
+    }
+
+    /// One diffuse BSDF per default albedo, shared by every shape that names none.
+    fn default_bsdf(&mut self, albedo: f32) -> u32 {
+        let slot = usize::from(albedo > 0.0);
+        if let Some(i) = self.default_bsdfs[slot] {
+            return i;
+        }
+        self.bsdfs.push(Bsdf::Diffuse(Diffuse { reflectance: Texture::Constant(Spectrum::splat(albedo)) }));
+        let i = (self.bsdfs.len() - 1) as u32;
+        self.default_bsdfs[slot] = Some(i);
+        i
+    }
+
+    /// A shape group's geometry, built once (with its own BVH) for all its instances.
+    pub fn shape_group(&mut self, n: &'a Node) -> Result<Arc<Geometry>> {
+        if n.tag != "shape" || n.attr("type") != Some("shapegroup") {
+            return Err(crate::Error::at(&n.loc, format!("an instance needs a shapegroup, not {}", n.describe())));
+        }
+        if let Some(g) = self.groups.get(&super::node_key(n)) {
+            return Ok(g.clone());
+        }
+        let p = Plugin::new(n, self.ids);
+        let mut shapes = Vec::new();
+        for c in p.objects("shape")? {
+            if matches!(c.attr("type"), Some("shapegroup" | "instance")) {
+                return Err(crate::Error::at(&c.loc, "shapegroups cannot be nested (as in Mitsuba)"));
+            }
+            shapes.push(self.make_shape(c, None)?);
+        }
+        if shapes.is_empty() {
+            return Err(p.err("the shapegroup holds no shapes"));
+        }
+        p.finish()?;
+        let g = Arc::new(Geometry::build(shapes));
+        self.groups.insert(super::node_key(n), g.clone());
+        Ok(g)
     }
 }

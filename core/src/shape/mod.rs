@@ -6,6 +6,7 @@
 pub mod cube;
 pub mod cylinder;
 pub mod disk;
+pub mod instance;
 pub mod mesh;
 pub mod obj;
 pub mod ply;
@@ -16,6 +17,7 @@ pub mod sphere;
 use crate::math::{warp, Vec2, Vec3, Vec3A};
 use cylinder::Cylinder;
 use disk::Disk;
+use instance::Instance;
 use mesh::Mesh;
 use obvhs::{aabb::Aabb, cwbvh::CwBvh, ray::RayHit, BvhBuildParams};
 use sphere::Sphere;
@@ -26,6 +28,8 @@ pub enum ShapeGeom {
     Sphere(Sphere),
     Disk(Disk),
     Cylinder(Cylinder),
+    /// A shape group placed by a transform (its geometry shared by every instance).
+    Instance(Box<Instance>),
 }
 
 #[derive(Debug, Clone)]
@@ -48,6 +52,7 @@ impl Shape {
             ShapeGeom::Sphere(sp) => sp.area(),
             ShapeGeom::Disk(d) => d.area,
             ShapeGeom::Cylinder(c) => c.area,
+            ShapeGeom::Instance(_) => 0.0,
         };
         if emitter.is_some() {
             if let ShapeGeom::Mesh(m) = &s.geom {
@@ -69,6 +74,8 @@ impl Shape {
             ShapeGeom::Sphere(s) => return s.sample_direction(r, u),
             ShapeGeom::Disk(d) => (d.sample_position(u), d.normal),
             ShapeGeom::Cylinder(c) => c.sample_position(u),
+            // Instances carry no emitters (refused at load), so they are never sampled.
+            ShapeGeom::Instance(_) => return None,
             ShapeGeom::Mesh(m) => {
                 let total = *self.area_cdf.last()?;
                 let target = u.x * total;
@@ -150,7 +157,10 @@ pub struct Hit {
     pub ns: Vec3,
     pub uv: Vec2,
     pub dpdu: Vec3,
+    /// Index of the scene's shape that was hit (for an instance: the instance).
     pub shape: u32,
+    /// The BSDF at the hit (for an instance: that of the group's shape that was hit).
+    pub bsdf: u32,
 }
 
 #[derive(Clone, Copy)]
@@ -233,6 +243,12 @@ impl Geometry {
                     aabbs.push(Aabb::from_points(&pts));
                     tri_verts.push([Vec3A::ZERO; 3]);
                 }
+                ShapeGeom::Instance(inst) => {
+                    let pts = inst.world_corners().map(Vec3A::from);
+                    prims.push(PrimRef { shape: si as u32, index: 0 });
+                    aabbs.push(Aabb::from_points(&pts));
+                    tri_verts.push([Vec3A::ZERO; 3]);
+                }
                 ShapeGeom::Cylinder(c) => {
                     let pts = c.corners().map(Vec3A::from);
                     prims.push(PrimRef { shape: si as u32, index: 0 });
@@ -295,6 +311,7 @@ impl Geometry {
             ShapeGeom::Sphere(sp) => sp.intersect(o.into(), d.into(), tmin, tmax),
             ShapeGeom::Disk(dk) => dk.intersect(o.into(), d.into(), tmin, tmax),
             ShapeGeom::Cylinder(c) => c.intersect(o.into(), d.into(), tmin, tmax),
+            ShapeGeom::Instance(inst) => inst.intersect(o.into(), d.into(), tmin, tmax),
         }
     }
 
@@ -306,6 +323,12 @@ impl Geometry {
 
     /// Closest hit along the ray.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let (t, pid) = self.closest(ray)?;
+        Some(self.hit_record(pid, ray, t))
+    }
+
+    /// Distance to the closest hit and the primitive hit.
+    pub fn closest(&self, ray: &Ray) -> Option<(f32, usize)> {
         if self.prims.is_empty() {
             return None;
         }
@@ -322,7 +345,7 @@ impl Geometry {
             return None;
         }
         let pid = self.bvh.primitive_indices[hit.primitive_id as usize] as usize;
-        Some(self.hit_record(pid, ray, hit.t / k))
+        Some((hit.t / k, pid))
     }
 
     /// True if anything blocks the ray inside (tmin, tmax).
@@ -340,9 +363,10 @@ impl Geometry {
         })
     }
 
-    fn hit_record(&self, pid: usize, ray: &Ray, t: f32) -> Hit {
+    pub(crate) fn hit_record(&self, pid: usize, ray: &Ray, t: f32) -> Hit {
         let pr = self.prims[pid];
         let s = &self.shapes[pr.shape as usize];
+        let bsdf = s.bsdf;
         match &s.geom {
             ShapeGeom::Mesh(m) => {
                 let v = &self.tri_verts[pid];
@@ -374,7 +398,7 @@ impl Geometry {
                 };
                 // Mitsuba orients the geometric normal like the shading normal.
                 let ng = if ns.dot(ng) < 0.0 { -ng } else { ng };
-                Hit { t, p, ng, ns, uv, dpdu, shape: pr.shape }
+                Hit { t, p, ng, ns, uv, dpdu, shape: pr.shape, bsdf }
             }
             ShapeGeom::Sphere(sp) => {
                 let p0 = ray.at(t);
@@ -383,7 +407,7 @@ impl Geometry {
                 let p = sp.center + n * sp.radius;
                 let ng = sp.normal_at(p);
                 let (uv, dpdu) = sp.uv_at(p);
-                Hit { t, p, ng, ns: ng, uv, dpdu, shape: pr.shape }
+                Hit { t, p, ng, ns: ng, uv, dpdu, shape: pr.shape, bsdf }
             }
             ShapeGeom::Disk(dk) => {
                 let p0 = ray.at(t);
@@ -391,11 +415,16 @@ impl Geometry {
                 l.z = 0.0;
                 let p = dk.to_world.transform_point3(l);
                 let (uv, dpdu) = dk.uv_at(p);
-                Hit { t, p, ng: dk.normal, ns: dk.normal, uv, dpdu, shape: pr.shape }
+                Hit { t, p, ng: dk.normal, ns: dk.normal, uv, dpdu, shape: pr.shape, bsdf }
             }
             ShapeGeom::Cylinder(c) => {
                 let (p, n, uv, dpdu) = c.surface_at(ray.at(t));
-                Hit { t, p, ng: n, ns: n, uv, dpdu, shape: pr.shape }
+                Hit { t, p, ng: n, ns: n, uv, dpdu, shape: pr.shape, bsdf }
+            }
+            ShapeGeom::Instance(inst) => {
+                let mut h = inst.hit(ray, t);
+                h.shape = pr.shape;
+                h
             }
         }
     }
