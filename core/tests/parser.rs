@@ -419,3 +419,28 @@ fn shape_groups_are_built_once_and_refuse_what_mitsuba_refuses() {
     let e = err(&scene(r#"<shape type="sphere" id="s"/><shape type="instance"><ref id="s"/></shape>"#));
     assert!(e.contains("needs a shapegroup"), "{e}");
 }
+
+#[test]
+fn principal_point_offset_shifts_the_view_like_mitsuba_and_srf_is_refused() {
+    // Mitsuba 3.9.1, fov 60 on a 200 x 100 film: sample_ray(...).d as (x/z, y/z).
+    let cam = |extra: &str| {
+        let xml = format!(
+            r#"<scene version="3.0.0"><sensor type="perspective"><float name="fov" value="60"/>{extra}
+            <film type="hdrfilm"><integer name="width" value="200"/><integer name="height" value="100"/></film></sensor></scene>"#
+        );
+        load(&xml).unwrap().camera
+    };
+    let slope = |c: &kestrel_core::camera::Camera, x: f32, y: f32| {
+        let d = c.sample_ray(glam::Vec2::new(x, y), glam::Vec2::splat(0.5)).d;
+        (d.x / d.z, d.y / d.z)
+    };
+    let close = |a: (f32, f32), b: (f32, f32)| (a.0 - b.0).abs() < 1e-4 && (a.1 - b.1).abs() < 1e-4;
+    let c = cam(r#"<float name="principal_point_offset_x" value="0.1"/>"#);
+    assert!(close(slope(&c, 0.5, 0.5), (-0.11547, 0.0)) && close(slope(&c, 0.0, 0.0), (0.46188, 0.28868)));
+    let c = cam(r#"<float name="principal_point_offset_y" value="0.2"/>"#);
+    assert!(close(slope(&c, 0.5, 0.5), (0.0, -0.11547)) && close(slope(&c, 1.0, 1.0), (-0.57735, -0.40415)));
+    let e = err(&format!(
+        r#"<scene version="3.0.0"><sensor type="perspective"><spectrum name="srf" value="1"/></sensor></scene>"#
+    ));
+    assert!(e.starts_with("t.xml:1:51:") && e.contains("spectral response"), "{e}");
+}

@@ -23,6 +23,9 @@ pub struct Camera {
     /// Parallel rays along +z from the near plane; the film spans [-1, 1] in camera x
     /// (and [-1, 1] / aspect in y), so `to_world`'s scale sets the view's size.
     pub orthographic: bool,
+    /// `perspective`'s principal point offset, in fractions of the film's width and
+    /// height (Mitsuba's sign: +x moves the view to the right, +y down).
+    pub principal_offset: Vec2,
 }
 
 /// Mitsuba's conversion of `fov` along `fov_axis` to the horizontal field of view (degrees).
@@ -64,11 +67,9 @@ impl Camera {
             let len = dw.length();
             return Ray { o, d: dw / len, tmin: 0.0, tmax: (self.far_clip - self.near_clip) * len };
         }
-        let near = Vec3::new(
-            (1.0 - 2.0 * film.x) * self.tan_half_x,
-            (1.0 - 2.0 * film.y) * self.tan_half_x / self.aspect,
-            1.0,
-        );
+        let f = film + self.principal_offset;
+        let near =
+            Vec3::new((1.0 - 2.0 * f.x) * self.tan_half_x, (1.0 - 2.0 * f.y) * self.tan_half_x / self.aspect, 1.0);
         let (o_local, d_local) = if self.aperture_radius > 0.0 {
             let a = warp::square_to_uniform_disk_concentric(aperture) * self.aperture_radius;
             let ap = Vec3::new(a.x, a.y, 0.0);

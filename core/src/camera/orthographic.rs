@@ -35,6 +35,7 @@ pub fn load<'a>(_b: &mut Builder<'a>, p: &Plugin<'a>, film: &FilmSpec) -> Result
         aperture_radius: 0.0,
         focus_distance: 1.0,
         orthographic: true,
+        principal_offset: crate::math::Vec2::ZERO,
     };
     super::perspective::focus_distance(p, &camera)?;
     Ok(camera)

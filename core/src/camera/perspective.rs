@@ -8,6 +8,8 @@
 //!     <float name="near_clip" value="0.01"/>
 //!     <float name="far_clip" value="10000"/>
 //!     <float name="focus_distance" value="..."/>  <!-- read, as Mitsuba does; no effect -->
+//!     <float name="principal_point_offset_x" value="0"/>  <!-- fractions of the film -->
+//!     <float name="principal_point_offset_y" value="0"/>
 //!     <transform name="to_world"> ... </transform>
 //!     <film .../> <sampler .../>
 //! </sensor>
@@ -67,6 +69,7 @@ pub fn projective(p: &Plugin, film: &FilmSpec) -> Result<Camera> {
         aperture_radius: 0.0,
         focus_distance: 1.0,
         orthographic: false,
+        principal_offset: crate::math::Vec2::ZERO,
     })
 }
 
@@ -81,7 +84,15 @@ pub fn focus_distance(p: &Plugin, camera: &Camera) -> Result<f32> {
 
 /// `type="perspective"`.
 pub fn load<'a>(_b: &mut Builder<'a>, p: &Plugin<'a>, film: &FilmSpec) -> Result<Camera> {
-    let camera = projective(p, film)?;
+    let mut camera = projective(p, film)?;
     focus_distance(p, &camera)?;
+    let offset = crate::math::Vec2::new(
+        p.float_or("principal_point_offset_x", 0.0)?,
+        p.float_or("principal_point_offset_y", 0.0)?,
+    );
+    if !offset.is_finite() {
+        return Err(p.err("the principal point offset must be finite"));
+    }
+    camera.principal_offset = offset;
     Ok(camera)
 }

@@ -78,6 +78,13 @@ impl<'a> Builder<'a> {
     pub fn sensor(&mut self, n: &'a Node) -> Result<SensorParts> {
         let p = Plugin::new(n, self.ids);
         let ctor = SENSORS.lookup(&p)?;
+        if let Some(srf) = n.children.iter().find(|c| c.attr("name") == Some("srf")) {
+            return Err(crate::Error::at(
+                &srf.loc,
+                "a spectral response function ('srf') needs a spectral renderer; kestrel renders in RGB \
+                 (Mitsuba's RGB variants refuse it too)",
+            ));
+        }
         let film = match p.object("film")? {
             Some(f) => self.film(f)?,
             None => default_film(),
