@@ -439,8 +439,7 @@ fn principal_point_offset_shifts_the_view_like_mitsuba_and_srf_is_refused() {
     assert!(close(slope(&c, 0.5, 0.5), (-0.11547, 0.0)) && close(slope(&c, 0.0, 0.0), (0.46188, 0.28868)));
     let c = cam(r#"<float name="principal_point_offset_y" value="0.2"/>"#);
     assert!(close(slope(&c, 0.5, 0.5), (0.0, -0.11547)) && close(slope(&c, 1.0, 1.0), (-0.57735, -0.40415)));
-    let e = err(&format!(
-        r#"<scene version="3.0.0"><sensor type="perspective"><spectrum name="srf" value="1"/></sensor></scene>"#
-    ));
+    let e =
+        err(r#"<scene version="3.0.0"><sensor type="perspective"><spectrum name="srf" value="1"/></sensor></scene>"#);
     assert!(e.starts_with("t.xml:1:51:") && e.contains("spectral response"), "{e}");
 }
