@@ -443,3 +443,23 @@ fn principal_point_offset_shifts_the_view_like_mitsuba_and_srf_is_refused() {
         err(r#"<scene version="3.0.0"><sensor type="perspective"><spectrum name="srf" value="1"/></sensor></scene>"#);
     assert!(e.starts_with("t.xml:1:51:") && e.contains("spectral response"), "{e}");
 }
+
+#[test]
+fn film_options_mitsuba_has() {
+    let xml = |extra: &str| {
+        format!(
+            r#"<scene version="3.0.0"><sensor type="perspective"><film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/>{extra}</film></sensor></scene>"#
+        )
+    };
+    for ok in [
+        r#"<string name="pixel_format" value="rgb"/>"#,
+        r#"<string name="pixel_format" value="rgba"/><boolean name="compensate" value="true"/>"#,
+        r#"<string name="pixel_format" value="luminance"/><boolean name="sample_border" value="false"/>"#,
+    ] {
+        load(&xml(ok)).unwrap_or_else(|e| panic!("{ok}: {e}"));
+    }
+    let e = err(&xml(r#"<string name="pixel_format" value="cmyk"/>"#));
+    assert!(e.contains("unknown pixel_format 'cmyk'"), "{e}");
+    let e = err(&xml(r#"<boolean name="sample_border" value="true"/>"#));
+    assert!(e.contains("sample_border"), "{e}");
+}

@@ -45,6 +45,45 @@ fn coordinator_and_three_workers_render_two_jobs_bit_identically() {
     assert_eq!(status.matches(" w").count(), 3, "three workers listed:\n{status}");
 }
 
+/// Filters with negative lobes (mitchell, lanczos) across tile borders, and scenes
+/// whose bundles carry serialized meshes, a PLY, a texture and shape groups.
+#[test]
+fn negative_lobe_filters_and_instanced_serialized_scenes_are_bit_identical_on_the_farm() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_coord, url) = start_coordinator(&dir.path().join("coord"), &[]);
+    let _workers: Vec<Proc> =
+        (0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
+    let ws = workspace();
+    let jobs = [
+        (
+            ws.join("data/scenes/geometry/geometry.xml"),
+            vec!["-s", "6", "--seed", "3"],
+            vec!["--tile", "16", "--spp-per-unit", "4"],
+        ),
+        (
+            ws.join("data/scenes/geometry/orthographic.xml"),
+            vec!["-s", "5"],
+            vec!["--tile", "20", "--spp-per-unit", "2"],
+        ),
+        (ws.join("data/scenes/geometry/instances.xml"), vec!["-s", "4"], vec!["--tile", "32", "--spp-per-unit", "3"]),
+    ];
+    let submits: Vec<(Proc, std::path::PathBuf)> = jobs
+        .iter()
+        .enumerate()
+        .map(|(i, (scene, args, split))| {
+            let out = dir.path().join(format!("farm{i}.exr"));
+            (spawn_submit(scene, &out, &[&args[..], &split[..]].concat(), &url), out)
+        })
+        .collect();
+    for (i, (p, out)) in submits.into_iter().enumerate() {
+        let (ok, err) = finish_submit(p);
+        assert!(ok, "submit {i}: {err}");
+        let reference = dir.path().join(format!("single{i}.exr"));
+        single(&jobs[i].0, &reference, &jobs[i].1);
+        same_pixels(&out, &reference).unwrap_or_else(|e| panic!("job {i}: {e}"));
+    }
+}
+
 #[test]
 fn local_mode_matches_single_process() {
     let dir = tempfile::tempdir().unwrap();

@@ -127,6 +127,20 @@ fn hdrfilm<'a>(b: &mut Builder<'a>, p: &Plugin<'a>) -> Result<FilmSpec> {
         Some(f) => rfilter(b, f)?,
         None => Filter::gaussian(0.5),
     };
+    // kestrel's sums are exact, so Kahan compensation has nothing to add.
+    p.bool_or("compensate", false)?;
+    if p.bool_or("sample_border", false)? {
+        return Err(p.err("sample_border = true is not supported yet (samples outside the film's edge)"));
+    }
+    match p.string_or("pixel_format", "rgba")? {
+        "rgb" | "rgba" => {}
+        f @ ("luminance" | "luminance_alpha" | "xyz" | "xyza") => {
+            tracing::warn!(at = %p.loc(), pixel_format = f, "kestrel writes RGB images: the pixel format's channels are not written");
+        }
+        o => {
+            return Err(p.err(format!("unknown pixel_format '{o}' (rgb, rgba, luminance, luminance_alpha, xyz, xyza)")))
+        }
+    }
     Ok(FilmSpec { width, height, crop: Rect { x0: cx as u32, y0: cy as u32, w: cw as u32, h: ch as u32 }, filter })
 }
 

@@ -16,7 +16,6 @@ pub const OBJECT_TAGS: &[&str] =
 /// Properties that only affect how Mitsuba stores or shows files, read and ignored.
 pub const IGNORED: &[(&str, &str)] = &[
     ("film", "file_format"),
-    ("film", "pixel_format"),
     ("film", "component_format"),
     ("film", "banner"),
     ("film", "high_quality_edges"),
