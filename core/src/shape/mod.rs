@@ -163,6 +163,9 @@ pub struct Hit {
     pub bsdf: u32,
 }
 
+/// `PrimRef::index` of an analytic primitive (sphere, disk, cylinder, instance).
+const ANALYTIC: u32 = u32::MAX;
+
 #[derive(Clone, Copy)]
 struct PrimRef {
     shape: u32,
@@ -230,7 +233,7 @@ impl Geometry {
                 ShapeGeom::Sphere(sp) => {
                     let r = Vec3A::splat(sp.radius);
                     let c = Vec3A::from(sp.center);
-                    prims.push(PrimRef { shape: si as u32, index: 0 });
+                    prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
                     aabbs.push(Aabb::new(c - r, c + r));
                     tri_verts.push([Vec3A::ZERO; 3]);
                 }
@@ -239,19 +242,19 @@ impl Geometry {
                         .iter()
                         .map(|&(x, y)| Vec3A::from(d.to_world.transform_point3(Vec3::new(x, y, 0.0))))
                         .collect();
-                    prims.push(PrimRef { shape: si as u32, index: 0 });
+                    prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
                     aabbs.push(Aabb::from_points(&pts));
                     tri_verts.push([Vec3A::ZERO; 3]);
                 }
                 ShapeGeom::Instance(inst) => {
                     let pts = inst.world_corners().map(Vec3A::from);
-                    prims.push(PrimRef { shape: si as u32, index: 0 });
+                    prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
                     aabbs.push(Aabb::from_points(&pts));
                     tri_verts.push([Vec3A::ZERO; 3]);
                 }
                 ShapeGeom::Cylinder(c) => {
                     let pts = c.corners().map(Vec3A::from);
-                    prims.push(PrimRef { shape: si as u32, index: 0 });
+                    prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
                     aabbs.push(Aabb::from_points(&pts));
                     tri_verts.push([Vec3A::ZERO; 3]);
                 }
@@ -303,11 +306,17 @@ impl Geometry {
     #[inline]
     fn prim_t(&self, pid: usize, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
         let pr = self.prims[pid];
-        let s = &self.shapes[pr.shape as usize];
-        match &s.geom {
-            ShapeGeom::Mesh(_) => {
-                intersect_tri(&self.tri_verts[pid], o, d, tmin, tmax).map(|h| h.0).unwrap_or(f32::INFINITY)
-            }
+        // Triangles, the common case, never touch their shape.
+        if pr.index != ANALYTIC {
+            return intersect_tri(&self.tri_verts[pid], o, d, tmin, tmax).map(|h| h.0).unwrap_or(f32::INFINITY);
+        }
+        self.analytic_t(pr.shape, o, d, tmin, tmax)
+    }
+
+    #[inline(never)]
+    fn analytic_t(&self, shape: u32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
+        match &self.shapes[shape as usize].geom {
+            ShapeGeom::Mesh(_) => f32::INFINITY,
             ShapeGeom::Sphere(sp) => sp.intersect(o.into(), d.into(), tmin, tmax),
             ShapeGeom::Disk(dk) => dk.intersect(o.into(), d.into(), tmin, tmax),
             ShapeGeom::Cylinder(c) => c.intersect(o.into(), d.into(), tmin, tmax),
