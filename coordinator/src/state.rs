@@ -1260,7 +1260,9 @@ mod tests {
         let l = s.lease(&a, now).unwrap().unwrap();
         let (h, b) = header(&s, &a, &l);
         let mut bad = b.clone();
-        bad.data[0][3] = -1;
+        // Negative weights are genuine with negative-lobe filters, but not beyond what
+        // the unit's samples can bring.
+        bad.data[0][3] = -(1i128 << 100);
         assert!(matches!(s.complete(&h, &bad, now), Err(Reject::Invalid(m)) if m.contains("impossible")));
         assert_eq!(s.complete(&h, &b, now), Err(Reject::StaleLease(h.lease_id)), "the rejected lease is gone");
         let l = s.lease(&a, now).unwrap().unwrap();

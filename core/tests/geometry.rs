@@ -66,3 +66,37 @@ fn committed_serialized_files_hold_the_generated_meshes() {
         }
     }
 }
+
+/// uv, dp/du and normals of every shape kind at the same points as Mitsuba 3.9.1's
+/// `scene.ray_intersect` (values printed by Mitsuba, an independent expectation):
+/// textures and, later, bump and normal maps depend on them.
+#[test]
+fn surface_parameterization_of_every_shape_matches_mitsuba() {
+    let xml = r#"<scene version="3.0.0"><sensor type="perspective"/>
+      <shape type="cube"><transform name="to_world"><translate z="-12"/></transform></shape>
+      <shape type="sphere"><transform name="to_world"><scale value="0.9"/><rotate z="1" angle="35"/><rotate x="1" angle="70"/><translate z="-20"/></transform></shape>
+      <shape type="cylinder"><point name="p0" x="0" y="0" z="0"/><point name="p1" x="0.3" y="1.6" z="0.2"/><float name="radius" value="0.45"/>
+        <transform name="to_world"><rotate y="1" angle="30"/><translate z="-30"/></transform></shape>
+      <shape type="rectangle"><transform name="to_world"><translate z="-5"/></transform></shape>
+      <shape type="disk"><transform name="to_world"><translate z="-8"/></transform></shape>
+    </scene>"#;
+    let s = kestrel_core::load_str(xml, Path::new("t.xml"), &Default::default()).unwrap();
+    // (origin, direction) -> (uv, dp/du, n), from Mitsuba.
+    let cases: [([f32; 3], [f32; 3], [f32; 2], [f32; 3], [f32; 3]); 7] = [
+        ([0.2, 0.3, -10.0], [0.0, 0.0, -1.0], [0.65, 0.6], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0]),
+        ([-1.5, 0.3, -11.5], [1.0, 0.0, 0.0], [0.65, 0.75], [0.0, 2.0, 0.0], [-1.0, 0.0, 0.0]),
+        ([0.2, -1.7, -11.6], [0.0, 1.0, 0.0], [0.7, 0.6], [0.0, 0.0, 2.0], [0.0, -1.0, 0.0]),
+        ([0.3, 0.2, -15.0], [0.0, 0.0, -1.0], [0.0983807, 0.466658], [-5.29857, 0.644694, 1.77128], [0.333333, 0.222222, 0.916246]),
+        ([0.05, 0.6, -25.0], [0.0, 0.0, -1.0], [0.609255, 0.367454], [2.70976, -0.61692, 0.520553], [-0.182691, 0.0268298, 0.982804]),
+        ([0.2, 0.3, -4.0], [0.0, 0.0, -1.0], [0.6, 0.65], [2.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+        ([0.5, 0.3, -7.0], [0.0, 0.0, -1.0], [0.583095, 0.0860105], [0.857493, 0.514496, 0.0], [0.0, 0.0, 1.0]),
+    ];
+    for (o, d, uv, dpdu, n) in cases {
+        let ray = kestrel_core::shape::Ray::new(Vec3::from(o), Vec3::from(d));
+        let h = s.intersect(&ray).expect("a hit");
+        let what = format!("ray {o:?} {d:?}: uv {:?} dpdu {:?} n {:?}", h.uv, h.dpdu, h.ns);
+        assert!((h.uv - Vec2::from(uv)).abs().max_element() < 1e-4, "uv: {what}");
+        assert!((h.ns - Vec3::from(n)).abs().max_element() < 1e-4, "normal: {what}");
+        assert!((h.dpdu - Vec3::from(dpdu)).abs().max_element() < 1e-3 * Vec3::from(dpdu).length(), "dp/du: {what}");
+    }
+}

@@ -6,30 +6,36 @@
 //!     <boolean name="flip_normals" value="false"/>
 //! </shape>
 //! ```
-//! 24 vertices (4 per face, so each face keeps its own normal), 12 triangles.
+//! 24 vertices (4 per face, so each face keeps its own normal), 12 triangles, with
+//! Mitsuba's vertex order and uvs.
 
 use super::mesh::Mesh;
 use crate::math::{Vec2, Vec3};
 
+/// Per face: its normal and its four corners with their uvs, in Mitsuba 3's order, so a
+/// texture lands on each face as Mitsuba puts it (u runs along a different axis on
+/// each face; see `core/tests/geometry.rs`).
+const FACES: [([f32; 3], [([f32; 3], [f32; 2]); 4]); 6] = [
+    ([0.0, -1.0, 0.0], [([1.0, -1.0, -1.0], [0.0, 1.0]), ([1.0, -1.0, 1.0], [1.0, 1.0]), ([-1.0, -1.0, 1.0], [1.0, 0.0]), ([-1.0, -1.0, -1.0], [0.0, 0.0])]),
+    ([0.0, 1.0, 0.0], [([1.0, 1.0, -1.0], [0.0, 1.0]), ([-1.0, 1.0, -1.0], [1.0, 1.0]), ([-1.0, 1.0, 1.0], [1.0, 0.0]), ([1.0, 1.0, 1.0], [0.0, 0.0])]),
+    ([1.0, 0.0, 0.0], [([1.0, -1.0, -1.0], [0.0, 1.0]), ([1.0, 1.0, -1.0], [1.0, 1.0]), ([1.0, 1.0, 1.0], [1.0, 0.0]), ([1.0, -1.0, 1.0], [0.0, 0.0])]),
+    ([0.0, 0.0, 1.0], [([1.0, -1.0, 1.0], [0.0, 1.0]), ([1.0, 1.0, 1.0], [1.0, 1.0]), ([-1.0, 1.0, 1.0], [1.0, 0.0]), ([-1.0, -1.0, 1.0], [0.0, 0.0])]),
+    ([-1.0, 0.0, 0.0], [([-1.0, -1.0, 1.0], [0.0, 1.0]), ([-1.0, 1.0, 1.0], [1.0, 1.0]), ([-1.0, 1.0, -1.0], [1.0, 0.0]), ([-1.0, -1.0, -1.0], [0.0, 0.0])]),
+    ([0.0, 0.0, -1.0], [([1.0, 1.0, -1.0], [0.0, 1.0]), ([1.0, -1.0, -1.0], [1.0, 1.0]), ([-1.0, -1.0, -1.0], [1.0, 0.0]), ([-1.0, 1.0, -1.0], [0.0, 0.0])]),
+];
+
 pub fn mesh() -> Mesh {
     let mut m = Mesh { normals: Some(Vec::new()), uvs: Some(Vec::new()), ..Default::default() };
-    for axis in 0..3 {
-        for sign in [-1.0f32, 1.0] {
-            let mut n = Vec3::ZERO;
-            n[axis] = sign;
-            // Two tangents so that (u, v, n) is right-handed: the winding faces outward.
-            let mut u = Vec3::ZERO;
-            u[(axis + 1) % 3] = 1.0;
-            let v = n.cross(u);
-            let base = m.positions.len() as u32;
-            for (a, b) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-                m.positions.push(n + u * a + v * b);
-                m.normals.as_mut().unwrap().push(n);
-                m.uvs.as_mut().unwrap().push(Vec2::new((a + 1.0) * 0.5, (b + 1.0) * 0.5));
-            }
-            m.indices.push([base, base + 1, base + 2]);
-            m.indices.push([base + 2, base + 3, base]);
+    for (n, corners) in FACES {
+        let base = m.positions.len() as u32;
+        for (p, uv) in corners {
+            m.positions.push(Vec3::from(p));
+            m.normals.as_mut().unwrap().push(Vec3::from(n));
+            m.uvs.as_mut().unwrap().push(Vec2::from(uv));
         }
+        // Mitsuba's triangles (0, 1, 2) and (3, 0, 2) of each face, wound outwards.
+        m.indices.push([base, base + 1, base + 2]);
+        m.indices.push([base + 3, base, base + 2]);
     }
     m
 }
