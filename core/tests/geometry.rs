@@ -82,6 +82,7 @@ fn surface_parameterization_of_every_shape_matches_mitsuba() {
     </scene>"#;
     let s = kestrel_core::load_str(xml, Path::new("t.xml"), &Default::default()).unwrap();
     // (origin, direction) -> (uv, dp/du, n), from Mitsuba.
+    #[rustfmt::skip]
     let cases: [([f32; 3], [f32; 3], [f32; 2], [f32; 3], [f32; 3]); 7] = [
         ([0.2, 0.3, -10.0], [0.0, 0.0, -1.0], [0.65, 0.6], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0]),
         ([-1.5, 0.3, -11.5], [1.0, 0.0, 0.0], [0.65, 0.75], [0.0, 2.0, 0.0], [-1.0, 0.0, 0.0]),
