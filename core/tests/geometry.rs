@@ -67,6 +67,8 @@ fn committed_serialized_files_hold_the_generated_meshes() {
     }
 }
 
+type V3 = [f32; 3];
+
 /// uv, dp/du and normals of every shape kind at the same points as Mitsuba 3.9.1's
 /// `scene.ray_intersect` (values printed by Mitsuba, an independent expectation):
 /// textures and, later, bump and normal maps depend on them.
@@ -83,7 +85,7 @@ fn surface_parameterization_of_every_shape_matches_mitsuba() {
     let s = kestrel_core::load_str(xml, Path::new("t.xml"), &Default::default()).unwrap();
     // (origin, direction) -> (uv, dp/du, n), from Mitsuba.
     #[rustfmt::skip]
-    let cases: [([f32; 3], [f32; 3], [f32; 2], [f32; 3], [f32; 3]); 7] = [
+    let cases: [(V3, V3, [f32; 2], V3, V3); 7] = [
         ([0.2, 0.3, -10.0], [0.0, 0.0, -1.0], [0.65, 0.6], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0]),
         ([-1.5, 0.3, -11.5], [1.0, 0.0, 0.0], [0.65, 0.75], [0.0, 2.0, 0.0], [-1.0, 0.0, 0.0]),
         ([0.2, -1.7, -11.6], [0.0, 1.0, 0.0], [0.7, 0.6], [0.0, 0.0, 2.0], [0.0, -1.0, 0.0]),

@@ -15,8 +15,11 @@ use crate::math::{Vec2, Vec3};
 /// Per face: its normal and its four corners with their uvs, in Mitsuba 3's order, so a
 /// texture lands on each face as Mitsuba puts it (u runs along a different axis on
 /// each face; see `core/tests/geometry.rs`).
+/// A corner: position and uv.
+type Corner = ([f32; 3], [f32; 2]);
+
 #[rustfmt::skip]
-const FACES: [([f32; 3], [([f32; 3], [f32; 2]); 4]); 6] = [
+const FACES: [([f32; 3], [Corner; 4]); 6] = [
     ([0.0, -1.0, 0.0], [([1.0, -1.0, -1.0], [0.0, 1.0]), ([1.0, -1.0, 1.0], [1.0, 1.0]), ([-1.0, -1.0, 1.0], [1.0, 0.0]), ([-1.0, -1.0, -1.0], [0.0, 0.0])]),
     ([0.0, 1.0, 0.0], [([1.0, 1.0, -1.0], [0.0, 1.0]), ([-1.0, 1.0, -1.0], [1.0, 1.0]), ([-1.0, 1.0, 1.0], [1.0, 0.0]), ([1.0, 1.0, 1.0], [0.0, 0.0])]),
     ([1.0, 0.0, 0.0], [([1.0, -1.0, -1.0], [0.0, 1.0]), ([1.0, 1.0, -1.0], [1.0, 1.0]), ([1.0, 1.0, 1.0], [1.0, 0.0]), ([1.0, -1.0, 1.0], [0.0, 0.0])]),
