@@ -385,6 +385,36 @@ impl Block {
 mod tests {
     use super::*;
 
+    /// Mitsuba 3.9.1's `eval_discretized` at points off the table's grid and on both
+    /// sides of an entry's edge (0.0644 and 0.0646 fall in entries 0 and 1 of the
+    /// default gaussian), printed by Mitsuba: the lookup, not only the table, must agree.
+    #[test]
+    fn discretised_lookup_matches_mitsuba_off_the_grid() {
+        let cases: [(Filter, &[(f32, f32)]); 3] = [
+            (
+                Filter::gaussian(0.5),
+                &[
+                    (0.0, 0.9992471),
+                    (0.0644, 0.9992471),
+                    (0.0646, 0.9909945),
+                    (0.3, 0.8749833),
+                    (0.77, 0.3648362),
+                    (1.3, 0.0354569),
+                    (1.6, 0.0079223),
+                    (1.99, 0.0002208),
+                ],
+            ),
+            (Filter::gaussian(0.25), &[(0.1, 0.9273499), (0.4, 0.3011453), (0.9, 0.0019693)]),
+            (Filter::tent(1.5), &[(0.1, 0.9354839), (0.4, 0.7419355), (0.9, 0.4193548), (1.49, 0.032258)]),
+        ];
+        for (f, pts) in cases {
+            for &(x, want) in pts {
+                assert!((f.eval(x) - want).abs() < 2e-6, "{:?} at {x}: {} vs Mitsuba's {want}", f.kind, f.eval(x));
+                assert_eq!(f.eval(-x), f.eval(x));
+            }
+        }
+    }
+
     #[test]
     fn mitsuba_filter_shapes() {
         let t = Filter::tent(1.0);

@@ -108,7 +108,20 @@ fn expected_fractions(b: &Bsdf, wi: Vec3) -> Vec<f64> {
     e
 }
 
-fn chi2_pvalue(observed: &[f64], expected: &[f64]) -> f64 {
+#[test]
+fn chi_square_without_enough_bins_fails_instead_of_passing() {
+    // One bin, or bins so thin they all pool into one: nothing to compare, so it must
+    // not come out as p = 1.
+    assert!(chi2_pvalue(&[1000.0], &[1000.0]).is_err());
+    assert!(chi2_pvalue(&[3.0, 1.0], &[2.0, 2.0]).is_err());
+    // Two well-filled bins that disagree give a tiny p; two that agree a large one.
+    assert!(chi2_pvalue(&[700.0, 300.0], &[500.0, 500.0]).unwrap() < 1e-6);
+    assert!(chi2_pvalue(&[505.0, 495.0], &[500.0, 500.0]).unwrap() > 0.5);
+}
+
+/// The chi-square p-value, or an error when the binning leaves fewer than two bins to
+/// compare (the test would have no power, so it must not pass by default).
+fn chi2_pvalue(observed: &[f64], expected: &[f64]) -> Result<f64, String> {
     // Pool bins with small expectations, as usual for the chi-square approximation.
     let mut order: Vec<usize> = (0..expected.len()).collect();
     order.sort_by(|&a, &b| expected[a].partial_cmp(&expected[b]).unwrap());
@@ -128,9 +141,10 @@ fn chi2_pvalue(observed: &[f64], expected: &[f64]) -> f64 {
         dof += 1;
     }
     if dof < 2 {
-        return 1.0;
+        let (o, e) = (observed.iter().sum::<f64>(), expected.iter().sum::<f64>());
+        return Err(format!("only {dof} bin(s) to compare ({o} samples, {e:.1} expected): refine the binning"));
     }
-    ChiSquared::new((dof - 1) as f64).unwrap().sf(chi2)
+    Ok(ChiSquared::new((dof - 1) as f64).unwrap().sf(chi2))
 }
 
 #[test]
@@ -169,9 +183,15 @@ fn sampling_matches_pdf_chi_square() {
                 ));
                 continue;
             }
-            let p = chi2_pvalue(&counts, &expected);
-            if p < alpha {
-                failures.push(format!("{xml} cos {cos_i}: chi-square p = {p:.2e} < {alpha:.1e}"));
+            // A BSDF with only delta lobes has nothing for the chi-square to bin (the
+            // integral check above holds it to zero samples).
+            if smooth == 0 && total_e < 1.0 {
+                continue;
+            }
+            match chi2_pvalue(&counts, &expected) {
+                Ok(p) if p < alpha => failures.push(format!("{xml} cos {cos_i}: chi-square p = {p:.2e} < {alpha:.1e}")),
+                Ok(_) => {}
+                Err(e) => failures.push(format!("{xml} cos {cos_i}: {e}")),
             }
         }
     }
@@ -354,9 +374,10 @@ fn narrow_lobes_chi_square() {
             }
             let inside: f64 = expected.iter().sum();
             expected[NR * NP] = (n as f64 - inside).max(0.0);
-            let p = chi2_pvalue(&counts, &expected);
-            if p < alpha_test {
-                failures.push(format!("{xml} cos {cos_i}: chi-square p = {p:.2e}"));
+            match chi2_pvalue(&counts, &expected) {
+                Ok(p) if p < alpha_test => failures.push(format!("{xml} cos {cos_i}: chi-square p = {p:.2e}")),
+                Ok(_) => {}
+                Err(e) => failures.push(format!("{xml} cos {cos_i}: {e}")),
             }
         }
     }
