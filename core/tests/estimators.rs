@@ -8,7 +8,6 @@
 
 mod common;
 use common::*;
-use kestrel_core::compare::compare;
 use kestrel_core::film::Rect;
 use kestrel_core::integrator::{Counters, Integrator};
 use kestrel_core::math::Spectrum;
@@ -45,27 +44,41 @@ fn multi_light_scene(point_light: bool) -> String {
     )
 }
 
+/// The comparisons below can see a 3% bias at the sizes and spp they use.
+#[test]
+fn comparison_is_calibrated_for_these_scenes() {
+    calibrate(&multi_light_scene(true), Some("path"), 64, 1.0);
+    calibrate(&multi_light_scene(false), Some("direct_bsdf"), 256, 1.0);
+    let cornell =
+        std::fs::read_to_string(workspace().join("data/scenes/cornell/cornell.xml")).unwrap().replace("$res", "48");
+    // At 16 spp (what the Sobol test below once used) a 3% bias went unseen (global z
+    // 2.5 of 4.5): that test now renders 64.
+    calibrate(&cornell, None, 64, 9.0);
+}
+
 #[test]
 fn path_direct_and_direct_bsdf_agree_with_max_depth_2() {
     let runs = 8;
+    // Each estimator renders from its own seed stream: shared samples would correlate
+    // the two images and hide differences.
     let with_points = multi_light_scene(true);
-    let (p, pv) = render_runs_str(&with_points, Some("path"), 64, runs);
-    let (d, dv) = render_runs_str(&with_points, Some("direct"), 64, runs);
-    let cmp = compare((&p, &pv, runs as usize), (&d, &dv, runs as usize), 0.01, 1.0);
+    let p = runs_str(&with_points, Some("path"), 64, runs, 1);
+    let d = runs_str(&with_points, Some("direct"), 64, runs, 2);
+    let cmp = compare_runs(&p, &d, 0.01, 1.0);
     println!("path vs direct: {cmp}");
     assert!(cmp.passed(), "path vs direct: {cmp}");
 
     let area_only = multi_light_scene(false);
-    let (p, pv) = render_runs_str(&area_only, Some("path"), 64, runs);
-    let (b, bv) = render_runs_str(&area_only, Some("direct_bsdf"), 256, runs);
-    let cmp = compare((&p, &pv, runs as usize), (&b, &bv, runs as usize), 0.01, 1.0);
+    let p = runs_str(&area_only, Some("path"), 64, runs, 3);
+    let b = runs_str(&area_only, Some("direct_bsdf"), 256, runs, 4);
+    let cmp = compare_runs(&p, &b, 0.01, 1.0);
     println!("path vs direct_bsdf: {cmp}");
     assert!(cmp.passed(), "path vs direct_bsdf: {cmp}");
     // And the test can tell them apart when they differ: with point lights, direct_bsdf
     // misses them.
-    let (b2, bv2) = render_runs_str(&with_points, Some("direct_bsdf"), 64, runs);
-    let (d2, dv2) = render_runs_str(&with_points, Some("direct"), 64, runs);
-    assert!(!compare((&d2, &dv2, runs as usize), (&b2, &bv2, runs as usize), 0.01, 1.0).passed());
+    let b2 = runs_str(&with_points, Some("direct_bsdf"), 64, runs, 5);
+    let d2 = runs_str(&with_points, Some("direct"), 64, runs, 6);
+    assert!(!compare_runs(&d2, &b2, 0.01, 1.0).passed());
 }
 
 /// An integrator that returns NaN or infinity for some samples.
@@ -110,15 +123,15 @@ fn sobol_sampler_is_unbiased_and_converges_faster() {
         std::fs::read_to_string(workspace().join("data/scenes/cornell/cornell.xml")).unwrap().replace("$res", "48");
     let sobol = cornell.replace(r#"<sampler type="independent">"#, r#"<sampler type="ldsampler">"#);
     assert_ne!(sobol, cornell);
-    let (mi, vi) = render_runs_str(&cornell, None, 16, 8);
-    let (ms, vs) = render_runs_str(&sobol, None, 16, 8);
-    let cmp = compare((&ms, &vs, 8), (&mi, &vi, 8), 0.01, 9.0);
+    let independent = runs_str(&cornell, None, 64, 8, 1);
+    let sobol = runs_str(&sobol, None, 64, 8, 2);
+    let cmp = compare_runs(&sobol, &independent, 0.01, 9.0);
     println!("sobol vs independent: {cmp}");
     assert!(cmp.passed(), "{cmp}");
     let mean_var = |v: &kestrel_core::imageio::RgbImage| {
         v.data.iter().map(|p| p.as_dvec3().element_sum()).sum::<f64>() / v.data.len() as f64
     };
-    let (var_i, var_s) = (mean_var(&vi), mean_var(&vs));
-    println!("mean per-pixel variance at 16 spp: independent {var_i:.3e}, sobol {var_s:.3e} ({:.2}x)", var_i / var_s);
+    let (var_i, var_s) = (mean_var(&independent.var), mean_var(&sobol.var));
+    println!("mean per-pixel variance at 64 spp: independent {var_i:.3e}, sobol {var_s:.3e} ({:.2}x)", var_i / var_s);
     assert!(var_s < var_i, "sobol {var_s} vs independent {var_i}");
 }

@@ -1,7 +1,8 @@
 //! Numerical extremes. Each test states the bound it checks and why it is right.
 //! Statistical comparisons use `compare` (per-pixel Welch t-test, Sidak-corrected to a 1%
 //! family-wise false alarm, plus the image-wide mean within 4.5 standard errors); their
-//! noise comes from independent runs, so a failure means a real difference in expectation.
+//! noise comes from independent runs (`compare_runs` refuses renders that share a seed),
+//! so a failure means a real difference in expectation.
 
 mod common;
 use common::*;
@@ -37,12 +38,16 @@ fn room(s: f64) -> String {
     )
 }
 
-fn runs_of(
-    xml: &str,
-    integ: Option<&str>,
-    spp: u32,
-) -> (kestrel_core::imageio::RgbImage, kestrel_core::imageio::RgbImage) {
-    render_runs_str(xml, integ, spp, 8)
+/// Eight renders from seed stream `stream`.
+fn runs_of(xml: &str, spp: u32, stream: u64) -> Runs {
+    runs_str(xml, None, spp, 8, stream)
+}
+
+/// The comparisons below can see a 3% bias at the sizes and spp they use.
+#[test]
+fn comparison_is_calibrated_for_the_room() {
+    calibrate(&room(1.0), None, 32, 1.0);
+    calibrate(&room(1.0), None, 16, 1.0);
 }
 
 /// Scale: radiance does not depend on the unit of length, so the room scaled by 1e-4 ..
@@ -50,10 +55,10 @@ fn runs_of(
 /// it (shadow rays blocked by their own surface), light leaks would brighten it.
 #[test]
 fn scale_invariance_from_1e_minus_4_to_1e7() {
-    let (m, v) = runs_of(&room(1.0), None, 32);
-    for s in [1e-4, 1e-2, 1e2, 1e4, 1e7] {
-        let (ms, vs) = runs_of(&room(s), None, 32);
-        let cmp = compare((&ms, &vs, 8), (&m, &v, 8), 0.01, 1.0);
+    let base = runs_of(&room(1.0), 32, 0);
+    for (i, s) in [1e-4, 1e-2, 1e2, 1e4, 1e7].into_iter().enumerate() {
+        let scaled = runs_of(&room(s), 32, 1 + i as u64);
+        let cmp = compare_runs(&scaled, &base, 0.01, 1.0);
         println!("scale {s:e}: {cmp}");
         assert!(cmp.passed(), "scale {s:e}: {cmp}");
     }
@@ -76,9 +81,7 @@ fn tiny_sphere_light_matches_its_point_light_limit() {
     let radiance = intensity / (std::f64::consts::PI * r * r);
     let sphere = base.replace("LIGHT", &format!(r#"<shape type="sphere"><point name="center" x="0" y="1.6" z="0.2"/><float name="radius" value="{r}"/><emitter type="area"><rgb name="radiance" value="{radiance}"/></emitter></shape>"#));
     let point = base.replace("LIGHT", &format!(r#"<emitter type="point"><point name="position" x="0" y="1.6" z="0.2"/><rgb name="intensity" value="{intensity}"/></emitter>"#));
-    let (ms, vs) = runs_of(&sphere, None, 32);
-    let (mp, vp) = runs_of(&point, None, 32);
-    let cmp = compare((&ms, &vs, 8), (&mp, &vp, 8), 0.01, 1.0);
+    let cmp = compare_runs(&runs_of(&sphere, 32, 1), &runs_of(&point, 32, 2), 0.01, 1.0);
     println!("tiny sphere vs point: {cmp}");
     assert!(cmp.passed(), "{cmp}");
 }
@@ -87,17 +90,18 @@ fn tiny_sphere_light_matches_its_point_light_limit() {
 /// emitter, so image / k must equal the k = 1 image in expectation, and stay finite.
 #[test]
 fn very_bright_and_very_dim_emitters_scale_linearly() {
-    let (m, v) = runs_of(&room(1.0), None, 16);
-    for k in [1e10f64, 1e-10] {
+    let base = runs_of(&room(1.0), 16, 0);
+    for (i, k) in [1e10f64, 1e-10].into_iter().enumerate() {
         let xml = room(1.0).replace(r#"value="12""#, &format!(r#"value="{}""#, 12.0 * k));
-        let (mk, vk) = runs_of(&xml, None, 16);
-        assert!(mk.data.iter().all(|p| p.is_finite()), "k = {k:e}: non-finite pixels");
+        let r = runs_of(&xml, 16, 1 + i as u64);
+        assert!(r.mean.data.iter().all(|p| p.is_finite()), "k = {k:e}: non-finite pixels");
         let scale = |img: &kestrel_core::imageio::RgbImage, f: f64| {
             let mut o = img.clone();
             o.data.iter_mut().for_each(|p| *p = (p.as_dvec3() * f).as_vec3());
             o
         };
-        let cmp = compare((&scale(&mk, 1.0 / k), &scale(&vk, 1.0 / (k * k)), 8), (&m, &v, 8), 0.01, 1.0);
+        let scaled = Runs { mean: scale(&r.mean, 1.0 / k), var: scale(&r.var, 1.0 / (k * k)), seeds: r.seeds };
+        let cmp = compare_runs(&scaled, &base, 0.01, 1.0);
         println!("emitter x {k:e}: {cmp}");
         assert!(cmp.passed(), "k = {k:e}: {cmp}");
     }
@@ -133,7 +137,7 @@ fn dielectric_furnace_from_ior_1_0001_to_4() {
             <shape type="sphere"><bsdf type="{bsdf}"><float name="int_ior" value="{ior}"/><float name="ext_ior" value="1"/>{extra}</bsdf></shape>
             </scene>"#
         );
-        let (m, v) = runs_of(&xml, None, 16);
+        let Runs { mean: m, var: v, .. } = runs_of(&xml, 16, 0);
         assert!(m.data.iter().all(|p| p.is_finite()));
         let cmp = compare((&m, &v, 8), (&reference, &zero, 1_000_000), 0.01, 1.0);
         println!("{bsdf} eta {ior}: {cmp}");
@@ -180,8 +184,9 @@ fn ten_thousand_partials_merge_to_one_render() {
 
 /// Hostile geometry gives a clear error or a correct image, never a crash or NaN:
 /// degenerate and zero-area triangles and NaN or huge vertices are dropped (with a
-/// warning); a camera inside a closed object sees its inside; a camera looking exactly
-/// along a plane sees it edge-on.
+/// warning); a camera inside a closed object sees only its inside (lit if two-sided,
+/// black if one-sided); a camera looking exactly along a plane sees it edge-on, covering
+/// at most the horizon's row of pixels.
 #[test]
 fn hostile_geometry_renders_finite_images() {
     let dir = tempfile::tempdir().unwrap();
@@ -235,7 +240,27 @@ fn hostile_geometry_renders_finite_images() {
             .unwrap_or_else(|e| panic!("{what}: {e}"));
         let (b, st) = render_image(&s, integrator::create(&s).as_ref(), &|_| {});
         assert_eq!(st.nonfinite, 0, "{what}: non-finite samples");
-        assert!(b.develop().data.iter().all(|p| p.is_finite()), "{what}");
+        let img = b.develop();
+        assert!(img.data.iter().all(|p| p.is_finite()), "{what}");
+        let mask = s.shape_mask();
+        let hits = mask.iter().filter(|m| m.is_some()).count();
+        if what.starts_with("camera inside") {
+            // It sees its inside: every pixel's ray meets the shape, none the sky. The
+            // cube's two-sided inside is lit by the point light within it; the sphere's
+            // default BSDF is one-sided, so its inside is black, as in Mitsuba.
+            assert_eq!(hits, mask.len(), "{what}: some pixels see past the shape");
+            if what.ends_with("cube") {
+                assert!(img.data.iter().all(|p| p.min_element() > 0.0), "{what}: unlit pixels");
+            } else {
+                assert!(img.data.iter().all(|p| *p == Spectrum::ZERO), "{what}: a one-sided inside must be black");
+            }
+        } else if what.starts_with("rays parallel") {
+            // Edge-on, the plane covers no area of the image: at most the row of pixels at
+            // the horizon may meet it, every other pixel sees the sky (radiance 1).
+            assert!(hits <= 16, "{what}: {hits} pixels hit an edge-on plane");
+            let sky = img.data.iter().filter(|p| (p.x - 1.0).abs() < 1e-4).count();
+            assert!(sky >= 16 * 14, "{what}: only {sky} pixels see the sky");
+        }
     }
     // The degenerate mesh keeps its one good triangle ((0,0,0), (1,0,0), (0,1,0)) and the
     // right triangle (0,0,0), (0,1,0), (0,0,1).

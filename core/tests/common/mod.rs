@@ -38,6 +38,61 @@ pub fn render_scene(scene: &kestrel_core::Scene) -> RgbImage {
     block.develop()
 }
 
+/// Independent renders of one configuration: their mean, the variance of that mean,
+/// and the seeds they used (so that two of them can be checked to share none).
+pub struct Runs {
+    pub mean: RgbImage,
+    pub var: RgbImage,
+    pub seeds: Vec<u64>,
+}
+
+/// The seeds of `runs` renders from stream `stream`: streams never share a seed.
+pub fn seeds(stream: u64, runs: u64) -> Vec<u64> {
+    assert!(runs < 1000);
+    (0..runs).map(|i| 1 + stream * 1000 + i).map(|s| s * 104_729).collect()
+}
+
+/// Renders of scene text from seed stream `stream`.
+pub fn runs_str(xml: &str, integrator: Option<&str>, spp: u32, runs: u64, stream: u64) -> Runs {
+    let seeds = seeds(stream, runs);
+    let imgs: Vec<RgbImage> = seeds
+        .iter()
+        .map(|&seed| {
+            let scene =
+                loader::load_str(xml, Path::new("test.xml"), &opts(&[], integrator, spp, seed)).expect("scene loads");
+            render_scene(&scene)
+        })
+        .collect();
+    let (mean, var) = mean_and_variance(&imgs);
+    Runs { mean, var, seeds }
+}
+
+/// The noise-aware comparison of two sets of kestrel renders. It assumes their noise is
+/// independent, so renders that share a seed are refused: the same samples in both
+/// would make the test far more lenient than its false-alarm rate says.
+pub fn compare_runs(a: &Runs, b: &Runs, alpha: f64, footprint: f64) -> Comparison {
+    let shared: Vec<&u64> = a.seeds.iter().filter(|s| b.seeds.contains(s)).collect();
+    assert!(shared.is_empty(), "the renders compared share seeds {shared:?}: use another stream");
+    compare((&a.mean, &a.var, a.seeds.len()), (&b.mean, &b.var, b.seeds.len()), alpha, footprint)
+}
+
+/// Calibration of the comparison itself, for one configuration the suite uses: two
+/// renders from independent seeds must pass it, and the same with one of them made 3%
+/// too bright must fail it. Otherwise a test at this size and spp could not see a bias
+/// of that order.
+pub fn calibrate(xml: &str, integrator: Option<&str>, spp: u32, footprint: f64) {
+    let a = runs_str(xml, integrator, spp, 8, 100);
+    let b = runs_str(xml, integrator, spp, 8, 101);
+    let cmp = compare_runs(&a, &b, 0.01, footprint);
+    println!("independent seeds: {cmp}");
+    assert!(cmp.passed(), "two unbiased renders must pass: {cmp}");
+    let scale = |img: &RgbImage, f: f32| RgbImage { data: img.data.iter().map(|p| *p * f).collect(), ..img.clone() };
+    let biased = Runs { mean: scale(&a.mean, 1.03), var: scale(&a.var, 1.03 * 1.03), seeds: a.seeds.clone() };
+    let cmp = compare_runs(&biased, &b, 0.01, footprint);
+    println!("3% too bright: {cmp}");
+    assert!(!cmp.passed(), "a 3% bias must fail at {spp} spp: {cmp}");
+}
+
 /// `runs` independent renders (seeds 1..=runs): mean and variance of the mean.
 pub fn render_runs(
     file: &Path,
@@ -56,14 +111,8 @@ pub fn render_runs(
 }
 
 pub fn render_runs_str(xml: &str, integrator: Option<&str>, spp: u32, runs: u64) -> (RgbImage, RgbImage) {
-    let imgs: Vec<RgbImage> = (1..=runs)
-        .map(|seed| {
-            let scene = loader::load_str(xml, Path::new("test.xml"), &opts(&[], integrator, spp, seed * 104729))
-                .expect("scene loads");
-            render_scene(&scene)
-        })
-        .collect();
-    mean_and_variance(&imgs)
+    let r = runs_str(xml, integrator, spp, runs, 0);
+    (r.mean, r.var)
 }
 
 /// Compare with a committed Mitsuba reference (REF.exr and REF_var.exr, 8 runs).
