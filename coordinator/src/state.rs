@@ -1138,19 +1138,26 @@ mod tests {
     }
 
     #[test]
-    fn restored_adaptive_jobs_keep_their_rounds() {
+    fn restored_adaptive_jobs_keep_their_rounds_and_their_sums() {
         let now = Instant::now();
         let mut s = FarmState::new(FarmConfig::default());
         let spec = adaptive_spec(64, 32, 4, Some(0.1), None);
         let (job, _) = s.submit(spec.clone(), files(), now).unwrap();
         let w = s.register("a", 1, now);
-        let (done, _) = drain(&mut s, &w, now, |r| if r.x0 == 0 { 0.0 } else { 1.0 });
-        let Some(Committed::Round(Advance::Round { units, .. })) = done.last() else { panic!() };
-        let units = units.clone();
+        // The first round, keeping every committed partial as the database would.
+        let mut partials = std::collections::HashMap::new();
+        let mut last = None;
+        while let Some(l) = s.lease(&w, now).unwrap() {
+            let tile: Rect = l.unit.as_ref().unwrap().tile.unwrap().into();
+            let (h, b) = noisy_partial(&s, &w, &l, 1.0, if tile.x0 == 0 { 0.0 } else { 1.0 });
+            partials.insert(h.unit_index, b.clone());
+            last = Some(s.complete(&h, &b, now).unwrap());
+        }
+        let Some(Committed::Round(Advance::Round { units, .. })) = last else { panic!() };
         s.activate(&job);
         let before: Vec<UnitSpec> = s.job(&job).unwrap().units.clone();
-        // Restore with the first round committed (its partials merged into one for brevity).
         let accum = s.job(&job).unwrap().accum.clone().unwrap();
+        let committed: Vec<u32> = partials.keys().copied().collect();
         let mut r = FarmState::with_boot(FarmConfig::default(), 1);
         let header = v1::SubmitHeader { job: Some(s.job(&job).unwrap().spec.clone()), files: files() };
         r.restore_job(
@@ -1159,17 +1166,18 @@ mod tests {
             header,
             "running",
             "",
-            &[0],
+            &committed,
             std::slice::from_ref(&units),
-            |_| Ok(accum.clone()),
+            |u| partials.get(&u).cloned().ok_or_else(|| format!("no partial for unit {u}")),
             |_, _| true,
         )
         .unwrap();
         let restored = r.job(&job).unwrap();
         assert_eq!(restored.units, before);
         assert_eq!(restored.adaptive.as_ref().unwrap().rounds, 2);
-        // Units 1..3 of the first round and the second round are to be leased again.
-        assert_eq!(restored.units_done, 1);
+        assert_eq!(restored.units_done as usize, committed.len());
+        // The sums are rebuilt from the stored partials to the very bits they had.
+        assert_eq!(restored.accum.as_ref().unwrap(), &accum);
         assert!(r.resume_settled().is_empty());
     }
 

@@ -10,8 +10,13 @@ use kestrel_core::{integrator, load_file, render, LoadOptions};
 use std::path::Path;
 use std::time::Instant;
 
-fn render_with(path: &Path, integ: &str, spp: u32) -> (RgbImage, f64, kestrel_core::Scene) {
-    let opts = LoadOptions { integrator: Some(integ.into()), spp: Some(spp), seed: Some(1), ..Default::default() };
+/// Seeds: the 32-spp renders share seed 1; the reference has its own, so that it does
+/// not contain the very samples it judges (which would bias their error low).
+const SEED: u64 = 1;
+const REFERENCE_SEED: u64 = 1_000_003;
+
+fn render_with(path: &Path, integ: &str, spp: u32, seed: u64) -> (RgbImage, f64, kestrel_core::Scene) {
+    let opts = LoadOptions { integrator: Some(integ.into()), spp: Some(spp), seed: Some(seed), ..Default::default() };
     let scene = load_file(path, &opts).expect("scene");
     let i = integrator::create(&scene);
     let t = Instant::now();
@@ -23,7 +28,7 @@ fn main() {
     let ref_spp: u32 = std::env::args().nth(1).map(|s| s.parse().expect("REF_SPP")).unwrap_or(1024);
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
     let scene_path = root.join("data/scenes/veach_mi/mi.xml");
-    let (reference, ref_time, scene) = render_with(&scene_path, "path", ref_spp);
+    let (reference, ref_time, scene) = render_with(&scene_path, "path", ref_spp, REFERENCE_SEED);
     eprintln!("reference: path at {ref_spp} spp in {ref_time:.1} s");
     let mask = scene.shape_mask();
     let plates: Vec<(u32, String)> = scene
@@ -57,7 +62,7 @@ fn main() {
         s / n.max(1) as f64
     };
     for integ in ["direct_bsdf", "direct", "path"] {
-        let (img, t, _) = render_with(&scene_path, integ, 32);
+        let (img, t, _) = render_with(&scene_path, integ, 32, SEED);
         write_png(&root.join(format!("docs/images/veach_{integ}.png")), &img).expect("png");
         let mut row = format!("| `{integ}` | {t:.2} |");
         for (id, _) in &plates {

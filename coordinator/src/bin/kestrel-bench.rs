@@ -1,7 +1,8 @@
 //! `kestrel-bench [SCENE ...] [--spp N] [--threads N]`: the figures that speed and
 //! memory targets are judged by, printed per scene as a markdown table.
 //!
-//! - load and BVH build time, and the process's peak memory after loading;
+//! - load and BVH build time, and the peak memory of loading the scene, measured in a
+//!   child process per scene (so no figure includes another scene's);
 //! - ray throughput, closest hit and occlusion separately: diffuse bounce rays from the
 //!   surfaces the camera sees, and shadow rays between such points;
 //! - samples/s (= paths/s: one path per sample) for each integrator;
@@ -68,8 +69,35 @@ fn ray_throughput(scene: &kestrel_core::Scene) -> (f64, f64) {
     (closest, occl)
 }
 
+/// The peak memory of loading `scene` (with `-D`-style defines) in a process of its
+/// own, so that each scene's figure is its own and not the high-water mark of the
+/// scenes, renders and in-process farm that ran before it.
+fn load_peak_in_child(scene: &Path, defines: &[(String, String)], spp: u32) -> anyhow::Result<f64> {
+    let mut cmd = std::process::Command::new(std::env::current_exe()?);
+    cmd.arg("--load-peak").arg(scene).arg(spp.to_string());
+    for (k, v) in defines {
+        cmd.arg(format!("{k}={v}"));
+    }
+    let out = cmd.output()?;
+    anyhow::ensure!(out.status.success(), "measuring {}: {}", scene.display(), String::from_utf8_lossy(&out.stderr));
+    Ok(String::from_utf8(out.stdout)?.trim().parse()?)
+}
+
 fn main() -> anyhow::Result<()> {
     let mut scenes: Vec<PathBuf> = Vec::new();
+    // The child of `load_peak_in_child`: load, print the peak, exit.
+    let argv: Vec<String> = std::env::args().collect();
+    if argv.get(1).map(String::as_str) == Some("--load-peak") {
+        let spp: u32 = argv.get(3).ok_or_else(|| anyhow::anyhow!("--load-peak SCENE SPP [K=V ...]"))?.parse()?;
+        let params = argv[4..]
+            .iter()
+            .map(|kv| kv.split_once('=').map(|(k, v)| (k.to_string(), v.to_string())))
+            .collect::<Option<Vec<_>>>()
+            .ok_or_else(|| anyhow::anyhow!("defines are K=V"))?;
+        let _scene = load_file(Path::new(&argv[2]), &LoadOptions { params, spp: Some(spp), ..Default::default() })?;
+        println!("{}", peak_rss_mib());
+        return Ok(());
+    }
     let mut spp = 64u32;
     let mut threads = None;
     let mut args = std::env::args().skip(1);
@@ -110,7 +138,7 @@ fn main() -> anyhow::Result<()> {
         let t = Instant::now();
         let scene = load_file(scene_path, &opts)?;
         let load = t.elapsed().as_secs_f64();
-        let peak = peak_rss_mib();
+        let peak = load_peak_in_child(scene_path, &defines, spp)?;
         let (closest, occl) = ray_throughput(&scene);
         let mut rates = Vec::new();
         let mut single_wall = 0.0;
