@@ -333,6 +333,14 @@ fn ply_texture_coordinates_are_kept_as_stored_obj_ones_flipped() {
     let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap();
     assert_eq!(mesh(&s, 0).uvs.as_ref().unwrap()[0], glam::Vec2::new(0.25, 0.125), "PLY: as stored");
     assert_eq!(mesh(&s, 1).uvs.as_ref().unwrap()[0], glam::Vec2::new(0.25, 0.875), "OBJ: v flipped");
+    // Mitsuba's OBJ option to keep v as stored.
+    std::fs::write(
+        dir.path().join("s.xml"),
+        scene(r#"<shape type="obj"><string name="filename" value="t.obj"/><boolean name="flip_tex_coords" value="false"/></shape>"#),
+    )
+    .unwrap();
+    let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap();
+    assert_eq!(mesh(&s, 0).uvs.as_ref().unwrap()[0], glam::Vec2::new(0.25, 0.125), "OBJ with flip_tex_coords false");
 }
 
 #[test]
