@@ -341,6 +341,25 @@ fn ply_texture_coordinates_are_kept_as_stored_obj_ones_flipped() {
     .unwrap();
     let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap();
     assert_eq!(mesh(&s, 0).uvs.as_ref().unwrap()[0], glam::Vec2::new(0.25, 0.125), "OBJ with flip_tex_coords false");
+    // And PLY's, default false (Mitsuba 3.9.1 flips with it set).
+    std::fs::write(
+        dir.path().join("s.xml"),
+        scene(r#"<shape type="ply"><string name="filename" value="t.ply"/><boolean name="flip_tex_coords" value="true"/></shape>"#),
+    )
+    .unwrap();
+    let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap();
+    assert_eq!(mesh(&s, 0).uvs.as_ref().unwrap()[0], glam::Vec2::new(0.25, 0.875), "PLY with flip_tex_coords true");
+}
+
+#[test]
+fn properties_mitsuba_reads_without_effect_on_the_image_are_accepted() {
+    load(&scene(
+        r#"<shape type="sphere"><float name="silhouette_sampling_weight" value="2"/></shape>
+           <emitter type="point"><float name="sampling_weight" value="3"/></emitter>"#,
+    ))
+    .unwrap();
+    let e = err(&scene(r#"<emitter type="point"><float name="sampling_weight" value="-1"/></emitter>"#));
+    assert!(e.contains("sampling_weight must be finite and >= 0"), "{e}");
 }
 
 #[test]

@@ -303,6 +303,12 @@ impl<'a> Builder<'a> {
         }
         let p = Plugin::new(n, self.ids);
         let e = (emitters::EMITTERS.lookup(&p)?)(self, &p, shape)?;
+        // Mitsuba picks lights in proportion to it; kestrel's integrators pick as their
+        // contract says. Either way the expected image is the same.
+        let w = p.float_or("sampling_weight", 1.0)?;
+        if !(w >= 0.0 && w.is_finite()) {
+            return Err(p.err(format!("sampling_weight must be finite and >= 0, got {w}")));
+        }
         p.finish()?;
         if e.is_environment() {
             if self.environment.is_some() {

@@ -37,13 +37,6 @@ pub fn to_world(p: &Plugin) -> Result<DMat4> {
     Ok(p.transform("to_world")?.unwrap_or(DMat4::IDENTITY))
 }
 
-/// A mesh read from a file by `decode`, with `face_normals` and the common finishing.
-pub fn file_mesh(p: &Plugin, b: &Builder, decode: fn(&[u8], &Path) -> Result<Mesh>) -> Result<ShapeGeom> {
-    let (path, bytes) = b.read_asset(p, "filename")?;
-    let mesh = decode(&bytes, &path).map_err(|e| e.within(p.loc()))?;
-    finish_file_mesh(p, mesh, &path)
-}
-
 /// What Mitsuba does to every loaded mesh: `face_normals` drops the vertex normals,
 /// meshes without them get smooth ones, then `to_world` and `flip_normals` apply.
 /// Degenerate or non-finite triangles are dropped with a warning.
@@ -95,6 +88,11 @@ impl<'a> Builder<'a> {
     fn make_shape(&mut self, n: &'a Node, scene_index: Option<u32>) -> Result<Shape> {
         let p = Plugin::new(n, self.ids);
         let geom = (SHAPES.lookup(&p)?)(self, &p)?;
+        // Mitsuba's shapes read it for differentiable rendering only: no effect here.
+        let w = p.float_or("silhouette_sampling_weight", 1.0)?;
+        if !(w >= 0.0 && w.is_finite()) {
+            return Err(p.err(format!("silhouette_sampling_weight must be finite and >= 0, got {w}")));
+        }
         let emitter_node = p.object("emitter")?;
         let bsdf = match p.object("bsdf")? {
             Some(bn) => self.bsdf(bn)?,

@@ -5,6 +5,7 @@
 //!     <string name="filename" value="mesh.ply"/>
 //!     <boolean name="face_normals" value="false"/>
 //!     <boolean name="flip_normals" value="false"/>
+//!     <boolean name="flip_tex_coords" value="false"/>   <!-- true: v' = 1 - v -->
 //!     <transform name="to_world"> ... </transform>
 //! </shape>
 //! ```
@@ -242,7 +243,16 @@ pub fn load<'a>(
     b: &mut crate::loader::Builder<'a>,
     p: &crate::xml::props::Plugin<'a>,
 ) -> crate::Result<super::ShapeGeom> {
-    crate::loader::shapes::file_mesh(p, b, decode)
+    // Mitsuba's PLY reads `flip_tex_coords` too, but defaults it to false.
+    let flip = p.bool_or("flip_tex_coords", false)?;
+    let (path, bytes) = b.read_asset(p, "filename")?;
+    let mut mesh = decode(&bytes, &path).map_err(|e| e.within(p.loc()))?;
+    if flip {
+        for uv in mesh.uvs.iter_mut().flatten() {
+            uv.y = 1.0 - uv.y;
+        }
+    }
+    crate::loader::shapes::finish_file_mesh(p, mesh, &path)
 }
 
 #[cfg(test)]
