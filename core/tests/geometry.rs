@@ -14,12 +14,8 @@ use std::path::Path;
 mod assets;
 
 fn check_reference(scene: &str, reference: &str, spp: u32) {
-    let scene = workspace().join("data/scenes").join(scene);
-    let (mean, var) = render_runs(&scene, &[], None, spp, 8);
+    let (mean, var) = assert_matches_reference(&workspace().join("data/scenes").join(scene), &[], spp, reference);
     let reference = workspace().join("data/references").join(reference);
-    let cmp = against_reference(&mean, &var, 8, &reference);
-    println!("{cmp}");
-    assert!(cmp.passed(), "{cmp}");
     // Teeth: the same render mirrored top to bottom fails.
     let mut flipped = mean.clone();
     for y in 0..mean.height {

@@ -9,20 +9,14 @@ fn shared_cornell_box_matches_mitsuba() {
     let Some(shared) = shared_dir() else { return };
     let scene = shared.join("scenes/cornell-box/scene.xml");
     let params = [("integrator", "path"), ("resx", "128"), ("resy", "128")];
-    let (mean, var) = render_runs(&scene, &params, None, 64, 8);
-    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/cornell-box_128.exr"));
-    println!("{cmp}");
-    assert!(cmp.passed(), "{cmp}");
+    assert_matches_reference(&scene, &params, 64, "cornell-box_128.exr");
 }
 
 #[test]
 fn own_cornell_box_matches_mitsuba_and_a_wrong_image_does_not() {
     let scene = workspace().join("data/scenes/cornell/cornell.xml");
-    let (mean, var) = render_runs(&scene, &[("res", "128")], None, 64, 8);
+    let (mean, var) = assert_matches_reference(&scene, &[("res", "128")], 64, "cornell_128.exr");
     let reference = workspace().join("data/references/cornell_128.exr");
-    let cmp = against_reference(&mean, &var, 8, &reference);
-    println!("{cmp}");
-    assert!(cmp.passed(), "{cmp}");
     // The test has teeth: the same render mirrored left-right, or 3% too dark, fails.
     let mut mirrored = mean.clone();
     for y in 0..mean.height {
@@ -42,10 +36,7 @@ fn own_cornell_box_matches_mitsuba_and_a_wrong_image_does_not() {
 #[test]
 fn features_scene_matches_mitsuba() {
     let scene = workspace().join("data/scenes/features/features.xml");
-    let (mean, var) = render_runs(&scene, &[], None, 64, 8);
-    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/features.exr"));
-    println!("{cmp}");
-    assert!(cmp.passed(), "{cmp}");
+    assert_matches_reference(&scene, &[], 64, "features.exr");
 }
 
 #[test]
@@ -53,10 +44,7 @@ fn shared_veach_mis_matches_mitsuba() {
     let Some(shared) = shared_dir() else { return };
     let scene = shared.join("scenes/veach-mis/scene.xml");
     let params = [("integrator", "path"), ("resx", "192"), ("resy", "108")];
-    let (mean, var) = render_runs(&scene, &params, None, 64, 8);
-    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/veach-mis_192x108.exr"));
-    println!("{cmp}");
-    assert!(cmp.passed(), "{cmp}");
+    assert_matches_reference(&scene, &params, 64, "veach-mis_192x108.exr");
 }
 
 #[test]
@@ -64,10 +52,7 @@ fn shared_veach_bidir_matches_mitsuba() {
     let Some(shared) = shared_dir() else { return };
     let scene = shared.join("scenes/veach-bidir/scene.xml");
     let params = [("integrator", "path"), ("resx", "128"), ("resy", "128")];
-    let (mean, var) = render_runs(&scene, &params, None, 128, 8);
-    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/veach-bidir_128.exr"));
-    println!("{cmp}");
-    assert!(cmp.passed(), "{cmp}");
+    assert_matches_reference(&scene, &params, 128, "veach-bidir_128.exr");
 }
 
 /// Every BSDF and emitter plugin at once: conductor, roughconductor (isotropic and
@@ -76,17 +61,11 @@ fn shared_veach_bidir_matches_mitsuba() {
 #[test]
 fn materials_scene_matches_mitsuba() {
     let scene = workspace().join("data/scenes/materials/materials.xml");
-    let (mean, var) = render_runs(&scene, &[], None, 128, 8);
-    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/materials.exr"));
-    println!("{cmp}");
-    assert!(cmp.passed(), "{cmp}");
+    assert_matches_reference(&scene, &[], 128, "materials.exr");
 }
 
 #[test]
 fn own_veach_mi_matches_mitsuba() {
     let scene = workspace().join("data/scenes/veach_mi/mi.xml");
-    let (mean, var) = render_runs(&scene, &[("resx", "192"), ("resy", "108")], None, 64, 8);
-    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/veach_mi_192x108.exr"));
-    println!("{cmp}");
-    assert!(cmp.passed(), "{cmp}");
+    assert_matches_reference(&scene, &[("resx", "192"), ("resy", "108")], 64, "veach_mi_192x108.exr");
 }

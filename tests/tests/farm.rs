@@ -9,6 +9,29 @@ fn single(scene: &Path, out: &Path, args: &[&str]) {
     run_ok(bin("kestrel").arg(scene).arg("-o").arg(out).args(args));
 }
 
+/// A farm job: scene, render options (as for `kestrel`), split options.
+type Job<'a> = (std::path::PathBuf, Vec<&'a str>, Vec<&'a str>);
+
+/// Submit every job at once to the farm at `url`, then check each image against
+/// `kestrel`'s render of the same scene and options, bit for bit.
+fn farm_matches_single(url: &str, dir: &Path, jobs: &[Job]) {
+    let submits: Vec<(Proc, std::path::PathBuf)> = jobs
+        .iter()
+        .enumerate()
+        .map(|(i, (scene, args, split))| {
+            let out = dir.join(format!("farm{i}.exr"));
+            (spawn_submit(scene, &out, &[&args[..], &split[..]].concat(), url), out)
+        })
+        .collect();
+    for (i, (p, out)) in submits.into_iter().enumerate() {
+        let (ok, err) = finish_submit(p);
+        assert!(ok, "submit {i}: {err}");
+        let reference = dir.join(format!("single{i}.exr"));
+        single(&jobs[i].0, &reference, &jobs[i].1);
+        same_pixels(&out, &reference).unwrap_or_else(|e| panic!("job {i}: {e}"));
+    }
+}
+
 #[test]
 fn coordinator_and_three_workers_render_two_jobs_bit_identically() {
     let dir = tempfile::tempdir().unwrap();
@@ -25,21 +48,7 @@ fn coordinator_and_three_workers_render_two_jobs_bit_identically() {
         ),
         (ws.join("data/scenes/features/features.xml"), vec!["-s", "12"], vec!["--tile", "40", "--spp-per-unit", "12"]),
     ];
-    let submits: Vec<(Proc, std::path::PathBuf)> = jobs
-        .iter()
-        .enumerate()
-        .map(|(i, (scene, args, split))| {
-            let out = dir.path().join(format!("farm{i}.exr"));
-            (spawn_submit(scene, &out, &[&args[..], &split[..]].concat(), &url), out)
-        })
-        .collect();
-    for (i, (p, out)) in submits.into_iter().enumerate() {
-        let (ok, err) = finish_submit(p);
-        assert!(ok, "submit {i}: {err}");
-        let reference = dir.path().join(format!("single{i}.exr"));
-        single(&jobs[i].0, &reference, &jobs[i].1);
-        same_pixels(&out, &reference).unwrap_or_else(|e| panic!("job {i}: {e}"));
-    }
+    farm_matches_single(&url, dir.path(), &jobs);
     let status = run_ok(bin("kestrel-coord").args(["status", "--coordinator", &url]));
     assert!(status.contains("job-1") && status.contains("job-2") && status.matches("done").count() >= 2, "{status}");
     assert_eq!(status.matches(" w").count(), 3, "three workers listed:\n{status}");
@@ -67,21 +76,7 @@ fn negative_lobe_filters_and_instanced_serialized_scenes_are_bit_identical_on_th
         ),
         (ws.join("data/scenes/geometry/instances.xml"), vec!["-s", "4"], vec!["--tile", "32", "--spp-per-unit", "3"]),
     ];
-    let submits: Vec<(Proc, std::path::PathBuf)> = jobs
-        .iter()
-        .enumerate()
-        .map(|(i, (scene, args, split))| {
-            let out = dir.path().join(format!("farm{i}.exr"));
-            (spawn_submit(scene, &out, &[&args[..], &split[..]].concat(), &url), out)
-        })
-        .collect();
-    for (i, (p, out)) in submits.into_iter().enumerate() {
-        let (ok, err) = finish_submit(p);
-        assert!(ok, "submit {i}: {err}");
-        let reference = dir.path().join(format!("single{i}.exr"));
-        single(&jobs[i].0, &reference, &jobs[i].1);
-        same_pixels(&out, &reference).unwrap_or_else(|e| panic!("job {i}: {e}"));
-    }
+    farm_matches_single(&url, dir.path(), &jobs);
 }
 
 #[test]

@@ -37,6 +37,26 @@ pub fn to_world(p: &Plugin) -> Result<DMat4> {
     Ok(p.transform("to_world")?.unwrap_or(DMat4::IDENTITY))
 }
 
+/// A mesh read from a file by `decode` (uvs as stored), with `flip_tex_coords`
+/// (`v' = 1 - v`; the default is the format's: true for OBJ, false for PLY) and the
+/// common finishing.
+pub fn file_mesh(
+    p: &Plugin,
+    b: &Builder,
+    decode: fn(&[u8], &Path) -> Result<Mesh>,
+    flip_by_default: bool,
+) -> Result<ShapeGeom> {
+    let flip = p.bool_or("flip_tex_coords", flip_by_default)?;
+    let (path, bytes) = b.read_asset(p, "filename")?;
+    let mut mesh = decode(&bytes, &path).map_err(|e| e.within(p.loc()))?;
+    if flip {
+        for uv in mesh.uvs.iter_mut().flatten() {
+            uv.y = 1.0 - uv.y;
+        }
+    }
+    finish_file_mesh(p, mesh, &path)
+}
+
 /// What Mitsuba does to every loaded mesh: `face_normals` drops the vertex normals,
 /// meshes without them get smooth ones, then `to_world` and `flip_normals` apply.
 /// Degenerate or non-finite triangles are dropped with a warning.

@@ -19,8 +19,8 @@ use crate::error::{Error, Result};
 use crate::math::{Vec2, Vec3};
 use std::path::Path;
 
-/// The file's meshes as one; `flip_v` turns texture v into 1 - v.
-pub fn decode(bytes: &[u8], path: &Path, flip_v: bool) -> Result<Mesh> {
+/// The file's meshes as one, texture coordinates as stored.
+pub fn decode(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let mut reader = std::io::BufReader::new(bytes);
     let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
@@ -41,7 +41,7 @@ pub fn decode(bytes: &[u8], path: &Path, flip_v: bool) -> Result<Mesh> {
             all_have_normals = false;
         }
         if mm.texcoords.len() / 2 == nverts && nverts > 0 {
-            uvs.extend(mm.texcoords.chunks_exact(2).map(|c| Vec2::new(c[0], if flip_v { 1.0 - c[1] } else { c[1] })));
+            uvs.extend(mm.texcoords.chunks_exact(2).map(|c| Vec2::new(c[0], c[1])));
         } else {
             all_have_uvs = false;
         }
@@ -70,8 +70,5 @@ pub fn load<'a>(
     b: &mut crate::loader::Builder<'a>,
     p: &crate::xml::props::Plugin<'a>,
 ) -> crate::Result<super::ShapeGeom> {
-    let flip = p.bool_or("flip_tex_coords", true)?;
-    let (path, bytes) = b.read_asset(p, "filename")?;
-    let mesh = decode(&bytes, &path, flip).map_err(|e| e.within(p.loc()))?;
-    crate::loader::shapes::finish_file_mesh(p, mesh, &path)
+    crate::loader::shapes::file_mesh(p, b, decode, true)
 }

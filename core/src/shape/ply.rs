@@ -244,15 +244,7 @@ pub fn load<'a>(
     p: &crate::xml::props::Plugin<'a>,
 ) -> crate::Result<super::ShapeGeom> {
     // Mitsuba's PLY reads `flip_tex_coords` too, but defaults it to false.
-    let flip = p.bool_or("flip_tex_coords", false)?;
-    let (path, bytes) = b.read_asset(p, "filename")?;
-    let mut mesh = decode(&bytes, &path).map_err(|e| e.within(p.loc()))?;
-    if flip {
-        for uv in mesh.uvs.iter_mut().flatten() {
-            uv.y = 1.0 - uv.y;
-        }
-    }
-    crate::loader::shapes::finish_file_mesh(p, mesh, &path)
+    crate::loader::shapes::file_mesh(p, b, decode, false)
 }
 
 #[cfg(test)]

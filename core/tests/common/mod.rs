@@ -115,6 +115,17 @@ pub fn render_runs_str(xml: &str, integrator: Option<&str>, spp: u32, runs: u64)
     (r.mean, r.var)
 }
 
+/// Eight renders of `scene` at `spp` must match the committed Mitsuba reference
+/// `data/references/NAME` (the comparison is printed). Returns the renders' mean and
+/// variance, for checks of the test's teeth.
+pub fn assert_matches_reference(scene: &Path, params: &[(&str, &str)], spp: u32, name: &str) -> (RgbImage, RgbImage) {
+    let (mean, var) = render_runs(scene, params, None, spp, 8);
+    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references").join(name));
+    println!("{cmp}");
+    assert!(cmp.passed(), "{cmp}");
+    (mean, var)
+}
+
 /// Compare with a committed Mitsuba reference (REF.exr and REF_var.exr, 8 runs).
 pub fn against_reference(mean: &RgbImage, var: &RgbImage, runs: usize, reference: &Path) -> Comparison {
     let rm = read_exr(reference).expect("reference");
