@@ -113,6 +113,7 @@ pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
         max_spp: o.max_spp,
         deadline_unix_ms: 0,
         variance_factor: scene.film.filter.variance_factor(),
+        alpha: scene.film.alpha,
     };
     Ok(Prepared { spec, files })
 }

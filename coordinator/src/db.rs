@@ -166,9 +166,9 @@ impl Db {
 
     /// Whether a unit's stored partial exists with the size its block implies (checked
     /// at restart, without reading it).
-    pub fn partial_is_whole(&self, job: &str, unit: u32, rect: Rect) -> bool {
+    pub fn partial_is_whole(&self, job: &str, unit: u32, rect: Rect, alpha: bool) -> bool {
         std::fs::metadata(self.partial_path(job, unit))
-            .is_ok_and(|m| m.len() == 16 + rect.area() * kestrel_proto::PIXEL_BYTES as u64)
+            .is_ok_and(|m| m.len() == 16 + kestrel_proto::payload_bytes(rect.area(), alpha))
     }
 
     /// Partials are only needed until the job's image is written.

@@ -28,13 +28,15 @@ fn band_starts(blocks: &[(u32, Rect, Rect)]) -> Vec<u32> {
 }
 
 /// Develop and write the image of a `width x height` job whose committed units are
-/// `units` (index, tile, block). Memory: one band of blocks, plus the EXR writer's.
+/// `units` (index, tile, block), with an alpha channel if `alpha`. Memory: one band of
+/// blocks, plus the EXR writer's.
 pub fn write_from_partials(
     db: &Db,
     job: &str,
     width: u32,
     height: u32,
     units: &[(u32, Rect, Rect)],
+    alpha: bool,
     path: &Path,
 ) -> Result<(), String> {
     let starts = band_starts(units);
@@ -62,7 +64,8 @@ pub fn write_from_partials(
         }
         Ok(Band { index, y0, image: block.develop() })
     };
-    let written = kestrel_core::imageio::write_exr_with(path, width as usize, height as usize, |x, y| {
+    // A pixel and its coverage, building the band it lies in when the writer reaches it.
+    let pixel = |x: usize, y: usize| -> (Spectrum, f32) {
         let mut cur = current.lock().unwrap();
         let index = band_of(y as u32);
         if cur.as_ref().is_none_or(|b| b.index != index) {
@@ -71,13 +74,20 @@ pub fn write_from_partials(
                 Err(e) => {
                     error.lock().unwrap().get_or_insert(e);
                     *cur = None;
-                    return Spectrum::ZERO;
+                    return (Spectrum::ZERO, 0.0);
                 }
             }
         }
         let b = cur.as_ref().unwrap();
-        b.image.get(x, y - b.y0 as usize)
-    });
+        let i = (y - b.y0 as usize) * b.image.width + x;
+        (b.image.data[i], b.image.alpha.as_ref().map_or(1.0, |a| a[i]))
+    };
+    let (w, h) = (width as usize, height as usize);
+    let written = if alpha {
+        kestrel_core::imageio::write_exr_rgba_with(path, w, h, pixel)
+    } else {
+        kestrel_core::imageio::write_exr_with(path, w, h, |x, y| pixel(x, y).0)
+    };
     if let Some(e) = error.into_inner().unwrap() {
         let _ = std::fs::remove_file(path);
         return Err(e);
@@ -117,7 +127,7 @@ mod tests {
             units.push((i as u32, tile, b.rect));
         }
         let path = dir.path().join("out.exr");
-        write_from_partials(&db, "job-1", w, h, &units, &path).unwrap();
+        write_from_partials(&db, "job-1", w, h, &units, false, &path).unwrap();
         let got = kestrel_core::imageio::read_exr(&path).unwrap();
         let want = whole.develop();
         assert_eq!(got.data.len(), want.data.len());
@@ -126,7 +136,7 @@ mod tests {
         }
         // A partial that went missing is an error naming it, and leaves no image.
         std::fs::remove_file(dir.path().join("partials/job-1/3.bin")).unwrap();
-        let err = write_from_partials(&db, "job-1", w, h, &units, &dir.path().join("bad.exr")).unwrap_err();
+        let err = write_from_partials(&db, "job-1", w, h, &units, false, &dir.path().join("bad.exr")).unwrap_err();
         assert!(err.contains("3.bin"), "{err}");
         assert!(!dir.path().join("bad.exr").exists());
     }

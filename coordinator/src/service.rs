@@ -65,6 +65,7 @@ impl FarmService {
             let mut state = FarmState::with_boot(config, boot);
             for j in db.load()? {
                 let (db2, id) = (db.clone(), j.id.clone());
+                let alpha = j.header.job.as_ref().is_some_and(|s| s.alpha);
                 state.restore_job(
                     &j.id,
                     j.seq,
@@ -74,7 +75,7 @@ impl FarmService {
                     &j.committed,
                     &j.rounds,
                     |u| db2.read_partial(&id, u),
-                    |u, rect| db2.partial_is_whole(&id, u, rect),
+                    |u, rect| db2.partial_is_whole(&id, u, rect, alpha),
                 )?;
             }
             Ok((db, state))
@@ -177,10 +178,10 @@ impl FarmService {
                     .collect();
                 // Taken, not copied: nothing reads a finishing job's sums again, and an
                 // adaptive job's can be gigabytes.
-                (j.accum.take(), units, j.spec.width, j.spec.height)
+                (j.accum.take(), units, j.spec.width, j.spec.height, j.spec.alpha)
             })
         };
-        let Some((accum, units, width, height)) = source else { return };
+        let Some((accum, units, width, height, alpha)) = source else { return };
         let path = self.store.result_path(&job_id);
         let state = self.state.clone();
         let db = self.db.clone();
@@ -188,7 +189,7 @@ impl FarmService {
         rayon::spawn(move || {
             let res = match accum {
                 Some(block) => kestrel_core::imageio::write_exr(&path, &block.develop()).map_err(|e| e.to_string()),
-                None => crate::develop::write_from_partials(&db, &job_id, width, height, &units, &path),
+                None => crate::develop::write_from_partials(&db, &job_id, width, height, &units, alpha, &path),
             };
             // The image is durable before the job is recorded as done, then partials go.
             let recorded = match &res {

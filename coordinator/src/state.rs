@@ -712,7 +712,7 @@ impl FarmState {
         if h.samples != samples {
             return Err(Reject::Invalid(format!("{} samples, expected {samples}", h.samples)));
         }
-        if h.payload_bytes != expect.area() * kestrel_proto::PIXEL_BYTES as u64 {
+        if h.payload_bytes != kestrel_proto::payload_bytes(expect.area(), job.spec.alpha) {
             return Err(Reject::Invalid(format!(
                 "payload of {} bytes for a {}x{} block",
                 h.payload_bytes, expect.w, expect.h
@@ -969,6 +969,17 @@ fn validate_sums(block: &Block, job: &Job, unit: usize) -> Result<(), Reject> {
     let max_c = kestrel_core::film::to_fixed(MAX_SPLAT) * per_pixel;
     let n = (u.samples.end - u.samples.start) as i128;
     let max_y = kestrel_core::film::to_fixed(MAX_MOMENT) * n;
+    if block.alpha.is_some() != job.spec.alpha {
+        return Err(Reject::Invalid(format!(
+            "the partial {} an alpha plane, the job {}",
+            if block.alpha.is_some() { "has" } else { "lacks" },
+            if job.spec.alpha { "writes alpha" } else { "writes none" }
+        )));
+    }
+    // Coverage is at most 1 per sample, weighted like the colour: bounded like the weight.
+    if let Some(i) = block.alpha.iter().flatten().position(|a| a.abs() > max_w) {
+        return Err(Reject::Invalid(format!("pixel {i} of the block holds an impossible coverage sum")));
+    }
     for (i, px) in block.data.iter().enumerate() {
         if px[W].abs() > max_w
             || px[..3].iter().any(|c| c.abs() > max_c)
@@ -1019,7 +1030,7 @@ mod tests {
             unit_index: u.unit_index,
             block: Some(rect.into()),
             samples: tile.area() * (u.sample_end - u.sample_start),
-            payload_bytes: rect.area() * kestrel_proto::PIXEL_BYTES as u64,
+            payload_bytes: kestrel_proto::payload_bytes(rect.area(), false),
             ..Default::default()
         };
         (h, b)
@@ -1273,6 +1284,12 @@ mod tests {
         bad.data[0][3] = -(1i128 << 100);
         assert!(matches!(s.complete(&h, &bad, now), Err(Reject::Invalid(m)) if m.contains("impossible")));
         assert_eq!(s.complete(&h, &b, now), Err(Reject::StaleLease(h.lease_id)), "the rejected lease is gone");
+        // A coverage plane the job did not ask for.
+        let l = s.lease(&a, now).unwrap().unwrap();
+        let (h, b) = header(&s, &a, &l);
+        let mut with_alpha = b.clone();
+        with_alpha.alpha = Some(vec![0; b.data.len()]);
+        assert!(matches!(s.complete(&h, &with_alpha, now), Err(Reject::Invalid(m)) if m.contains("alpha")));
         let l = s.lease(&a, now).unwrap().unwrap();
         let (h, b) = header(&s, &a, &l);
         assert!(s.complete(&h, &b, now).is_ok());

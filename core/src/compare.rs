@@ -155,7 +155,7 @@ pub fn compare(
 
 /// A constant image, for closed-form references (variance zero).
 pub fn constant_image(w: usize, h: usize, v: Spectrum) -> RgbImage {
-    RgbImage { width: w, height: h, data: vec![v; w * h] }
+    RgbImage { width: w, height: h, data: vec![v; w * h], alpha: None }
 }
 
 #[cfg(test)]

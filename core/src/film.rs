@@ -284,11 +284,23 @@ pub fn square_from_fixed(v: i128) -> f64 {
 pub struct Block {
     pub rect: Rect,
     pub data: Vec<PixelSums>,
+    /// Filter-weighted coverage per pixel (2^-60), only for films that write alpha
+    /// (`pixel_format` rgba): other scenes do not pay its 16 bytes per pixel.
+    pub alpha: Option<Vec<i128>>,
 }
 
 impl Block {
     pub fn new(rect: Rect) -> Self {
-        Block { rect, data: vec![[0; SUMS]; rect.area() as usize] }
+        Block { rect, data: vec![[0; SUMS]; rect.area() as usize], alpha: None }
+    }
+
+    /// A block that also sums coverage (for films with an alpha channel).
+    pub fn with_alpha(rect: Rect, alpha: bool) -> Self {
+        let mut b = Self::new(rect);
+        if alpha {
+            b.alpha = Some(vec![0; rect.area() as usize]);
+        }
+        b
     }
 
     /// Record a sample that started in pixel (`x`, `y`) (image coordinates, inside this
@@ -307,6 +319,13 @@ impl Block {
     /// Contributions outside this block are dropped; a tile's block includes the margin.
     #[inline]
     pub fn splat(&mut self, filter: &Filter, pos: Vec2, value: Spectrum) {
+        self.splat_with_alpha(filter, pos, value, 0.0)
+    }
+
+    /// [`Self::splat`], also adding `alpha` (the sample's coverage) to the alpha plane
+    /// when the block has one.
+    #[inline]
+    pub fn splat_with_alpha(&mut self, filter: &Filter, pos: Vec2, value: Spectrum, alpha: f32) {
         let r = filter.radius();
         let p = pos - Vec2::splat(0.5);
         let bx0 = self.rect.x0 as i64;
@@ -334,11 +353,15 @@ impl Block {
                 if w == 0.0 {
                     continue;
                 }
-                let px = &mut self.data[row + (lo_x as usize + i - bx0 as usize)];
+                let at = row + (lo_x as usize + i - bx0 as usize);
+                let px = &mut self.data[at];
                 px[0] += to_fixed(value.x as f64 * w);
                 px[1] += to_fixed(value.y as f64 * w);
                 px[2] += to_fixed(value.z as f64 * w);
                 px[3] += to_fixed(w);
+                if let Some(a) = self.alpha.as_mut() {
+                    a[at] += to_fixed(alpha as f64 * w);
+                }
             }
         }
     }
@@ -351,12 +374,18 @@ impl Block {
         let y0 = a.y0.max(b.y0);
         let x1 = (a.x0 + a.w).min(b.x0 + b.w);
         let y1 = (a.y0 + a.h).min(b.y0 + b.h);
+        if other.alpha.is_some() && self.alpha.is_none() {
+            self.alpha = Some(vec![0; self.data.len()]);
+        }
         for y in y0..y1 {
             for x in x0..x1 {
-                let d = &mut self.data[((y - a.y0) * a.w + (x - a.x0)) as usize];
-                let s = &other.data[((y - b.y0) * b.w + (x - b.x0)) as usize];
+                let (di, si) = (((y - a.y0) * a.w + (x - a.x0)) as usize, ((y - b.y0) * b.w + (x - b.x0)) as usize);
+                let (d, s) = (&mut self.data[di], &other.data[si]);
                 for c in 0..SUMS {
                     d[c] = d[c].wrapping_add(s[c]);
+                }
+                if let (Some(da), Some(sa)) = (self.alpha.as_mut(), other.alpha.as_ref()) {
+                    da[di] = da[di].wrapping_add(sa[si]);
                 }
             }
         }
@@ -367,6 +396,12 @@ impl Block {
     /// any other, as in Mitsuba.
     pub fn develop(&self) -> crate::imageio::RgbImage {
         let mut img = crate::imageio::RgbImage::new(self.rect.w as usize, self.rect.h as usize);
+        img.alpha = self.alpha.as_ref().map(|a| {
+            a.iter()
+                .zip(&self.data)
+                .map(|(&a, s)| if s[W] != 0 { (from_fixed(a) / from_fixed(s[W])) as f32 } else { 0.0 })
+                .collect()
+        });
         for (o, s) in img.data.iter_mut().zip(&self.data) {
             if s[W] != 0 {
                 let w = from_fixed(s[W]);

@@ -4,17 +4,19 @@ use crate::error::{Error, Result};
 use crate::math::Spectrum;
 use std::path::Path;
 
-/// A linear RGB image, row 0 at the top.
+/// A linear RGB image, row 0 at the top, with an optional alpha (coverage) channel.
 #[derive(Debug, Clone)]
 pub struct RgbImage {
     pub width: usize,
     pub height: usize,
     pub data: Vec<Spectrum>,
+    /// Per pixel, when the film asked for it (`pixel_format` rgba) or the file had it.
+    pub alpha: Option<Vec<f32>>,
 }
 
 impl RgbImage {
     pub fn new(width: usize, height: usize) -> Self {
-        RgbImage { width, height, data: vec![Spectrum::ZERO; width * height] }
+        RgbImage { width, height, data: vec![Spectrum::ZERO; width * height], alpha: None }
     }
     #[inline]
     pub fn get(&self, x: usize, y: usize) -> Spectrum {
@@ -65,7 +67,7 @@ pub fn decode(bytes: &[u8], path: &Path, raw: bool) -> Result<RgbImage> {
                     }
                 })
                 .collect();
-            Ok(RgbImage { width: w, height: h, data })
+            Ok(RgbImage { width: w, height: h, data, alpha: None })
         }
         other => Err(Error::file(path, format!("unsupported image format '.{other}' (png, jpg, exr, hdr)"))),
     }
@@ -77,10 +79,19 @@ fn read_exr_bytes(bytes: &[u8], path: &Path) -> Result<RgbImage> {
         .no_deep_data()
         .largest_resolution_level()
         .rgba_channels(
-            |res, _| RgbImage::new(res.width(), res.height()),
-            |img: &mut RgbImage, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
-                let w = img.width;
-                img.data[pos.y() * w + pos.x()] = Spectrum::new(r, g, b);
+            |res, channels: &RgbaChannels| {
+                let mut img = RgbImage::new(res.width(), res.height());
+                if channels.3.is_some() {
+                    img.alpha = Some(vec![0.0; res.width() * res.height()]);
+                }
+                img
+            },
+            |img: &mut RgbImage, pos, (r, g, b, a): (f32, f32, f32, f32)| {
+                let i = pos.y() * img.width + pos.x();
+                img.data[i] = Spectrum::new(r, g, b);
+                if let Some(al) = img.alpha.as_mut() {
+                    al[i] = a;
+                }
             },
         )
         .first_valid_layer()
@@ -115,7 +126,26 @@ fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> std::result::Resul
 
 pub fn write_exr(path: &Path, img: &RgbImage) -> Result<()> {
     let w = img.width;
-    write_exr_with(path, img.width, img.height, |x, y| img.data[y * w + x])
+    match &img.alpha {
+        None => write_exr_with(path, img.width, img.height, |x, y| img.data[y * w + x]),
+        Some(a) => write_exr_rgba_with(path, img.width, img.height, |x, y| (img.data[y * w + x], a[y * w + x])),
+    }
+}
+
+/// As [`write_exr_with`], with an alpha channel.
+pub fn write_exr_rgba_with(
+    path: &Path,
+    width: usize,
+    height: usize,
+    pixel: impl Fn(usize, usize) -> (Spectrum, f32) + Sync,
+) -> Result<()> {
+    write_atomically(path, |tmp| {
+        exr::prelude::write_rgba_file(tmp, width, height, |x, y| {
+            let (c, a) = pixel(x, y);
+            (c.x, c.y, c.z, a)
+        })
+        .map_err(|e| e.to_string())
+    })
 }
 
 /// Write an EXR whose pixels come from `pixel(x, y)`, asked for row by row from the top
@@ -136,15 +166,27 @@ pub fn write_exr_with(
 }
 
 pub fn write_png(path: &Path, img: &RgbImage) -> Result<()> {
-    let mut buf = Vec::with_capacity(img.width * img.height * 3);
-    for c in &img.data {
+    let channels = if img.alpha.is_some() { 4 } else { 3 };
+    let mut buf = Vec::with_capacity(img.width * img.height * channels);
+    let byte = |v: f32| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+    for (i, c) in img.data.iter().enumerate() {
         for v in [c.x, c.y, c.z] {
-            let v = if v.is_finite() { v } else { 0.0 };
-            buf.push((linear_to_srgb(v.clamp(0.0, 1.0)) * 255.0 + 0.5) as u8);
+            buf.push(byte(linear_to_srgb(if v.is_finite() { v } else { 0.0 })));
+        }
+        // Alpha is coverage, stored linearly as PNG defines it.
+        if let Some(a) = &img.alpha {
+            buf.push(byte(if a[i].is_finite() { a[i] } else { 0.0 }));
         }
     }
-    let out = image::RgbImage::from_raw(img.width as u32, img.height as u32, buf).expect("buffer size");
-    write_atomically(path, |tmp| out.save_with_format(tmp, image::ImageFormat::Png).map_err(|e| e.to_string()))
+    let (w, h) = (img.width as u32, img.height as u32);
+    write_atomically(path, |tmp| {
+        let saved = if channels == 4 {
+            image::RgbaImage::from_raw(w, h, buf).expect("buffer size").save_with_format(tmp, image::ImageFormat::Png)
+        } else {
+            image::RgbImage::from_raw(w, h, buf).expect("buffer size").save_with_format(tmp, image::ImageFormat::Png)
+        };
+        saved.map_err(|e| e.to_string())
+    })
 }
 
 /// Write by the extension of `path`: `.exr` or `.png`.

@@ -42,7 +42,10 @@ pub fn render_tile(
 ) -> (Block, RenderStats) {
     let crop = scene.film.crop;
     let filter = scene.film.filter;
-    let mut block = Block::new(tile.expand_clip(filter.margin(), crop.w, crop.h));
+    let mut block = Block::with_alpha(tile.expand_clip(filter.margin(), crop.w, crop.h), scene.film.alpha);
+    // As Mitsuba: with a visible environment every sample covers its pixel; otherwise
+    // the samples whose camera ray meets a surface do.
+    let env_visible = scene.environment.is_some() && !scene.integrator.hide_emitters;
     let mut stats = RenderStats::default();
     let mut c = Counters::default();
     for y in tile.y0..tile.y0 + tile.h {
@@ -53,10 +56,12 @@ pub fn render_tile(
                 let pos = Vec2::new(x as f32, y as f32) + s.next_2d();
                 let aperture = s.next_2d();
                 let ray = scene.camera.sample_ray(scene.film_position(pos), aperture);
+                c.first_hit = false;
                 let l = integ.li(scene, ray, &mut s, &mut c);
                 stats.samples += 1;
                 if l.is_finite() {
-                    block.splat(&filter, pos, l);
+                    let alpha = if env_visible || c.first_hit { 1.0 } else { 0.0 };
+                    block.splat_with_alpha(&filter, pos, l, alpha);
                     block.add_moment(x, y, l);
                 } else {
                     stats.nonfinite += 1;

@@ -15,6 +15,9 @@ pub struct FilmSpec {
     pub height: u32,
     pub crop: Rect,
     pub filter: Filter,
+    /// Write an alpha channel (coverage, as Mitsuba computes it): the file asked for an
+    /// alpha pixel format.
+    pub alpha: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -99,3 +99,36 @@ fn surface_parameterization_of_every_shape_matches_mitsuba() {
         assert!((h.dpdu - Vec3::from(dpdu)).abs().max_element() < 1e-3 * Vec3::from(dpdu).length(), "dp/du: {what}");
     }
 }
+
+/// An RGBA film: the colour matches Mitsuba's like any reference, and the alpha channel
+/// (coverage of the shapes, filtered, ringing below 0 and above 1 with the mitchell
+/// filter's negative lobes) matches Mitsuba's alpha by the same noise-aware test.
+#[test]
+fn alpha_channel_matches_mitsuba() {
+    use kestrel_core::compare::{compare, mean_and_variance};
+    use kestrel_core::imageio::{read_exr, RgbImage};
+    let scene = workspace().join("data/scenes/geometry/alpha.xml");
+    assert_matches_reference(&scene, &[], 64, "alpha.exr");
+    let grey = |img: &RgbImage| {
+        let a = img.alpha.as_ref().expect("an alpha channel");
+        RgbImage { data: a.iter().map(|&v| Vec3::splat(v)).collect(), alpha: None, ..img.clone() }
+    };
+    let runs: Vec<RgbImage> = (1..=8u64)
+        .map(|seed| {
+            let s = kestrel_core::load_file(&scene, &opts(&[], None, 64, seed * 7919)).unwrap();
+            grey(&render_scene(&s))
+        })
+        .collect();
+    let (mean, var) = mean_and_variance(&runs);
+    let refs = workspace().join("data/references");
+    let (rm, rv) =
+        (grey(&read_exr(&refs.join("alpha.exr")).unwrap()), grey(&read_exr(&refs.join("alpha_var.exr")).unwrap()));
+    let cmp = compare((&mean, &var, 8), (&rm, &rv, 8), 0.01, 9.0);
+    println!("alpha: {cmp}");
+    assert!(cmp.passed(), "alpha: {cmp}");
+    assert!(mean.data.iter().any(|p| p.x < -0.005) && mean.data.iter().any(|p| p.x > 1.005), "the lobes ring");
+    // Teeth: coverage without the filter's lobes (clamped to [0, 1]) fails.
+    let mut clamped = mean.clone();
+    clamped.data.iter_mut().for_each(|p| *p = p.clamp(Vec3::ZERO, Vec3::ONE));
+    assert!(!compare((&clamped, &var, 8), (&rm, &rv, 8), 0.01, 9.0).passed());
+}

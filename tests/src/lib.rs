@@ -145,5 +145,13 @@ pub fn same_pixels(a: &Path, b: &Path) -> Result<(), String> {
     if diff > 0 {
         return Err(format!("{diff} pixels differ"));
     }
-    Ok(())
+    // The alpha channel too, bit for bit, where either image has one.
+    match (&x.alpha, &y.alpha) {
+        (None, None) => Ok(()),
+        (Some(p), Some(q)) => match p.iter().zip(q).filter(|(a, b)| a.to_bits() != b.to_bits()).count() {
+            0 => Ok(()),
+            n => Err(format!("{n} alpha values differ")),
+        },
+        _ => Err("one image has an alpha channel, the other none".into()),
+    }
 }

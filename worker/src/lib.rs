@@ -291,15 +291,21 @@ impl Worker {
                 .map_err(|_| WorkerError::Io("loader vanished".into()))?
                 .map_err(|e| WorkerError::Refused(e.to_string()))?;
             let crop = scene.film.crop;
-            if crop.w != spec.width || crop.h != spec.height || scene.film.filter.margin() != spec.filter_margin {
+            if crop.w != spec.width
+                || crop.h != spec.height
+                || scene.film.filter.margin() != spec.filter_margin
+                || scene.film.alpha != spec.alpha
+            {
                 return Err(WorkerError::Refused(format!(
-                    "the scene loads as {}x{} (margin {}), the job says {}x{} (margin {})",
+                    "the scene loads as {}x{} (margin {}, alpha {}), the job says {}x{} (margin {}, alpha {})",
                     crop.w,
                     crop.h,
                     scene.film.filter.margin(),
+                    scene.film.alpha,
                     spec.width,
                     spec.height,
-                    spec.filter_margin
+                    spec.filter_margin,
+                    spec.alpha
                 )));
             }
             self.current = Some(LoadedJob { id: unit.job_id.clone(), scene, integ });

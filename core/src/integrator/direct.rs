@@ -36,7 +36,9 @@ impl Integrator for DirectIntegrator {
         let combined = self.emitter_samples > 0 && self.bsdf_samples > 0;
         let mut radiance = Spectrum::ZERO;
         c.rays += 1;
-        let Some(hit) = scene.intersect(&ray) else {
+        let hit = scene.intersect(&ray);
+        c.first_hit = hit.is_some();
+        let Some(hit) = hit else {
             if !self.hide_emitters {
                 if let Some(env) = scene.environment {
                     radiance += scene.emitters[env as usize].eval_env(ray.d);

@@ -16,6 +16,9 @@ use crate::shape::{Hit, Ray};
 pub struct Counters {
     pub rays: u64,
     pub shadow_rays: u64,
+    /// Set by `li` for the sample it just traced: did the camera ray meet a surface?
+    /// (The film's alpha channel is this coverage.)
+    pub first_hit: bool,
 }
 
 pub trait Integrator: Send + Sync {

@@ -41,7 +41,11 @@ impl Integrator for PathIntegrator {
         let n_area = scene.area_lights.len();
         loop {
             c.rays += 1;
-            let Some(hit) = scene.intersect(&ray) else {
+            let hit = scene.intersect(&ray);
+            if depth == 0 {
+                c.first_hit = hit.is_some();
+            }
+            let Some(hit) = hit else {
                 if let Some(env) = scene.environment.map(|e| &scene.emitters[e as usize]) {
                     if !(self.hide_emitters && depth == 0) {
                         let le = env.eval_env(ray.d);

@@ -62,7 +62,13 @@ pub struct SensorParts {
 
 /// Mitsuba's default film when a sensor has none.
 fn default_film() -> FilmSpec {
-    FilmSpec { width: 768, height: 576, crop: Rect { x0: 0, y0: 0, w: 768, h: 576 }, filter: Filter::gaussian(0.5) }
+    FilmSpec {
+        width: 768,
+        height: 576,
+        crop: Rect { x0: 0, y0: 0, w: 768, h: 576 },
+        filter: Filter::gaussian(0.5),
+        alpha: false,
+    }
 }
 
 /// A film, filter or sampler declared outside the sensor: checked like any other.
@@ -132,16 +138,31 @@ fn hdrfilm<'a>(b: &mut Builder<'a>, p: &Plugin<'a>) -> Result<FilmSpec> {
     if p.bool_or("sample_border", false)? {
         return Err(p.err("sample_border = true is not supported yet (samples outside the film's edge)"));
     }
-    match p.string_or("pixel_format", "rgba")? {
-        "rgb" | "rgba" => {}
-        f @ ("luminance" | "luminance_alpha" | "xyz" | "xyza") => {
-            tracing::warn!(at = %p.loc(), pixel_format = f, "kestrel writes RGB images: the pixel format's channels are not written");
+    // Mitsuba's default is rgba; kestrel writes alpha only when the file names an alpha
+    // format, so that other scenes do not pay for the coverage sums (the RGB image is
+    // the same either way).
+    let alpha = match p.string("pixel_format")?.map(|(f, _)| f) {
+        None | Some("rgb") => false,
+        Some("rgba") => true,
+        Some(f @ ("luminance" | "xyz")) => {
+            tracing::warn!(at = %p.loc(), pixel_format = f, "kestrel writes RGB images, not this pixel format's channels");
+            false
         }
-        o => {
+        Some(f @ ("luminance_alpha" | "xyza")) => {
+            tracing::warn!(at = %p.loc(), pixel_format = f, "kestrel writes RGB and alpha, not this pixel format's colour channels");
+            true
+        }
+        Some(o) => {
             return Err(p.err(format!("unknown pixel_format '{o}' (rgb, rgba, luminance, luminance_alpha, xyz, xyza)")))
         }
-    }
-    Ok(FilmSpec { width, height, crop: Rect { x0: cx as u32, y0: cy as u32, w: cw as u32, h: ch as u32 }, filter })
+    };
+    Ok(FilmSpec {
+        width,
+        height,
+        crop: Rect { x0: cx as u32, y0: cy as u32, w: cw as u32, h: ch as u32 },
+        filter,
+        alpha,
+    })
 }
 
 fn rfilter(b: &Builder, n: &Node) -> Result<Filter> {
