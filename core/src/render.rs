@@ -33,6 +33,12 @@ impl RenderStats {
 
 /// Render `tile` (image pixels) for sample indices `samples`, on the calling thread.
 /// The block covers the tile plus the filter margin, clipped to the image.
+///
+/// With the film's `sample_border`, a tile at an edge of the image also renders the
+/// pixels beyond that edge within the filter's margin, as Mitsuba does: their samples
+/// splat into the image's edge pixels. Their seeds number the pixels of the image grown
+/// by the margin; they are not counted in `samples` (which stays the tile's area times
+/// the sample range) and carry no moments (they have no pixel of their own).
 pub fn render_tile(
     scene: &Scene,
     integ: &dyn Integrator,
@@ -46,11 +52,21 @@ pub fn render_tile(
     // As Mitsuba: with a visible environment every sample covers its pixel; otherwise
     // the samples whose camera ray meets a surface do.
     let env_visible = scene.environment.is_some() && !scene.integrator.hide_emitters;
+    let border = if scene.film.sample_border { filter.margin() as i64 } else { 0 };
+    let (w, h) = (crop.w as i64, crop.h as i64);
+    let grow = |lo: u32, len: u32, size: i64| {
+        let (lo, hi) = (lo as i64, (lo + len) as i64);
+        (if lo == 0 { -border } else { lo }, if hi == size { hi + border } else { hi })
+    };
+    let (x0, x1) = grow(tile.x0, tile.w, w);
+    let (y0, y1) = grow(tile.y0, tile.h, h);
     let mut stats = RenderStats::default();
     let mut c = Counters::default();
-    for y in tile.y0..tile.y0 + tile.h {
-        for x in tile.x0..tile.x0 + tile.w {
-            let pixel = y as u64 * crop.w as u64 + x as u64;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let inside = (0..w).contains(&x) && (0..h).contains(&y);
+            // Without a border this is y * w + x, the numbering every render has used.
+            let pixel = ((y + border) * (w + 2 * border) + (x + border)) as u64;
             for si in samples.clone() {
                 let mut s = SampleStream::with_kind(scene.sampler, seed, pixel, si);
                 let pos = Vec2::new(x as f32, y as f32) + s.next_2d();
@@ -58,11 +74,15 @@ pub fn render_tile(
                 let ray = scene.camera.sample_ray(scene.film_position(pos), aperture);
                 c.first_hit = false;
                 let l = integ.li(scene, ray, &mut s, &mut c);
-                stats.samples += 1;
+                if inside {
+                    stats.samples += 1;
+                }
                 if l.is_finite() {
                     let alpha = if env_visible || c.first_hit { 1.0 } else { 0.0 };
                     block.splat_with_alpha(&filter, pos, l, alpha);
-                    block.add_moment(x, y, l);
+                    if inside {
+                        block.add_moment(x as u32, y as u32, l);
+                    }
                 } else {
                     stats.nonfinite += 1;
                 }

@@ -132,3 +132,14 @@ fn alpha_channel_matches_mitsuba() {
     clamped.data.iter_mut().for_each(|p| *p = p.clamp(Vec3::ZERO, Vec3::ONE));
     assert!(!compare((&clamped, &var, 8), (&rm, &rv, 8), 0.01, 9.0).passed());
 }
+
+/// `sample_border`: edge pixels get the splats of samples beyond the image, as in
+/// Mitsuba; the same scene rendered without it differs at the edges and fails.
+#[test]
+fn sample_border_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/geometry/sample_border.xml");
+    assert_matches_reference(&scene, &[], 64, "sample_border.exr");
+    let (mean, var) = render_runs(&scene, &[("border", "false")], None, 64, 8);
+    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/sample_border.exr"));
+    assert!(!cmp.passed(), "without sample_border the edges must differ: {cmp}");
+}

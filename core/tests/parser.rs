@@ -487,6 +487,9 @@ fn film_options_mitsuba_has() {
     }
     let e = err(&xml(r#"<string name="pixel_format" value="cmyk"/>"#));
     assert!(e.contains("unknown pixel_format 'cmyk'"), "{e}");
-    let e = err(&xml(r#"<boolean name="sample_border" value="true"/>"#));
-    assert!(e.contains("sample_border"), "{e}");
+    let s = load(&xml(r#"<boolean name="sample_border" value="true"/><string name="pixel_format" value="rgba"/>"#))
+        .unwrap();
+    assert!(s.film.sample_border && s.film.alpha);
+    let s = load(&xml("")).unwrap();
+    assert!(!s.film.sample_border && !s.film.alpha, "Mitsuba's default rgba is written as RGB unless asked");
 }

@@ -68,6 +68,7 @@ fn default_film() -> FilmSpec {
         crop: Rect { x0: 0, y0: 0, w: 768, h: 576 },
         filter: Filter::gaussian(0.5),
         alpha: false,
+        sample_border: false,
     }
 }
 
@@ -135,9 +136,7 @@ fn hdrfilm<'a>(b: &mut Builder<'a>, p: &Plugin<'a>) -> Result<FilmSpec> {
     };
     // kestrel's sums are exact, so Kahan compensation has nothing to add.
     p.bool_or("compensate", false)?;
-    if p.bool_or("sample_border", false)? {
-        return Err(p.err("sample_border = true is not supported yet (samples outside the film's edge)"));
-    }
+    let sample_border = p.bool_or("sample_border", false)?;
     // Mitsuba's default is rgba; kestrel writes alpha only when the file names an alpha
     // format, so that other scenes do not pay for the coverage sums (the RGB image is
     // the same either way).
@@ -162,6 +161,7 @@ fn hdrfilm<'a>(b: &mut Builder<'a>, p: &Plugin<'a>) -> Result<FilmSpec> {
         crop: Rect { x0: cx as u32, y0: cy as u32, w: cw as u32, h: ch as u32 },
         filter,
         alpha,
+        sample_border,
     })
 }
 
