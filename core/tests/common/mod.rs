@@ -116,13 +116,18 @@ pub fn render_runs_str(xml: &str, integrator: Option<&str>, spp: u32, runs: u64)
 }
 
 /// Eight renders of `scene` at `spp` must match the committed Mitsuba reference
-/// `data/references/NAME` (the comparison is printed). Returns the renders' mean and
-/// variance, for checks of the test's teeth.
+/// `data/references/NAME` (the comparison is printed), and the same renders made 3%
+/// brighter must not: the calibration that shows the test could see such a bias at
+/// this size and spp. Returns the renders' mean and variance, for further checks.
 pub fn assert_matches_reference(scene: &Path, params: &[(&str, &str)], spp: u32, name: &str) -> (RgbImage, RgbImage) {
     let (mean, var) = render_runs(scene, params, None, spp, 8);
-    let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references").join(name));
+    let reference = workspace().join("data/references").join(name);
+    let cmp = against_reference(&mean, &var, 8, &reference);
     println!("{cmp}");
     assert!(cmp.passed(), "{cmp}");
+    let scale = |img: &RgbImage, f: f32| RgbImage { data: img.data.iter().map(|p| *p * f).collect(), ..img.clone() };
+    let biased = against_reference(&scale(&mean, 1.03), &scale(&var, 1.03 * 1.03), 8, &reference);
+    assert!(!biased.passed(), "a 3% bias must be seen at {spp} spp: {biased}");
     (mean, var)
 }
 
