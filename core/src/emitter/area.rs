@@ -50,10 +50,9 @@ impl AreaLight {
 pub fn load<'a>(
     _b: &mut crate::loader::Builder<'a>,
     p: &crate::xml::props::Plugin<'a>,
-    shape: Option<u32>,
+    shape: u32,
 ) -> crate::Result<super::Emitter> {
     use crate::xml::props::TexSource;
-    let shape = shape.ok_or_else(|| p.err("an area emitter must be placed inside a <shape>"))?;
     let radiance = match p.texture("radiance")? {
         Some(TexSource::Constant(c, _)) => c,
         Some(TexSource::Node(t)) => {

@@ -9,7 +9,9 @@
 //! importance sampling.
 
 use super::LightSample;
+use crate::loader::Builder;
 use crate::math::{warp, Spectrum, Vec2, Vec3, INV_FOUR_PI};
+use crate::xml::props::Plugin;
 
 #[derive(Debug, Clone)]
 pub struct ConstantLight {
@@ -38,12 +40,7 @@ impl ConstantLight {
 }
 
 /// `type="constant"`.
-pub fn load<'a>(
-    _b: &mut crate::loader::Builder<'a>,
-    p: &crate::xml::props::Plugin<'a>,
-    shape: Option<u32>,
-) -> crate::Result<super::Emitter> {
-    crate::loader::emitters::standalone(p, shape)?;
+pub fn load<'a>(_b: &mut Builder<'a>, p: &Plugin<'a>) -> crate::Result<super::Emitter> {
     let radiance = crate::loader::emitters::nonnegative(p, "radiance", Spectrum::ONE)?;
     Ok(super::Emitter::Constant(ConstantLight { radiance }))
 }

@@ -8,7 +8,9 @@
 //! ```
 
 use super::LightSample;
+use crate::loader::Builder;
 use crate::math::{Spectrum, Vec3};
+use crate::xml::props::Plugin;
 
 #[derive(Debug, Clone)]
 pub struct DirectionalLight {
@@ -25,12 +27,7 @@ impl DirectionalLight {
 }
 
 /// `type="directional"`.
-pub fn load<'a>(
-    _b: &mut crate::loader::Builder<'a>,
-    p: &crate::xml::props::Plugin<'a>,
-    shape: Option<u32>,
-) -> crate::Result<super::Emitter> {
-    crate::loader::emitters::standalone(p, shape)?;
+pub fn load<'a>(_b: &mut Builder<'a>, p: &Plugin<'a>) -> crate::Result<super::Emitter> {
     let irradiance = crate::loader::emitters::nonnegative(p, "irradiance", Spectrum::ONE)?;
     let d =
         crate::loader::common::vector_or_to_world(p, "direction", |m| m.transform_vector3(glam::DVec3::Z), Vec3::Z)?;

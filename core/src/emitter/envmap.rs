@@ -16,7 +16,9 @@
 
 use super::LightSample;
 use crate::imageio::RgbImage;
+use crate::loader::Builder;
 use crate::math::{luminance, Mat4, Spectrum, Vec2, Vec3, PI};
+use crate::xml::props::Plugin;
 use std::sync::Arc;
 
 #[derive(Debug, Clone)]
@@ -138,12 +140,7 @@ impl Envmap {
 }
 
 /// `type="envmap"`.
-pub fn load<'a>(
-    b: &mut crate::loader::Builder<'a>,
-    p: &crate::xml::props::Plugin<'a>,
-    shape: Option<u32>,
-) -> crate::Result<super::Emitter> {
-    crate::loader::emitters::standalone(p, shape)?;
+pub fn load<'a>(b: &mut Builder<'a>, p: &Plugin<'a>) -> crate::Result<super::Emitter> {
     let (path, bytes) = b.read_asset(p, "filename")?;
     let img = crate::imageio::decode(&bytes, &path, false).map_err(|e| e.within(p.loc()))?;
     if img.width < 2 || img.height < 3 {

@@ -8,7 +8,9 @@
 //! ```
 
 use super::LightSample;
+use crate::loader::Builder;
 use crate::math::{Spectrum, Vec3};
+use crate::xml::props::Plugin;
 
 #[derive(Debug, Clone)]
 pub struct PointLight {
@@ -37,12 +39,7 @@ impl PointLight {
 }
 
 /// `type="point"`.
-pub fn load<'a>(
-    _b: &mut crate::loader::Builder<'a>,
-    p: &crate::xml::props::Plugin<'a>,
-    shape: Option<u32>,
-) -> crate::Result<super::Emitter> {
-    crate::loader::emitters::standalone(p, shape)?;
+pub fn load<'a>(_b: &mut Builder<'a>, p: &Plugin<'a>) -> crate::Result<super::Emitter> {
     let intensity = crate::loader::emitters::nonnegative(p, "intensity", Spectrum::ONE)?;
     let position = crate::loader::common::vector_or_to_world(
         p,

@@ -11,7 +11,9 @@
 //! ```
 
 use super::LightSample;
+use crate::loader::Builder;
 use crate::math::{Mat4, Spectrum, Vec3};
+use crate::xml::props::Plugin;
 
 #[derive(Debug, Clone)]
 pub struct SpotLight {
@@ -64,12 +66,7 @@ impl SpotLight {
 }
 
 /// `type="spot"`.
-pub fn load<'a>(
-    _b: &mut crate::loader::Builder<'a>,
-    p: &crate::xml::props::Plugin<'a>,
-    shape: Option<u32>,
-) -> crate::Result<super::Emitter> {
-    crate::loader::emitters::standalone(p, shape)?;
+pub fn load<'a>(_b: &mut Builder<'a>, p: &Plugin<'a>) -> crate::Result<super::Emitter> {
     let intensity = crate::loader::emitters::nonnegative(p, "intensity", Spectrum::ONE)?;
     let cutoff = p.float_or("cutoff_angle", 20.0)?;
     let beam = p.float_or("beam_width", cutoff * 0.75)?;

@@ -7,21 +7,35 @@ use crate::error::Result;
 use crate::math::Spectrum;
 use crate::xml::props::Plugin;
 
-/// Reads the plugin's properties into an [`Emitter`]; `shape` is the index of the shape
-/// it is attached to (only `area` emitters are).
-pub type EmitterCtor = for<'a, 'b, 'c> fn(&'b mut Builder<'a>, &'c Plugin<'a>, Option<u32>) -> Result<Emitter>;
+/// An emitter's constructor: an area emitter is built for the shape it is attached
+/// to; every other kind stands alone.
+#[derive(Clone, Copy)]
+pub enum EmitterCtor {
+    Area(for<'a, 'b, 'c> fn(&'b mut Builder<'a>, &'c Plugin<'a>, u32) -> Result<Emitter>),
+    Standalone(for<'a, 'b, 'c> fn(&'b mut Builder<'a>, &'c Plugin<'a>) -> Result<Emitter>),
+}
 
 pub static EMITTERS: Registry<EmitterCtor> = Registry {
     family: "emitter",
     entries: &[
-        ("area", area::load),
-        ("point", point::load),
-        ("spot", spot::load),
-        ("directional", directional::load),
-        ("constant", constant::load),
-        ("envmap", envmap::load),
+        ("area", EmitterCtor::Area(area::load)),
+        ("point", EmitterCtor::Standalone(point::load)),
+        ("spot", EmitterCtor::Standalone(spot::load)),
+        ("directional", EmitterCtor::Standalone(directional::load)),
+        ("constant", EmitterCtor::Standalone(constant::load)),
+        ("envmap", EmitterCtor::Standalone(envmap::load)),
     ],
 };
+
+/// Build the emitter `p` describes, attached to shape `shape` if any.
+pub fn build<'a>(b: &mut Builder<'a>, p: &Plugin<'a>, shape: Option<u32>) -> Result<Emitter> {
+    match (EMITTERS.lookup(p)?, shape) {
+        (EmitterCtor::Area(f), Some(s)) => f(b, p, s),
+        (EmitterCtor::Area(_), None) => Err(p.err("an area emitter must be placed inside a <shape>")),
+        (EmitterCtor::Standalone(f), None) => f(b, p),
+        (EmitterCtor::Standalone(_), Some(_)) => Err(p.err("only type=\"area\" emitters can be attached to a shape")),
+    }
+}
 
 /// A colour property that must not be negative (radiance, intensity, irradiance).
 pub fn nonnegative(p: &Plugin, name: &str, default: Spectrum) -> Result<Spectrum> {
@@ -30,12 +44,4 @@ pub fn nonnegative(p: &Plugin, name: &str, default: Spectrum) -> Result<Spectrum
         return Err(p.err(format!("'{name}' must not be negative")));
     }
     Ok(s)
-}
-
-/// Emitters other than `area` stand alone.
-pub fn standalone(p: &Plugin, shape: Option<u32>) -> Result<()> {
-    match shape {
-        Some(_) => Err(p.err("only type=\"area\" emitters can be attached to a shape")),
-        None => Ok(()),
-    }
 }

@@ -302,7 +302,7 @@ impl<'a> Builder<'a> {
             return Err(Error::at(&n.loc, format!("{} is attached to more than one shape", n.describe())));
         }
         let p = Plugin::new(n, self.ids);
-        let e = (emitters::EMITTERS.lookup(&p)?)(self, &p, shape)?;
+        let e = emitters::build(self, &p, shape)?;
         // Mitsuba picks lights in proportion to it; kestrel's integrators pick as their
         // contract says. Either way the expected image is the same.
         let w = p.float_or("sampling_weight", 1.0)?;
