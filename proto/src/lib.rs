@@ -89,6 +89,25 @@ pub fn decode_block(rect: Rect, bytes: &[u8]) -> Result<Block, ProtoError> {
     Ok(b)
 }
 
+/// What a worker caches a job's files and loaded scene under: a hash of everything that
+/// decides the render (the whole job spec and every bundle file's path and content
+/// hash), never the job id, which a coordinator reset onto a fresh data dir reuses.
+pub fn job_content_key(spec: &v1::JobSpec, files: &[v1::BundleFile]) -> String {
+    use prost::Message;
+    use sha2::Digest;
+    let mut h = sha2::Sha256::new();
+    h.update(spec.encode_to_vec());
+    let mut entries: Vec<(&str, &str)> = files.iter().map(|f| (f.path.as_str(), f.sha256.as_str())).collect();
+    entries.sort_unstable();
+    for (path, sha) in entries {
+        h.update(path.as_bytes());
+        h.update([0]);
+        h.update(sha.as_bytes());
+        h.update([b'\n']);
+    }
+    hex::encode(h.finalize())
+}
+
 /// Lowercase hex sha256 of a file's bytes: the name it travels and is cached under.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::Digest;
@@ -125,6 +144,19 @@ mod tests {
         }
         assert!(check_bundle_path("meshes/a.obj").is_ok());
         assert!(is_hash(&sha256_hex(b"x")) && !is_hash("../../etc") && !is_hash(&"A".repeat(64)));
+    }
+
+    #[test]
+    fn job_content_key_follows_the_contents_not_the_id() {
+        let f = |p: &str, h: &str| v1::BundleFile { path: p.into(), sha256: h.into(), ..Default::default() };
+        let spec = v1::JobSpec { scene_path: "s.xml".into(), resolved_spp: 4, ..Default::default() };
+        let files = [f("s.xml", "aa"), f("m.ply", "bb")];
+        let key = job_content_key(&spec, &files);
+        assert_eq!(key, job_content_key(&spec, &[f("m.ply", "bb"), f("s.xml", "aa")]), "file order does not matter");
+        assert_ne!(key, job_content_key(&spec, &[f("s.xml", "ab"), f("m.ply", "bb")]), "a changed file does");
+        let more = v1::JobSpec { resolved_spp: 5, ..spec.clone() };
+        assert_ne!(key, job_content_key(&more, &files), "so does every field of the job");
+        assert!(is_hash(&key), "a key can never name another path");
     }
 
     #[test]

@@ -132,3 +132,42 @@ fn adaptive_job_survives_a_coordinator_restart() {
     let restored_log = std::fs::read_to_string(&log2).unwrap();
     assert!(restored_log.contains("job restored"), "{restored_log}");
 }
+
+/// A coordinator reset onto a fresh data dir issues `job-1` again. A worker that stayed
+/// up must render the new `job-1`, not serve it from its cache of the old one: it keys
+/// its files and loaded scene by content. The old worker kept both by job id and
+/// returned the previous job's image, ten times too dark here.
+#[test]
+fn a_reset_coordinator_and_a_surviving_worker_render_the_new_job() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("s.xml");
+    let write_scene = |radiance: f32| {
+        let xml = format!(
+            r#"<scene version="3.0.0"><sensor type="perspective"><float name="fov" value="40"/>
+              <transform name="to_world"><lookat origin="0, 0, 4" target="0, 0, 0" up="0, 1, 0"/></transform>
+              <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="16"/></film></sensor>
+              <shape type="sphere"/>
+              <shape type="rectangle"><transform name="to_world"><translate z="3"/></transform>
+                <bsdf type="diffuse"/><emitter type="area"><rgb name="radiance" value="{radiance}"/></emitter></shape>
+            </scene>"#
+        );
+        std::fs::write(&scene, xml).unwrap();
+    };
+    let (coord1, url) = start_coordinator(&dir.path().join("first"), &[]);
+    let listen = url.trim_start_matches("http://").to_string();
+    let _worker = start_worker(&url, &dir.path().join("worker"), "w");
+    write_scene(1.0);
+    let first = dir.path().join("first.exr");
+    let (ok, err) = finish_submit(spawn_submit(&scene, &first, &["-s", "4"], &url));
+    assert!(ok, "{err}");
+    drop(coord1);
+    // The same address, a fresh data dir: ids start again from job-1.
+    let (_coord2, _) = start_coordinator_at(&dir.path().join("second"), &listen, &[], None);
+    write_scene(10.0);
+    let (second, single) = (dir.path().join("second.exr"), dir.path().join("single.exr"));
+    let (ok, err) = finish_submit(spawn_submit(&scene, &second, &["-s", "4"], &url));
+    assert!(ok, "{err}");
+    run_ok(bin("kestrel").arg(&scene).arg("-o").arg(&single).args(["-s", "4"]));
+    same_pixels(&second, &single).unwrap_or_else(|e| panic!("the new job-1's image: {e}"));
+    assert!(same_pixels(&first, &single).is_err(), "the two jobs differ");
+}

@@ -73,9 +73,10 @@ pub async fn connect(url: &str, token: &Token, tls_ca: Option<&[u8]>) -> Result<
         .max_encoding_message_size(8 << 20))
 }
 
-/// The scene of the job in hand, loaded once and reused for all its units.
+/// The scene of the job in hand, loaded once and reused for all its units; `key` is
+/// its content key (`kestrel_proto::job_content_key`), not its id.
 struct LoadedJob {
-    id: String,
+    key: String,
     scene: Arc<Scene>,
     integ: Arc<dyn integrator::Integrator>,
 }
@@ -240,9 +241,10 @@ impl Worker {
         Ok(())
     }
 
-    /// Lay the job's files out under cache/jobs/JOB as the scene expects them.
-    async fn materialize(&mut self, job_id: &str, files: &[BundleFile]) -> Result<PathBuf, WorkerError> {
-        let root = self.opts.cache_dir.join("jobs").join(job_id);
+    /// Lay the job's files out under cache/jobs/KEY (its content key, hex) as the scene
+    /// expects them: a folder holds one set of contents, so nothing in it is stale.
+    async fn materialize(&mut self, key: &str, files: &[BundleFile]) -> Result<PathBuf, WorkerError> {
+        let root = self.opts.cache_dir.join("jobs").join(key);
         for f in files {
             self.fetch(f).await?;
             let dst = safe_join(&root, &f.path)?;
@@ -261,8 +263,9 @@ impl Worker {
     async fn work(&mut self, lease: Lease) -> Result<(), WorkerError> {
         let unit = lease.unit.ok_or_else(|| WorkerError::Refused("lease without a unit".into()))?;
         let spec = lease.job.ok_or_else(|| WorkerError::Refused("lease without a job".into()))?;
-        if self.current.as_ref().map(|j| j.id != unit.job_id).unwrap_or(true) {
-            let root = self.materialize(&unit.job_id, &lease.files).await?;
+        let key = kestrel_proto::job_content_key(&spec, &lease.files);
+        if self.current.as_ref().map(|j| j.key != key).unwrap_or(true) {
+            let root = self.materialize(&key, &lease.files).await?;
             let scene_file = safe_join(&root, &spec.scene_path)?;
             let opts = loader::LoadOptions {
                 params: spec.defines.iter().map(|d| (d.key.clone(), d.value.clone())).collect(),
@@ -308,7 +311,7 @@ impl Worker {
                     spec.alpha
                 )));
             }
-            self.current = Some(LoadedJob { id: unit.job_id.clone(), scene, integ });
+            self.current = Some(LoadedJob { key, scene, integ });
         }
         let job = self.current.as_ref().unwrap();
         let (scene, integ) = (job.scene.clone(), job.integ.clone());
