@@ -81,6 +81,15 @@ struct LoadedJob {
     integ: Arc<dyn integrator::Integrator>,
 }
 
+/// Where a blob is cached: `CACHE/blobs/SHA256`. The hash comes from the coordinator,
+/// so anything but 64 lowercase hex digits (a path, `..`) is refused, never joined.
+fn blob_path(cache: &Path, sha256: &str) -> Result<PathBuf, WorkerError> {
+    if !kestrel_proto::is_hash(sha256) {
+        return Err(WorkerError::Refused(format!("'{sha256}' is not a content hash")));
+    }
+    Ok(cache.join("blobs").join(sha256))
+}
+
 /// A bundle path joined under the job folder, refused if it would leave it.
 fn safe_join(root: &Path, rel: &str) -> Result<PathBuf, WorkerError> {
     kestrel_proto::check_bundle_path(rel).map_err(|e| WorkerError::Refused(e.to_string()))?;
@@ -207,7 +216,7 @@ impl Worker {
     }
 
     async fn fetch(&mut self, f: &BundleFile) -> Result<(), WorkerError> {
-        let blob = self.opts.cache_dir.join("blobs").join(&f.sha256);
+        let blob = blob_path(&self.opts.cache_dir, &f.sha256)?;
         if self.have.contains(&f.sha256) || tokio::fs::metadata(&blob).await.is_ok() {
             self.have.insert(f.sha256.clone());
             return Ok(());
@@ -252,7 +261,7 @@ impl Worker {
                 tokio::fs::create_dir_all(dir).await.map_err(|e| WorkerError::Io(e.to_string()))?;
             }
             if tokio::fs::metadata(&dst).await.is_err() {
-                tokio::fs::copy(self.opts.cache_dir.join("blobs").join(&f.sha256), &dst)
+                tokio::fs::copy(blob_path(&self.opts.cache_dir, &f.sha256)?, &dst)
                     .await
                     .map_err(|e| WorkerError::Io(e.to_string()))?;
             }
@@ -392,4 +401,25 @@ fn spawn_heartbeat(mut client: FarmClient, id: Arc<Mutex<String>>, active: Arc<M
             }
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coordinator_strings_never_become_paths_outside_the_cache() {
+        let cache = Path::new("/cache");
+        let good = "a".repeat(64);
+        assert_eq!(blob_path(cache, &good).unwrap(), cache.join("blobs").join(&good));
+        for bad in ["../../etc/passwd", "/etc/passwd", "", &"A".repeat(64), &format!("{}/x", "a".repeat(62))] {
+            assert!(blob_path(cache, bad).is_err(), "{bad:?} must be refused");
+        }
+        for bad in ["../x", "/abs", "a/../../b"] {
+            assert!(safe_join(cache, bad).is_err(), "{bad:?} must be refused");
+        }
+        // The job folder is named by a content key, itself a hash.
+        let key = kestrel_proto::job_content_key(&Default::default(), &[]);
+        assert!(kestrel_proto::is_hash(&key));
+    }
 }
