@@ -95,13 +95,8 @@ fn very_bright_and_very_dim_emitters_scale_linearly() {
         let xml = room(1.0).replace(r#"value="12""#, &format!(r#"value="{}""#, 12.0 * k));
         let r = runs_of(&xml, 16, 1 + i as u64);
         assert!(r.mean.data.iter().all(|p| p.is_finite()), "k = {k:e}: non-finite pixels");
-        let scale = |img: &kestrel_core::imageio::RgbImage, f: f64| {
-            let mut o = img.clone();
-            o.data.iter_mut().for_each(|p| *p = (p.as_dvec3() * f).as_vec3());
-            o
-        };
-        let scaled = Runs { mean: scale(&r.mean, 1.0 / k), var: scale(&r.var, 1.0 / (k * k)), seeds: r.seeds };
-        let cmp = compare_runs(&scaled, &base, 0.01, 1.0);
+        let normalised = Runs { mean: scaled(&r.mean, 1.0 / k), var: scaled(&r.var, 1.0 / (k * k)), seeds: r.seeds };
+        let cmp = compare_runs(&normalised, &base, 0.01, 1.0);
         println!("emitter x {k:e}: {cmp}");
         assert!(cmp.passed(), "k = {k:e}: {cmp}");
     }

@@ -102,7 +102,8 @@ pub struct Builder<'a> {
     /// Objects already built, by the node that declares them (so a `<ref>` used twice
     /// builds once).
     bsdf_cache: HashMap<usize, u32>,
-    emitter_cache: HashMap<usize, u32>,
+    /// Emitters already attached (Mitsuba allows one shape per emitter).
+    attached_emitters: std::collections::HashSet<usize>,
     texture_cache: HashMap<usize, Texture>,
     pub images: HashMap<(PathBuf, bool), Arc<crate::imageio::RgbImage>>,
     /// Shape groups by their node, each built once for all its instances.
@@ -157,7 +158,7 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
         shapes: Vec::new(),
         environment: None,
         bsdf_cache: HashMap::new(),
-        emitter_cache: HashMap::new(),
+        attached_emitters: Default::default(),
         texture_cache: HashMap::new(),
         images: HashMap::new(),
         shared_files: HashMap::new(),
@@ -260,16 +261,21 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
 impl<'a> Builder<'a> {
     /// Read the file a string property names (resolved on the scene's search path).
     pub fn read_asset(&self, p: &Plugin<'a>, key: &str) -> Result<(PathBuf, Vec<u8>)> {
-        let (name, loc) = p.string(key)?.ok_or_else(|| p.err(format!("needs <string name=\"{key}\">")))?;
-        let path = self.resolver.resolve(name).map_err(|e| e.within(loc))?;
+        let (path, loc) = self.asset_path(p, key)?;
         let bytes = self.resolver.read(&path).map_err(|e| e.within(loc))?;
         Ok((path, bytes))
     }
 
+    /// The file a string property names, resolved on the scene's search path, and where
+    /// the property stands (for errors).
+    fn asset_path(&self, p: &Plugin<'a>, key: &str) -> Result<(PathBuf, &'a crate::error::Loc)> {
+        let (name, loc) = p.string(key)?.ok_or_else(|| p.err(format!("needs <string name=\"{key}\">")))?;
+        Ok((self.resolver.resolve(name).map_err(|e| e.within(loc))?, loc))
+    }
+
     /// As [`Self::read_asset`], for files that several objects read: read once.
     pub fn read_asset_shared(&mut self, p: &Plugin<'a>, key: &str) -> Result<(PathBuf, Arc<[u8]>)> {
-        let (name, loc) = p.string(key)?.ok_or_else(|| p.err(format!("needs <string name=\"{key}\">")))?;
-        let path = self.resolver.resolve(name).map_err(|e| e.within(loc))?;
+        let (path, loc) = self.asset_path(p, key)?;
         if let Some(bytes) = self.shared_files.get(&path) {
             return Ok((path, bytes.clone()));
         }
@@ -297,7 +303,7 @@ impl<'a> Builder<'a> {
 
     /// An emitter, standing alone (`shape` None) or attached to shape index `shape`.
     pub fn emitter(&mut self, n: &'a Node, shape: Option<u32>) -> Result<u32> {
-        if self.emitter_cache.contains_key(&node_key(n)) {
+        if self.attached_emitters.contains(&node_key(n)) {
             // Mitsuba: "an endpoint can be only be attached to a single shape".
             return Err(Error::at(&n.loc, format!("{} is attached to more than one shape", n.describe())));
         }
@@ -318,7 +324,7 @@ impl<'a> Builder<'a> {
         }
         self.emitters.push(e);
         let i = (self.emitters.len() - 1) as u32;
-        self.emitter_cache.insert(node_key(n), i);
+        self.attached_emitters.insert(node_key(n));
         Ok(i)
     }
 

@@ -76,6 +76,11 @@ pub fn compare_runs(a: &Runs, b: &Runs, alpha: f64, footprint: f64) -> Compariso
     compare((&a.mean, &a.var, a.seeds.len()), (&b.mean, &b.var, b.seeds.len()), alpha, footprint)
 }
 
+/// The image times `f` (radiance, or with `f^2` a variance), in f64.
+pub fn scaled(img: &RgbImage, f: f64) -> RgbImage {
+    RgbImage { data: img.data.iter().map(|p| (p.as_dvec3() * f).as_vec3()).collect(), ..img.clone() }
+}
+
 /// Calibration of the comparison itself, for one configuration the suite uses: two
 /// renders from independent seeds must pass it, and the same with one of them made 3%
 /// too bright must fail it. Otherwise a test at this size and spp could not see a bias
@@ -86,8 +91,7 @@ pub fn calibrate(xml: &str, integrator: Option<&str>, spp: u32, footprint: f64) 
     let cmp = compare_runs(&a, &b, 0.01, footprint);
     println!("independent seeds: {cmp}");
     assert!(cmp.passed(), "two unbiased renders must pass: {cmp}");
-    let scale = |img: &RgbImage, f: f32| RgbImage { data: img.data.iter().map(|p| *p * f).collect(), ..img.clone() };
-    let biased = Runs { mean: scale(&a.mean, 1.03), var: scale(&a.var, 1.03 * 1.03), seeds: a.seeds.clone() };
+    let biased = Runs { mean: scaled(&a.mean, 1.03), var: scaled(&a.var, 1.03 * 1.03), seeds: a.seeds.clone() };
     let cmp = compare_runs(&biased, &b, 0.01, footprint);
     println!("3% too bright: {cmp}");
     assert!(!cmp.passed(), "a 3% bias must fail at {spp} spp: {cmp}");
@@ -125,8 +129,7 @@ pub fn assert_matches_reference(scene: &Path, params: &[(&str, &str)], spp: u32,
     let cmp = against_reference(&mean, &var, 8, &reference);
     println!("{cmp}");
     assert!(cmp.passed(), "{cmp}");
-    let scale = |img: &RgbImage, f: f32| RgbImage { data: img.data.iter().map(|p| *p * f).collect(), ..img.clone() };
-    let biased = against_reference(&scale(&mean, 1.03), &scale(&var, 1.03 * 1.03), 8, &reference);
+    let biased = against_reference(&scaled(&mean, 1.03), &scaled(&var, 1.03 * 1.03), 8, &reference);
     assert!(!biased.passed(), "a 3% bias must be seen at {spp} spp: {biased}");
     (mean, var)
 }
