@@ -119,7 +119,7 @@ pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
 }
 
 pub async fn connect(url: &str, token: &Token, tls_ca: Option<&[u8]>) -> Result<FarmClient, ClientError> {
-    kestrel_worker::connect(url, token, tls_ca).await.map_err(|e| ClientError::Rpc(e.to_string()))
+    kestrel_proto::connect(url, token, tls_ca).await.map_err(|e| ClientError::Rpc(e.to_string()))
 }
 
 /// Send the job header, then every file in chunks. Returns the job id and unit count.

@@ -6,7 +6,6 @@
 pub mod client;
 pub mod db;
 pub mod develop;
-pub mod local;
 pub mod plan;
 pub mod service;
 pub mod state;

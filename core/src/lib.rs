@@ -9,7 +9,6 @@
 pub mod adaptive;
 pub mod bsdf;
 pub mod camera;
-pub mod cli;
 pub mod compare;
 pub mod converge;
 pub mod emitter;

@@ -287,3 +287,44 @@ pub mod auth {
 pub type FarmClient = v1::farm_client::FarmClient<
     tonic::service::interceptor::InterceptedService<tonic::transport::Channel, auth::Token>,
 >;
+
+/// A coordinator that cannot be reached, and why.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot reach the coordinator at {url}: {why}")]
+pub struct ConnectError {
+    pub url: String,
+    pub why: String,
+}
+
+/// Connect to a coordinator; `tls_ca` (PEM) verifies an `https://` coordinator.
+pub async fn connect(url: &str, token: &auth::Token, tls_ca: Option<&[u8]>) -> Result<FarmClient, ConnectError> {
+    let fail = |e: &dyn std::fmt::Display| ConnectError { url: url.into(), why: e.to_string() };
+    let mut endpoint = tonic::transport::Channel::from_shared(url.to_string())
+        .map_err(|e| fail(&e))?
+        .connect_timeout(std::time::Duration::from_secs(5));
+    // Partials are hundreds of KiB: windows that take one in a single flight.
+    endpoint = endpoint
+        .tcp_nodelay(true)
+        .initial_stream_window_size(Some(4 << 20))
+        .initial_connection_window_size(Some(16 << 20));
+    match (tls_ca, url.starts_with("https://")) {
+        (Some(ca), true) => {
+            let tls =
+                tonic::transport::ClientTlsConfig::new().ca_certificate(tonic::transport::Certificate::from_pem(ca));
+            endpoint = endpoint.tls_config(tls).map_err(|e| fail(&e))?;
+        }
+        (Some(_), false) => return Err(fail(&"--tls-ca needs an https:// coordinator URL")),
+        (None, true) => {
+            return Err(fail(&"an https:// coordinator needs --tls-ca (the CA that signed its certificate)"))
+        }
+        (None, false) => {}
+    }
+    let ch = endpoint.connect().await.map_err(|e| {
+        // tonic's transport errors hide the cause one level down.
+        let cause = std::error::Error::source(&e).map(|s| format!(": {s}")).unwrap_or_default();
+        fail(&format!("{e}{cause}"))
+    })?;
+    Ok(v1::farm_client::FarmClient::with_interceptor(ch, token.clone())
+        .max_decoding_message_size(8 << 20)
+        .max_encoding_message_size(8 << 20))
+}

@@ -7,7 +7,6 @@ use futures::StreamExt;
 use kestrel_core::film::Rect;
 use kestrel_core::{integrator, loader, render, Scene};
 use kestrel_proto::auth::Token;
-use kestrel_proto::v1::farm_client;
 use kestrel_proto::v1::*;
 use kestrel_proto::FarmClient;
 use kestrel_proto::{encode_block, CHUNK_BYTES, PROTOCOL_VERSION};
@@ -15,7 +14,6 @@ use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use tonic::transport::Channel;
 
 #[derive(Debug, Clone)]
 pub struct WorkerOptions {
@@ -33,44 +31,12 @@ pub struct WorkerOptions {
 
 #[derive(Debug, thiserror::Error)]
 pub enum WorkerError {
-    #[error("cannot reach the coordinator at {0}: {1}")]
-    Connect(String, String),
+    #[error(transparent)]
+    Connect(#[from] kestrel_proto::ConnectError),
     #[error("coordinator refused: {0}")]
     Refused(String),
     #[error("{0}")]
     Io(String),
-}
-
-/// Connect to a coordinator; `tls_ca` (PEM) verifies an `https://` coordinator.
-pub async fn connect(url: &str, token: &Token, tls_ca: Option<&[u8]>) -> Result<FarmClient, WorkerError> {
-    let fail = |e: &dyn std::fmt::Display| WorkerError::Connect(url.into(), e.to_string());
-    let mut endpoint =
-        Channel::from_shared(url.to_string()).map_err(|e| fail(&e))?.connect_timeout(Duration::from_secs(5));
-    // Partials are hundreds of KiB: windows that take one in a single flight.
-    endpoint = endpoint
-        .tcp_nodelay(true)
-        .initial_stream_window_size(Some(4 << 20))
-        .initial_connection_window_size(Some(16 << 20));
-    match (tls_ca, url.starts_with("https://")) {
-        (Some(ca), true) => {
-            let tls =
-                tonic::transport::ClientTlsConfig::new().ca_certificate(tonic::transport::Certificate::from_pem(ca));
-            endpoint = endpoint.tls_config(tls).map_err(|e| fail(&e))?;
-        }
-        (Some(_), false) => return Err(fail(&"--tls-ca needs an https:// coordinator URL")),
-        (None, true) => {
-            return Err(fail(&"an https:// coordinator needs --tls-ca (the CA that signed its certificate)"))
-        }
-        (None, false) => {}
-    }
-    let ch = endpoint.connect().await.map_err(|e| {
-        // tonic's transport errors hide the cause one level down.
-        let cause = std::error::Error::source(&e).map(|s| format!(": {s}")).unwrap_or_default();
-        fail(&format!("{e}{cause}"))
-    })?;
-    Ok(farm_client::FarmClient::with_interceptor(ch, token.clone())
-        .max_decoding_message_size(8 << 20)
-        .max_encoding_message_size(8 << 20))
 }
 
 /// The scene of the job in hand, loaded once and reused for all its units; `key` is
@@ -110,7 +76,7 @@ pub struct Worker {
 
 impl Worker {
     pub async fn register(opts: WorkerOptions) -> Result<Self, WorkerError> {
-        let mut client = connect(&opts.coordinator, &opts.token, opts.tls_ca.as_deref()).await?;
+        let mut client = kestrel_proto::connect(&opts.coordinator, &opts.token, opts.tls_ca.as_deref()).await?;
         let r = client
             .register(RegisterRequest {
                 protocol_version: PROTOCOL_VERSION,

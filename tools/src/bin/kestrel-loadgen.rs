@@ -76,7 +76,7 @@ async fn simulated_worker(
     partials: Arc<Partials>,
     c: Arc<Counters>,
 ) -> Result<()> {
-    let mut client = kestrel_worker::connect(&url, &token, None).await?;
+    let mut client = kestrel_proto::connect(&url, &token, None).await?;
     let id = client
         .register(RegisterRequest { protocol_version: PROTOCOL_VERSION, name: "sim".into(), threads: 1 })
         .await?
@@ -137,7 +137,7 @@ async fn measure(args: &Args, workers: usize, partials: Arc<Partials>, margin: u
         spp_per_unit: 1,
         ..Default::default()
     };
-    let mut client = kestrel_worker::connect(&url, &token, None).await?;
+    let mut client = kestrel_proto::connect(&url, &token, None).await?;
     let header = SubmitHeader { job: Some(spec), files: vec![file.clone()] };
     let msgs = vec![
         SubmitRequest { part: Some(submit_request::Part::Header(header)) },
@@ -179,7 +179,7 @@ async fn measure(args: &Args, workers: usize, partials: Arc<Partials>, margin: u
 
 #[tokio::main]
 async fn main() -> Result<()> {
-    kestrel_core::cli::init_logging("warn");
+    kestrel_cli::init_logging("warn");
     let args = Args::parse();
     let (partials, margin) = tokio::task::spawn_blocking({
         let (res, tile) = (args.res, args.tile);

@@ -1,5 +1,8 @@
-//! What every kestrel binary does the same way: logging to stderr, filtered by
-//! `KESTREL_LOG`, and a one-line `error: ...` with a failing exit code.
+//! The kestrel command lines (`kestrel`, `kestrel-coord`, `kestrel-worker`) and what
+//! they do the same way: logging to stderr, filtered by `KESTREL_LOG`, a one-line
+//! `error: ...` with a failing exit code, `-D` parsing and the adaptive flags.
+
+pub mod local;
 
 /// Log to stderr at `default` level unless `KESTREL_LOG` says otherwise.
 pub fn init_logging(default: &str) {
@@ -44,13 +47,13 @@ pub struct AdaptiveArgs {
     #[arg(long, value_name = "SECONDS", conflicts_with = "spp")]
     pub time_budget: Option<f64>,
     /// With --target-error or --time-budget: most samples per pixel any tile gets.
-    #[arg(long, value_name = "N", default_value_t = crate::adaptive::DEFAULT_MAX_SPP)]
+    #[arg(long, value_name = "N", default_value_t = kestrel_core::adaptive::DEFAULT_MAX_SPP)]
     pub max_spp: u64,
 }
 
 impl AdaptiveArgs {
-    pub fn controls(&self) -> crate::adaptive::Controls {
-        crate::adaptive::Controls {
+    pub fn controls(&self) -> kestrel_core::adaptive::Controls {
+        kestrel_core::adaptive::Controls {
             target_error: self.target_error,
             time_budget: self.time_budget,
             max_spp: self.max_spp,

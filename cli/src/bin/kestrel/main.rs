@@ -39,12 +39,12 @@ struct Args {
     #[arg(long)]
     sampler: Option<String>,
     #[command(flatten)]
-    adaptive: kestrel_core::cli::AdaptiveArgs,
+    adaptive: kestrel_cli::AdaptiveArgs,
 }
 
 fn main() -> std::process::ExitCode {
-    kestrel_core::cli::init_logging("warn");
-    kestrel_core::cli::exit_code(run())
+    kestrel_cli::init_logging("warn");
+    kestrel_cli::exit_code(run())
 }
 
 pub(crate) fn set_threads(threads: Option<usize>) -> Result<()> {
@@ -65,7 +65,7 @@ fn run() -> Result<()> {
         return converge::run(args);
     }
     let args = Args::parse();
-    let params = kestrel_core::cli::parse_defines(&args.defines)?;
+    let params = kestrel_cli::parse_defines(&args.defines)?;
     match args.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("exr") | Some("png") => {}
         _ => bail!("{}: output must end in .exr or .png", args.output.display()),

@@ -1,8 +1,8 @@
 //! Single-process mode: a coordinator and N workers in this process, talking gRPC over
 //! loopback, so that `--local` runs exactly the farm's code paths.
 
-use crate::service::{serve, FarmService, Limits};
-use crate::state::FarmConfig;
+use kestrel_coordinator::service::{serve, FarmService, Limits};
+use kestrel_coordinator::state::FarmConfig;
 use kestrel_worker::{Worker, WorkerOptions};
 
 /// Keeps the local farm's temporary folder and tasks alive; dropping it ends them.

@@ -156,7 +156,7 @@ fn main() -> anyhow::Result<()> {
         // The farm: the whole job through gRPC, from scene loading to the merged image.
         let farm_wall = rt.block_on(async {
             let t = Instant::now();
-            let (url, token, _farm) = kestrel_coordinator::local::start(2).await?;
+            let (url, token, _farm) = kestrel_cli::local::start(2).await?;
             let so = kestrel_coordinator::client::SubmitOptions {
                 scene: scene_path.clone(),
                 defines: defines.clone(),

@@ -113,7 +113,7 @@ fn with_extension(prefix: &Path, ext: &str) -> PathBuf {
 }
 
 pub fn run(args: ConvergeArgs) -> Result<()> {
-    let params = kestrel_core::cli::parse_defines(&args.defines)?;
+    let params = kestrel_cli::parse_defines(&args.defines)?;
     crate::set_threads(args.threads)?;
     let mut steps = args.spp.clone();
     if steps.is_empty() || steps.contains(&0) || steps.windows(2).any(|w| w[0] >= w[1]) {

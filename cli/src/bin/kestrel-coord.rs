@@ -104,7 +104,7 @@ struct SubmitArgs {
     #[arg(long, default_value_t = 0)]
     priority: i32,
     #[command(flatten)]
-    adaptive: kestrel_core::cli::AdaptiveArgs,
+    adaptive: kestrel_cli::AdaptiveArgs,
     #[arg(long, default_value = "http://127.0.0.1:7878")]
     coordinator: String,
     /// Follow the job to the end.
@@ -117,8 +117,8 @@ struct SubmitArgs {
 
 #[tokio::main]
 async fn main() -> std::process::ExitCode {
-    kestrel_core::cli::init_logging("info");
-    kestrel_core::cli::exit_code(run(Cli::parse()).await)
+    kestrel_cli::init_logging("info");
+    kestrel_cli::exit_code(run(Cli::parse()).await)
 }
 
 /// The token a client command sends.
@@ -258,7 +258,7 @@ async fn run(cli: Cli) -> Result<()> {
 }
 
 async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u8>>) -> Result<()> {
-    let defines = kestrel_core::cli::parse_defines(&a.defines)?;
+    let defines = kestrel_cli::parse_defines(&a.defines)?;
     let opts = SubmitOptions {
         scene: a.scene.clone(),
         defines,
@@ -284,7 +284,7 @@ async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u
     let mut _local = None;
     let (url, token, tls_ca) = match a.local {
         Some(n) => {
-            let (url, token, guard) = kestrel_coordinator::local::start(n.max(1)).await?;
+            let (url, token, guard) = kestrel_cli::local::start(n.max(1)).await?;
             _local = Some(guard);
             (url, token, None)
         }

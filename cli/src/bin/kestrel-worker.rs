@@ -30,8 +30,8 @@ struct Args {
 
 #[tokio::main]
 async fn main() -> std::process::ExitCode {
-    kestrel_core::cli::init_logging("info");
-    kestrel_core::cli::exit_code(run(Args::parse()).await)
+    kestrel_cli::init_logging("info");
+    kestrel_cli::exit_code(run(Args::parse()).await)
 }
 
 async fn run(args: Args) -> Result<()> {
