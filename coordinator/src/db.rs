@@ -128,7 +128,7 @@ impl Db {
 
     /// Make a unit's partial durable, then record the unit as committed.
     pub fn commit_unit(&self, job: &str, unit: u32, block: &Block) -> Result<(), String> {
-        self.commit_payload(job, unit, block.rect, &kestrel_proto::encode_block(block))
+        self.commit_payload(job, unit, block.rect, &kestrel_core::film::wire::encode(block))
     }
 
     /// As `commit_unit`, from the partial's payload as it arrived (already validated).
@@ -161,14 +161,14 @@ impl Db {
         }
         let v = |i: usize| u32::from_le_bytes(bytes[i * 4..i * 4 + 4].try_into().unwrap());
         let rect = kestrel_core::film::Rect { x0: v(0), y0: v(1), w: v(2), h: v(3) };
-        kestrel_proto::decode_block(rect, &bytes[16..]).map_err(|e| format!("{}: {e}", path.display()))
+        kestrel_core::film::wire::decode(rect, &bytes[16..]).map_err(|e| format!("{}: {e}", path.display()))
     }
 
     /// Whether a unit's stored partial exists with the size its block implies (checked
     /// at restart, without reading it).
     pub fn partial_is_whole(&self, job: &str, unit: u32, rect: Rect, alpha: bool) -> bool {
         std::fs::metadata(self.partial_path(job, unit))
-            .is_ok_and(|m| m.len() == 16 + kestrel_proto::payload_bytes(rect.area(), alpha))
+            .is_ok_and(|m| Some(m.len()) == kestrel_core::film::wire::payload_bytes(rect.area(), alpha).map(|b| b + 16))
     }
 
     /// Partials are only needed until the job's image is written.

@@ -6,7 +6,7 @@ use crate::store::Store;
 use futures::StreamExt;
 use kestrel_proto::v1::farm_server::Farm;
 use kestrel_proto::v1::{self, *};
-use kestrel_proto::{decode_block, CHUNK_BYTES, PROTOCOL_VERSION};
+use kestrel_proto::{CHUNK_BYTES, PROTOCOL_VERSION};
 use std::collections::HashMap;
 use std::pin::Pin;
 use std::sync::{Arc, Mutex};
@@ -434,7 +434,7 @@ impl Farm for FarmService {
         let (state, db) = (self.state.clone(), self.db.clone());
         // Decode, check, make durable, merge: blocking work, off the async threads.
         let out = blocking(move || -> Result<Committed, Reject> {
-            let block = match decode_block(rect, &payload) {
+            let block = match kestrel_core::film::wire::decode(rect, &payload) {
                 Ok(b) => b,
                 Err(e) => {
                     state.lock().unwrap().fail(&h.worker_id, h.lease_id, &format!("invalid partial: {e}"));

@@ -9,7 +9,8 @@
 
 use crate::plan::{plan, UnitSpec};
 use kestrel_core::adaptive::{self, Controls, ADAPTIVE_TILE};
-use kestrel_core::film::{Block, Rect, MAX_MOMENT, MAX_SPLAT, N, SUM_Y, SUM_YY, W};
+use kestrel_core::film::wire::PartialBounds;
+use kestrel_core::film::{Block, Rect};
 use kestrel_proto::v1;
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
@@ -712,7 +713,7 @@ impl FarmState {
         if h.samples != samples {
             return Err(Reject::Invalid(format!("{} samples, expected {samples}", h.samples)));
         }
-        if h.payload_bytes != kestrel_proto::payload_bytes(expect.area(), job.spec.alpha) {
+        if Some(h.payload_bytes) != kestrel_core::film::wire::payload_bytes(expect.area(), job.spec.alpha) {
             return Err(Reject::Invalid(format!(
                 "payload of {} bytes for a {}x{} block",
                 h.payload_bytes, expect.w, expect.h
@@ -958,39 +959,15 @@ impl FarmState {
     }
 }
 
-/// Sums a genuine partial can hold: weights within +-(samples that can reach a pixel)
-/// (filters with negative lobes give negative ones; no filter weight exceeds 1), colour
-/// sums bounded by the clamp on single splats.
+/// A partial's sums against what its unit can bring (the film's bounds).
 fn validate_sums(block: &Block, job: &Job, unit: usize) -> Result<(), Reject> {
     let u = &job.units[unit];
-    let m = job.spec.filter_margin as i128 * 2 + 1;
-    let per_pixel = (u.samples.end - u.samples.start) as i128 * m * m;
-    let max_w = kestrel_core::film::to_fixed(1.0) * per_pixel;
-    let max_c = kestrel_core::film::to_fixed(MAX_SPLAT) * per_pixel;
-    let n = (u.samples.end - u.samples.start) as i128;
-    let max_y = kestrel_core::film::to_fixed(MAX_MOMENT) * n;
-    if block.alpha.is_some() != job.spec.alpha {
-        return Err(Reject::Invalid(format!(
-            "the partial {} an alpha plane, the job {}",
-            if block.alpha.is_some() { "has" } else { "lacks" },
-            if job.spec.alpha { "writes alpha" } else { "writes none" }
-        )));
-    }
-    // Coverage is at most 1 per sample, weighted like the colour: bounded like the weight.
-    if let Some(i) = block.alpha.iter().flatten().position(|a| a.abs() > max_w) {
-        return Err(Reject::Invalid(format!("pixel {i} of the block holds an impossible coverage sum")));
-    }
-    for (i, px) in block.data.iter().enumerate() {
-        if px[W].abs() > max_w
-            || px[..3].iter().any(|c| c.abs() > max_c)
-            || !(0..=n).contains(&px[N])
-            || !(0..=max_y).contains(&px[SUM_Y])
-            || px[SUM_YY] < 0
-        {
-            return Err(Reject::Invalid(format!("pixel {i} of the block holds impossible sums {px:?}")));
-        }
-    }
-    Ok(())
+    let bounds = PartialBounds {
+        samples: u.samples.end - u.samples.start,
+        filter_margin: job.spec.filter_margin,
+        alpha: job.spec.alpha,
+    };
+    block.check_plausible(&bounds).map_err(|e| Reject::Invalid(e.to_string()))
 }
 
 #[cfg(test)]
@@ -1030,7 +1007,7 @@ mod tests {
             unit_index: u.unit_index,
             block: Some(rect.into()),
             samples: tile.area() * (u.sample_end - u.sample_start),
-            payload_bytes: kestrel_proto::payload_bytes(rect.area(), false),
+            payload_bytes: kestrel_core::film::wire::payload_bytes(rect.area(), false).unwrap(),
             ..Default::default()
         };
         (h, b)
@@ -1054,7 +1031,8 @@ mod tests {
                 let px = &mut b.data[((y - r.y0) * r.w + (x - r.x0)) as usize];
                 let w = kestrel_core::film::to_fixed(n);
                 *px = [w, w, w, w, n as i128, kestrel_core::film::to_fixed(mean * n), 0];
-                px[SUM_YY] = (((mean * mean + var) * n) * (1u64 << kestrel_core::film::SQUARE_SHIFT) as f64) as i128;
+                px[kestrel_core::film::SUM_YY] =
+                    (((mean * mean + var) * n) * (1u64 << kestrel_core::film::SQUARE_SHIFT) as f64) as i128;
             }
         }
         (h, b)

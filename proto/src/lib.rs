@@ -5,16 +5,13 @@ pub mod v1 {
     tonic::include_proto!("kestrel.v1");
 }
 
-use kestrel_core::film::{Block, Rect};
+use kestrel_core::film::Rect;
 
 /// Bumped on any incompatible change; checked when a worker registers.
 pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Chunk size for every streamed payload.
 pub const CHUNK_BYTES: usize = 1 << 20;
-
-/// Bytes of one pixel's sums in a partial's payload.
-pub const PIXEL_BYTES: usize = kestrel_core::film::SUMS * 16;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ProtoError {
@@ -34,59 +31,6 @@ impl From<v1::Rect> for Rect {
     fn from(r: v1::Rect) -> Self {
         Rect { x0: r.x0, y0: r.y0, w: r.w, h: r.h }
     }
-}
-
-/// Bytes of the partial payload of a block of `pixels` pixels.
-pub fn payload_bytes(pixels: u64, alpha: bool) -> u64 {
-    pixels * (PIXEL_BYTES as u64 + if alpha { 16 } else { 0 })
-}
-
-/// A block's sums as the partial payload: `SUMS` little-endian i128 per pixel, then,
-/// for films with alpha, one i128 of coverage per pixel.
-pub fn encode_block(b: &Block) -> Vec<u8> {
-    let mut out = Vec::with_capacity(b.data.len() * (PIXEL_BYTES + if b.alpha.is_some() { 16 } else { 0 }));
-    for px in &b.data {
-        for v in px {
-            out.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-    for v in b.alpha.iter().flatten() {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    out
-}
-
-/// Decode a payload for `rect`, checking its size.
-pub fn decode_block(rect: Rect, bytes: &[u8]) -> Result<Block, ProtoError> {
-    let n = rect.area() as usize;
-    let alpha = if bytes.len() == n * PIXEL_BYTES {
-        false
-    } else if bytes.len() == n * (PIXEL_BYTES + 16) {
-        true
-    } else {
-        return Err(ProtoError::Invalid {
-            what: "partial payload",
-            why: format!(
-                "{} bytes for a {}x{} block, expected {} (or {} with alpha)",
-                bytes.len(),
-                rect.w,
-                rect.h,
-                n * PIXEL_BYTES,
-                n * (PIXEL_BYTES + 16)
-            ),
-        });
-    };
-    let mut b = Block::with_alpha(rect, alpha);
-    let (sums, coverage) = bytes.split_at(n * PIXEL_BYTES);
-    for (px, chunk) in b.data.iter_mut().zip(sums.chunks_exact(PIXEL_BYTES)) {
-        for (c, v) in px.iter_mut().zip(chunk.chunks_exact(16)) {
-            *c = i128::from_le_bytes(v.try_into().unwrap());
-        }
-    }
-    for (a, v) in b.alpha.iter_mut().flatten().zip(coverage.chunks_exact(16)) {
-        *a = i128::from_le_bytes(v.try_into().unwrap());
-    }
-    Ok(b)
 }
 
 /// What a worker caches a job's files and loaded scene under: a hash of everything that
@@ -157,26 +101,6 @@ mod tests {
         let more = v1::JobSpec { resolved_spp: 5, ..spec.clone() };
         assert_ne!(key, job_content_key(&more, &files), "so does every field of the job");
         assert!(is_hash(&key), "a key can never name another path");
-    }
-
-    #[test]
-    fn block_round_trip_and_size_check() {
-        let r = Rect { x0: 3, y0: 4, w: 5, h: 2 };
-        let mut b = Block::new(r);
-        for (i, px) in b.data.iter_mut().enumerate() {
-            *px = [i as i128 * 7, -(i as i128), i128::MAX - i as i128, 1 << 100, 3, i as i128, 1 << 120];
-        }
-        let bytes = encode_block(&b);
-        assert_eq!(decode_block(r, &bytes).unwrap(), b);
-        let err = decode_block(r, &bytes[..bytes.len() - 1]).unwrap_err().to_string();
-        assert!(err.contains("expected 1120"), "{err}");
-        // With an alpha plane: 16 more bytes per pixel, told apart by the length.
-        let mut a = b.clone();
-        a.alpha = Some((0..10).map(|i| i as i128 * -3).collect());
-        let bytes = encode_block(&a);
-        assert_eq!(bytes.len() as u64, payload_bytes(10, true));
-        assert_eq!(decode_block(r, &bytes).unwrap(), a);
-        assert!(decode_block(r, &bytes[..bytes.len() - 16]).is_err());
     }
 }
 

@@ -9,7 +9,7 @@ use kestrel_core::{integrator, loader, render, Scene};
 use kestrel_proto::auth::Token;
 use kestrel_proto::v1::*;
 use kestrel_proto::FarmClient;
-use kestrel_proto::{encode_block, CHUNK_BYTES, PROTOCOL_VERSION};
+use kestrel_proto::{CHUNK_BYTES, PROTOCOL_VERSION};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -307,7 +307,7 @@ impl Worker {
             let _ = tx.send((block, stats, t.elapsed().as_secs_f64()));
         });
         let (block, stats, secs) = rx.await.map_err(|_| WorkerError::Io("render task vanished".into()))?;
-        let payload = encode_block(&block);
+        let payload = kestrel_core::film::wire::encode(&block);
         let header = PartialHeader {
             worker_id: self.id.clone(),
             lease_id: lease.lease_id,

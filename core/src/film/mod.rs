@@ -12,6 +12,8 @@
 
 use crate::math::{Spectrum, Vec2};
 
+pub mod wire;
+
 /// The shape of a reconstruction filter, with Mitsuba's radii and formulas.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FilterKind {
