@@ -52,11 +52,13 @@ pub struct AdaptiveArgs {
 }
 
 impl AdaptiveArgs {
-    pub fn controls(&self) -> kestrel_core::adaptive::Controls {
-        kestrel_core::adaptive::Controls {
+    /// The adaptive controls, if the flags make the render adaptive.
+    pub fn controls(&self) -> Option<kestrel_core::adaptive::Controls> {
+        let c = kestrel_core::adaptive::Controls {
             target_error: self.target_error,
             time_budget: self.time_budget,
             max_spp: self.max_spp,
-        }
+        };
+        c.is_adaptive().then_some(c)
     }
 }

@@ -2,6 +2,7 @@
 //! submitting it, following it, fetching the image. Used by `kestrel-coord` and tests.
 
 use futures::StreamExt;
+use kestrel_core::job::{JobOptions, Schedule};
 use kestrel_proto::auth::Token;
 use kestrel_proto::v1::*;
 use kestrel_proto::FarmClient;
@@ -9,26 +10,20 @@ use kestrel_proto::{sha256_hex, CHUNK_BYTES};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+/// A scene file, what the user asks of it, and how the farm should schedule it.
 #[derive(Debug, Clone, Default)]
 pub struct SubmitOptions {
     pub scene: PathBuf,
-    pub defines: Vec<(String, String)>,
-    pub integrator: Option<String>,
-    pub spp: Option<u32>,
-    pub seed: Option<u64>,
-    pub tile: u32,
-    pub spp_per_unit: u32,
-    pub priority: i32,
-    pub sampler: Option<String>,
-    pub target_error: Option<f64>,
-    pub time_budget: Option<f64>,
-    pub max_spp: u64,
+    pub options: JobOptions,
+    pub schedule: Schedule,
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
     #[error(transparent)]
     Scene(#[from] kestrel_core::Error),
+    #[error(transparent)]
+    Contract(#[from] kestrel_core::job::JobError),
     #[error("{0}")]
     Bundle(String),
     #[error("coordinator: {0}")]
@@ -41,28 +36,17 @@ fn rpc(s: tonic::Status) -> ClientError {
     ClientError::Rpc(s.message().to_string())
 }
 
+/// A resolved job and the bundle of files it reads.
 pub struct Prepared {
-    pub spec: JobSpec,
+    pub spec: kestrel_core::job::JobSpec,
     pub files: Vec<(BundleFile, Vec<u8>)>,
 }
 
 /// Load the scene here (so errors surface at submit, with file:line) and collect every
 /// file it read as a bundle, paths relative to the scene's folder.
 pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
-    let sampler = o.sampler.as_deref().map(kestrel_core::loader::parse_sampler).transpose()?;
-    let opts = kestrel_core::LoadOptions {
-        params: o.defines.clone(),
-        integrator: o.integrator.clone(),
-        spp: o.spp,
-        seed: o.seed,
-        sampler,
-    };
-    let controls = kestrel_core::adaptive::Controls {
-        target_error: o.target_error,
-        time_budget: o.time_budget,
-        max_spp: if o.max_spp == 0 { kestrel_core::adaptive::DEFAULT_MAX_SPP } else { o.max_spp },
-    };
-    controls.validate().map_err(ClientError::Bundle)?;
+    o.options.validate()?;
+    let opts = o.options.load_options()?;
     let scene = kestrel_core::load_file(&o.scene, &opts)?;
     let scene_dir = o.scene.parent().map(Path::to_path_buf).unwrap_or_default();
     let root = std::fs::canonicalize(if scene_dir.as_os_str().is_empty() { Path::new(".") } else { &scene_dir })
@@ -92,29 +76,8 @@ pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
         let bf = BundleFile { path: rel, sha256: sha256_hex(&bytes), size: bytes.len() as u64 };
         files.push((bf, bytes));
     }
-    let crop = scene.film.crop;
-    let spec = JobSpec {
-        scene_path,
-        defines: o.defines.iter().map(|(k, v)| Define { key: k.clone(), value: v.clone() }).collect(),
-        integrator: o.integrator.clone().unwrap_or_default(),
-        spp: o.spp.unwrap_or(0),
-        seed: o.seed,
-        tile_size: o.tile,
-        spp_per_unit: o.spp_per_unit,
-        priority: o.priority,
-        width: crop.w,
-        height: crop.h,
-        filter_margin: scene.film.filter.margin(),
-        resolved_spp: scene.spp,
-        resolved_seed: scene.seed,
-        sampler: o.sampler.clone().unwrap_or_default(),
-        target_error: o.target_error,
-        time_budget_seconds: o.time_budget,
-        max_spp: o.max_spp,
-        deadline_unix_ms: 0,
-        variance_factor: scene.film.filter.variance_factor(),
-        alpha: scene.film.alpha,
-    };
+    let spec = kestrel_core::job::JobSpec::resolve(&scene, scene_path, o.options.clone(), o.schedule.clone());
+    spec.validate()?;
     Ok(Prepared { spec, files })
 }
 
@@ -124,7 +87,7 @@ pub async fn connect(url: &str, token: &Token, tls_ca: Option<&[u8]>) -> Result<
 
 /// Send the job header, then every file in chunks. Returns the job id and unit count.
 pub async fn submit(client: &mut FarmClient, p: Prepared) -> Result<(String, u32), ClientError> {
-    let header = SubmitHeader { job: Some(p.spec), files: p.files.iter().map(|(f, _)| f.clone()).collect() };
+    let header = SubmitHeader { job: Some((&p.spec).into()), files: p.files.iter().map(|(f, _)| f.clone()).collect() };
     let mut msgs = vec![SubmitRequest { part: Some(submit_request::Part::Header(header)) }];
     for (f, bytes) in p.files {
         for c in bytes.chunks(CHUNK_BYTES) {

@@ -25,6 +25,7 @@ use crate::math::Spectrum;
 use crate::render::{render_tile, tiles, RenderStats};
 use crate::scene::Scene;
 use rayon::prelude::*;
+use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -250,6 +251,155 @@ pub struct AdaptiveReport {
     pub stopped: StopReason,
 }
 
+/// What the time left affords the next round.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Budget {
+    /// No deadline, or no throughput measured yet.
+    Unlimited,
+    /// The deadline has passed.
+    Spent,
+    /// About this many samples still fit.
+    Samples(f64),
+}
+
+impl Budget {
+    /// From the seconds left and the throughput so far (`samples` in `elapsed` seconds),
+    /// with a little slack: throughput wobbles.
+    pub fn from_throughput(seconds_left: f64, samples: f64, elapsed: f64) -> Budget {
+        if seconds_left <= 0.0 {
+            Budget::Spent
+        } else if samples > 0.0 && elapsed > 0.0 {
+            Budget::Samples(0.95 * seconds_left * samples / elapsed)
+        } else {
+            Budget::Unlimited
+        }
+    }
+}
+
+/// One round: the sample range each tile gets in it, tile by tile.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Round {
+    /// 1 for the first.
+    pub number: u32,
+    pub ranges: Vec<(Rect, Range<u64>)>,
+}
+
+impl Round {
+    /// The round as work: each tile's range cut into pieces of at most `per_unit`
+    /// samples per pixel, tile by tile.
+    pub fn units(&self, per_unit: u64) -> Vec<(Rect, Range<u64>)> {
+        let mut out = Vec::new();
+        for (r, range) in &self.ranges {
+            let mut s = range.start;
+            while s < range.end {
+                let e = (s + per_unit.max(1)).min(range.end);
+                out.push((*r, s..e));
+                s = e;
+            }
+        }
+        out
+    }
+}
+
+/// The rounds of an adaptive render, planned from exact merged sums only, so that
+/// `kestrel` and the farm (which persists the rounds and leases their units) plan the
+/// same rounds and make the same bits.
+#[derive(Debug, Clone)]
+pub struct RoundPlanner {
+    controls: Controls,
+    variance_factor: f64,
+    rects: Vec<Rect>,
+    /// Samples per pixel of each tile once every planned round is done.
+    counts: Vec<u64>,
+    rounds: u32,
+    estimated_error: f64,
+}
+
+impl RoundPlanner {
+    /// A planner for a `width x height` image over [`ADAPTIVE_TILE`] tiles.
+    pub fn new(width: u32, height: u32, controls: Controls, variance_factor: f64) -> Self {
+        let rects = tiles(Rect { x0: 0, y0: 0, w: width, h: height }, ADAPTIVE_TILE);
+        let counts = vec![0; rects.len()];
+        RoundPlanner { controls, variance_factor, rects, counts, rounds: 0, estimated_error: 0.0 }
+    }
+
+    pub fn controls(&self) -> &Controls {
+        &self.controls
+    }
+    pub fn rects(&self) -> &[Rect] {
+        &self.rects
+    }
+    pub fn rounds(&self) -> u32 {
+        self.rounds
+    }
+    /// The image's estimated relative standard error when the last round was planned.
+    pub fn estimated_error(&self) -> f64 {
+        self.estimated_error
+    }
+
+    /// The first round: the same few samples everywhere (it always completes, so the
+    /// image has no holes).
+    pub fn first_round(&mut self) -> Round {
+        let none = vec![f64::INFINITY; self.rects.len()];
+        let next = next_counts(&self.counts, &self.rects, &none, f64::INFINITY, &self.controls)
+            .expect("a first round always exists");
+        self.advance_to(next)
+    }
+
+    /// The next round from the merged sums of every round so far, within `budget`; or
+    /// why the render is done.
+    pub fn next_round(&mut self, sums: &Block, budget: Budget) -> Result<Round, StopReason> {
+        assert!(self.rounds > 0, "the first round comes from first_round");
+        let tile_mse = estimated_rel_mse(sums, &self.rects, self.variance_factor, block_eps(sums));
+        let image_mse = area_mean(&self.rects, &tile_mse);
+        self.estimated_error = image_mse.sqrt();
+        let Some(next) = next_counts(&self.counts, &self.rects, &tile_mse, image_mse, &self.controls) else {
+            let reached = self.controls.target_error.is_some_and(|e| image_mse <= e * e);
+            return Err(if reached { StopReason::TargetReached } else { StopReason::MaxSpp });
+        };
+        let next = match budget {
+            Budget::Unlimited => next,
+            Budget::Spent => return Err(StopReason::TimeBudget),
+            Budget::Samples(affordable) => {
+                fit_to_budget(&self.counts, &next, &self.rects, affordable).ok_or(StopReason::TimeBudget)?
+            }
+        };
+        Ok(self.advance_to(next))
+    }
+
+    /// The image's estimated relative standard error from `sums` (recorded as the
+    /// planner's estimate).
+    pub fn estimate(&mut self, sums: &Block) -> f64 {
+        let tile_mse = estimated_rel_mse(sums, &self.rects, self.variance_factor, block_eps(sums));
+        self.estimated_error = area_mean(&self.rects, &tile_mse).sqrt();
+        self.estimated_error
+    }
+
+    /// Take back a round planned before (restoring a job): its ranges, as planned.
+    pub fn replay_round(&mut self, ranges: &[(Rect, Range<u64>)]) -> Result<(), String> {
+        for (r, range) in ranges {
+            let t = self.rects.iter().position(|t| t == r).ok_or_else(|| format!("no adaptive tile {r:?}"))?;
+            self.counts[t] = self.counts[t].max(range.end);
+        }
+        self.rounds += 1;
+        Ok(())
+    }
+
+    fn advance_to(&mut self, next: Vec<u64>) -> Round {
+        let ranges = self
+            .rects
+            .iter()
+            .zip(&self.counts)
+            .zip(&next)
+            .filter(|((_, n), m)| n < m)
+            .map(|((r, &n), &m)| (*r, n..m))
+            .collect();
+        self.counts = next;
+        self.rounds += 1;
+        Round { number: self.rounds, ranges }
+    }
+}
+
 /// Units of at most this many samples per pixel, so a deadline is noticed soon.
 const UNIT_SPP: u64 = 16;
 
@@ -263,70 +413,47 @@ pub fn render_adaptive(
 ) -> (Block, RenderStats, AdaptiveReport) {
     let crop = scene.film.crop;
     let image = Rect { x0: 0, y0: 0, w: crop.w, h: crop.h };
-    let rects = tiles(image, ADAPTIVE_TILE);
-    let factor = scene.film.filter.variance_factor();
+    let mut planner = RoundPlanner::new(crop.w, crop.h, controls.clone(), scene.film.filter.variance_factor());
     let start = Instant::now();
     let deadline = controls.time_budget.map(|s| start + Duration::from_secs_f64(s));
     let block = Mutex::new(Block::new(image));
     let total = Mutex::new(RenderStats::default());
     let done = AtomicU64::new(0);
-    let mut counts = vec![0u64; rects.len()];
-    let mut rounds = 0;
-    let mut image_mse;
+    let mut round = Some(planner.first_round());
     let stopped = loop {
-        let tile_mse = {
-            let b = block.lock().unwrap();
-            estimated_rel_mse(&b, &rects, factor, block_eps(&b))
-        };
-        image_mse = area_mean(&rects, &tile_mse);
-        let Some(mut next) = next_counts(&counts, &rects, &tile_mse, image_mse, controls) else {
-            let reached = controls.target_error.is_some_and(|e| image_mse <= e * e);
-            break if reached { StopReason::TargetReached } else { StopReason::MaxSpp };
-        };
-        if let Some(d) = deadline.filter(|_| rounds > 0) {
-            let now = Instant::now();
-            if now >= d {
-                break StopReason::TimeBudget;
-            }
-            let elapsed = (now - start).as_secs_f64();
-            let samples = done.load(Ordering::Relaxed) as f64;
-            if samples > 0.0 {
-                // Leave a little slack: throughput wobbles.
-                let affordable = 0.95 * (d - now).as_secs_f64() * samples / elapsed;
-                match fit_to_budget(&counts, &next, &rects, affordable) {
-                    Some(n) => next = n,
-                    None => break StopReason::TimeBudget,
+        let r = match round.take() {
+            Some(r) => r,
+            None => {
+                let budget = match deadline {
+                    None => Budget::Unlimited,
+                    Some(d) => Budget::from_throughput(
+                        d.saturating_duration_since(Instant::now()).as_secs_f64(),
+                        done.load(Ordering::Relaxed) as f64,
+                        start.elapsed().as_secs_f64(),
+                    ),
+                };
+                match planner.next_round(&block.lock().unwrap(), budget) {
+                    Ok(r) => r,
+                    Err(why) => break why,
                 }
             }
-        }
-        let mut units = Vec::new();
-        for (t, (&n, &m)) in counts.iter().zip(&next).enumerate() {
-            let mut s = n;
-            while s < m {
-                let e = (s + UNIT_SPP).min(m);
-                units.push((t, s..e));
-                s = e;
-            }
-        }
+        };
         let skipped = AtomicBool::new(false);
-        let first_round = rounds == 0;
-        units.into_par_iter().for_each(|(t, range)| {
+        let first_round = r.number == 1;
+        r.units(UNIT_SPP).into_par_iter().for_each(|(tile, range)| {
             // The first round always completes, so every pixel has a sample.
             if !first_round && deadline.is_some_and(|d| Instant::now() >= d) {
                 skipped.store(true, Ordering::Relaxed);
                 return;
             }
-            let (b, st) = render_tile(scene, integ, rects[t], range, seed);
+            let (b, st) = render_tile(scene, integ, tile, range, seed);
             block.lock().unwrap().merge(&b);
             total.lock().unwrap().add(&st);
             let d = done.fetch_add(st.samples, Ordering::Relaxed) + st.samples;
             progress(d);
         });
-        rounds += 1;
-        counts = next;
         if skipped.into_inner() {
-            let b = block.lock().unwrap();
-            image_mse = area_mean(&rects, &estimated_rel_mse(&b, &rects, factor, block_eps(&b)));
+            planner.estimate(&block.lock().unwrap());
             break StopReason::TimeBudget;
         }
     };
@@ -334,8 +461,8 @@ pub fn render_adaptive(
     let stats = total.into_inner().unwrap();
     let spp: Vec<u64> = block.data.iter().map(|p| p[N] as u64).collect();
     let report = AdaptiveReport {
-        rounds,
-        estimated_error: image_mse.sqrt(),
+        rounds: planner.rounds(),
+        estimated_error: planner.estimated_error(),
         min_spp: spp.iter().copied().min().unwrap_or(0),
         max_spp: spp.iter().copied().max().unwrap_or(0),
         mean_spp: spp.iter().sum::<u64>() as f64 / spp.len().max(1) as f64,

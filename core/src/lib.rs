@@ -16,6 +16,7 @@ pub mod error;
 pub mod film;
 pub mod imageio;
 pub mod integrator;
+pub mod job;
 pub mod loader;
 pub mod math;
 pub mod render;

@@ -1,14 +1,18 @@
 //! The kestrel farm protocol (`kestrel.v1`) and the conversions between its messages
 //! and kestrel-core types, with validation at that boundary.
 
+// Generated code: a submission's header is sent once, so its size does not matter.
+#[allow(clippy::large_enum_variant)]
 pub mod v1 {
     tonic::include_proto!("kestrel.v1");
 }
 
 use kestrel_core::film::Rect;
 
+mod job;
+
 /// Bumped on any incompatible change; checked when a worker registers.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// Chunk size for every streamed payload.
 pub const CHUNK_BYTES: usize = 1 << 20;

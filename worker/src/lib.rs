@@ -242,20 +242,8 @@ impl Worker {
         if self.current.as_ref().map(|j| j.key != key).unwrap_or(true) {
             let root = self.materialize(&key, &lease.files).await?;
             let scene_file = safe_join(&root, &spec.scene_path)?;
-            let opts = loader::LoadOptions {
-                params: spec.defines.iter().map(|d| (d.key.clone(), d.value.clone())).collect(),
-                integrator: (!spec.integrator.is_empty()).then(|| spec.integrator.clone()),
-                spp: Some(spec.resolved_spp),
-                seed: Some(spec.resolved_seed),
-                sampler: if spec.sampler.is_empty() {
-                    None
-                } else {
-                    Some(
-                        kestrel_core::loader::parse_sampler(&spec.sampler)
-                            .map_err(|e| WorkerError::Refused(e.to_string()))?,
-                    )
-                },
-            };
+            let job = kestrel_core::job::JobSpec::try_from(&spec).map_err(|e| WorkerError::Refused(e.to_string()))?;
+            let opts = job.load_options().map_err(|e| WorkerError::Refused(e.to_string()))?;
             let (tx, rx) = tokio::sync::oneshot::channel();
             self.pool.spawn(move || {
                 let _ = tx.send(loader::load_file(&scene_file, &opts).map(|s| {
@@ -268,24 +256,7 @@ impl Worker {
                 .await
                 .map_err(|_| WorkerError::Io("loader vanished".into()))?
                 .map_err(|e| WorkerError::Refused(e.to_string()))?;
-            let crop = scene.film.crop;
-            if crop.w != spec.width
-                || crop.h != spec.height
-                || scene.film.filter.margin() != spec.filter_margin
-                || scene.film.alpha != spec.alpha
-            {
-                return Err(WorkerError::Refused(format!(
-                    "the scene loads as {}x{} (margin {}, alpha {}), the job says {}x{} (margin {}, alpha {})",
-                    crop.w,
-                    crop.h,
-                    scene.film.filter.margin(),
-                    scene.film.alpha,
-                    spec.width,
-                    spec.height,
-                    spec.filter_margin,
-                    spec.alpha
-                )));
-            }
+            job.check_loaded(&scene).map_err(|e| WorkerError::Refused(e.to_string()))?;
             self.current = Some(LoadedJob { key, scene, integ });
         }
         let job = self.current.as_ref().unwrap();

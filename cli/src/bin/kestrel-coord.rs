@@ -6,6 +6,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use kestrel_coordinator::client::{self, SubmitOptions};
 use kestrel_coordinator::service::{serve, FarmService, Limits};
 use kestrel_coordinator::state::FarmConfig;
+use kestrel_core::job::{JobOptions, Schedule};
 use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -261,17 +262,20 @@ async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u
     let defines = kestrel_cli::parse_defines(&a.defines)?;
     let opts = SubmitOptions {
         scene: a.scene.clone(),
-        defines,
-        integrator: a.integrator.clone(),
-        spp: a.spp,
-        seed: a.seed,
-        tile: a.tile,
-        spp_per_unit: a.spp_per_unit,
-        priority: a.priority,
-        sampler: a.sampler.clone(),
-        target_error: a.adaptive.target_error,
-        time_budget: a.adaptive.time_budget,
-        max_spp: a.adaptive.max_spp,
+        options: JobOptions {
+            defines,
+            integrator: a.integrator.clone(),
+            spp: a.spp,
+            seed: a.seed,
+            sampler: a.sampler.clone(),
+            adaptive: a.adaptive.controls(),
+        },
+        schedule: Schedule {
+            tile_size: a.tile,
+            spp_per_unit: a.spp_per_unit,
+            priority: a.priority,
+            deadline_unix_ms: None,
+        },
     };
     // Validate the output name before any work is done.
     if let Some(o) = &a.output {

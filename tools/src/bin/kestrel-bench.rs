@@ -159,8 +159,11 @@ fn main() -> anyhow::Result<()> {
             let (url, token, _farm) = kestrel_cli::local::start(2).await?;
             let so = kestrel_coordinator::client::SubmitOptions {
                 scene: scene_path.clone(),
-                defines: defines.clone(),
-                spp: Some(spp),
+                options: kestrel_core::job::JobOptions {
+                    defines: defines.clone(),
+                    spp: Some(spp),
+                    ..Default::default()
+                },
                 ..Default::default()
             };
             let prepared = tokio::task::spawn_blocking(move || kestrel_coordinator::client::prepare(&so)).await??;

@@ -7,6 +7,7 @@ mod plot;
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
+use kestrel_core::job::JobOptions;
 use kestrel_core::{adaptive, imageio, integrator, loader, render};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -71,19 +72,24 @@ fn run() -> Result<()> {
         _ => bail!("{}: output must end in .exr or .png", args.output.display()),
     }
     set_threads(args.threads)?;
-    let sampler = args.sampler.as_deref().map(loader::parse_sampler).transpose()?;
-    let opts =
-        loader::LoadOptions { params, integrator: args.integrator.clone(), spp: args.spp, seed: args.seed, sampler };
+    let job = JobOptions {
+        defines: params,
+        integrator: args.integrator.clone(),
+        spp: args.spp,
+        seed: args.seed,
+        sampler: args.sampler.clone(),
+        adaptive: args.adaptive.controls(),
+    };
+    job.validate()?;
+    let opts = job.load_options()?;
     let t0 = Instant::now();
     let scene = loader::load_file(&args.scene, &opts)?;
     let load_time = t0.elapsed();
     let integ = integrator::create(&scene);
     let crop = scene.film.crop;
-    let controls = args.adaptive.controls();
-    controls.validate().map_err(anyhow::Error::msg)?;
     let bar = if !std::io::stderr().is_terminal() {
         None
-    } else if controls.is_adaptive() {
+    } else if job.adaptive.is_some() {
         let b = ProgressBar::new_spinner();
         b.set_style(ProgressStyle::with_template("{spinner} {elapsed_precise} {human_pos} samples").unwrap());
         Some(b)
@@ -98,8 +104,8 @@ fn run() -> Result<()> {
             b.set_position(done);
         }
     };
-    let (block, stats, report) = if controls.is_adaptive() {
-        let (b, st, r) = adaptive::render_adaptive(&scene, integ.as_ref(), scene.seed, &controls, &progress);
+    let (block, stats, report) = if let Some(controls) = &job.adaptive {
+        let (b, st, r) = adaptive::render_adaptive(&scene, integ.as_ref(), scene.seed, controls, &progress);
         (b, st, Some(r))
     } else {
         let (b, st) = render::render_image(&scene, integ.as_ref(), &progress);
