@@ -5,8 +5,10 @@
 //! in-memory sums are rebuilt from them), which is exact, so the final image is the same
 //! bits as an undisturbed run's.
 
+use crate::model::BundleFile;
 use crate::plan::UnitSpec;
 use kestrel_core::film::{Block, Rect};
+use kestrel_core::job::JobSpec;
 use kestrel_proto::v1;
 use prost::Message;
 use rusqlite::{params, Connection};
@@ -23,7 +25,8 @@ pub struct Db {
 pub struct StoredJob {
     pub id: String,
     pub seq: u64,
-    pub header: v1::SubmitHeader,
+    pub spec: JobSpec,
+    pub files: Vec<BundleFile>,
     pub state: String,
     pub error: String,
     pub committed: Vec<u32>,
@@ -95,7 +98,10 @@ impl Db {
             .map_err(err)
     }
 
-    pub fn insert_job(&self, id: &str, seq: u64, header: &v1::SubmitHeader) -> Result<(), String> {
+    /// Record an accepted job (its header in the wire encoding) before any of its
+    /// units can be leased.
+    pub fn insert_job(&self, id: &str, seq: u64, spec: &JobSpec, files: &[BundleFile]) -> Result<(), String> {
+        let header = crate::convert::to_submit_header(spec, files);
         let c = self.conn.lock().unwrap();
         c.execute(
             "INSERT INTO jobs (id, seq, header, state) VALUES (?1, ?2, ?3, 'queued')",
@@ -194,7 +200,14 @@ impl Db {
             .map_err(err)?;
         let mut out = Vec::new();
         for (id, seq, header, state, error) in rows {
-            let header = v1::SubmitHeader::decode(header.as_slice()).map_err(|e| format!("job {id}: {e}"))?;
+            let mut header = v1::SubmitHeader::decode(header.as_slice()).map_err(|e| format!("job {id}: {e}"))?;
+            if let Some(spec) = header.job.as_mut().filter(|s| s.resolved_sampler.is_empty()) {
+                // Stored before protocol 3 named the resolved sampler: the one asked for,
+                // else the default. A worker that loads another refuses the job clearly.
+                spec.resolved_sampler =
+                    if spec.sampler.is_empty() { "independent".into() } else { spec.sampler.clone() };
+            }
+            let (spec, files) = crate::convert::submit_header(&header).map_err(|e| format!("job {id}: {e}"))?;
             let mut q = c.prepare("SELECT unit FROM units WHERE job = ?1 ORDER BY unit").map_err(err)?;
             let committed =
                 q.query_map([&id], |r| r.get::<_, u32>(0)).map_err(err)?.collect::<Result<Vec<_>, _>>().map_err(err)?;
@@ -205,7 +218,7 @@ impl Db {
                 .map(|b| b.map_err(err).and_then(|b| decode_units(&b)))
                 .collect::<Result<Vec<_>, _>>()
                 .map_err(|e| format!("job {id}: {e}"))?;
-            out.push(StoredJob { id, seq: seq as u64, header, state, error, committed, rounds });
+            out.push(StoredJob { id, seq: seq as u64, spec, files, state, error, committed, rounds });
         }
         Ok(out)
     }
@@ -223,12 +236,14 @@ mod tests {
             UnitSpec { index: 7, tile: Rect { x0: 32, y0: 0, w: 32, h: 17 }, samples: 8..24 },
             UnitSpec { index: 8, tile: Rect { x0: 0, y0: 32, w: 5, h: 32 }, samples: (1 << 40)..(1 << 41) },
         ];
-        let header = v1::SubmitHeader::default();
-        db.insert_job("job-1", 1, &header).unwrap();
+        let spec = kestrel_proto::v1::JobSpec { resolved_sampler: "sobol".into(), ..Default::default() };
+        let spec = JobSpec::try_from(&spec).unwrap();
+        db.insert_job("job-1", 1, &spec, &[]).unwrap();
         db.insert_round("job-1", 2, &units).unwrap();
         db.insert_round("job-1", 3, &units[1..]).unwrap();
         let jobs = db.load().unwrap();
         assert_eq!(jobs[0].rounds, vec![units.clone(), units[1..].to_vec()]);
+        assert_eq!(jobs[0].spec, spec);
         assert!(decode_units(&[0; 35]).is_err());
     }
 }

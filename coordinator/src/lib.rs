@@ -1,11 +1,18 @@
 //! The kestrel render farm coordinator: plans jobs into work units, leases them to
 //! workers, merges their partial renders exactly, and serves status and results.
 //!
-//! Everything but `service` (the thin gRPC layer) is plain Rust.
+//! `state` (the in-memory rooms), `app` (the application layer and its durability
+//! orderings), `db`/`store`/`develop` (disk) are plain Rust; `service` is the thin
+//! gRPC layer, `convert` its protobuf conversions, `client` the submitting side.
 
+pub mod app;
+pub mod bundle;
 pub mod client;
+pub mod clock;
+pub mod convert;
 pub mod db;
 pub mod develop;
+pub mod model;
 pub mod plan;
 pub mod service;
 pub mod state;

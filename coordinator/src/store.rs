@@ -10,9 +10,9 @@ pub struct Store {
 }
 
 impl Store {
-    pub async fn open(root: &Path) -> std::io::Result<Self> {
-        tokio::fs::create_dir_all(root.join("blobs")).await?;
-        tokio::fs::create_dir_all(root.join("results")).await?;
+    pub fn open(root: &Path) -> std::io::Result<Self> {
+        std::fs::create_dir_all(root.join("blobs"))?;
+        std::fs::create_dir_all(root.join("results"))?;
         Ok(Store { root: root.to_path_buf() })
     }
     pub fn blob_path(&self, hash: &str) -> PathBuf {
@@ -21,11 +21,11 @@ impl Store {
     pub fn result_path(&self, job: &str) -> PathBuf {
         self.root.join("results").join(format!("{job}.exr"))
     }
-    pub async fn has_blob(&self, hash: &str) -> bool {
-        is_hash(hash) && tokio::fs::metadata(self.blob_path(hash)).await.is_ok()
+    pub fn has_blob(&self, hash: &str) -> bool {
+        is_hash(hash) && std::fs::metadata(self.blob_path(hash)).is_ok()
     }
     /// Store bytes under their hash, refusing them if the hash does not match.
-    pub async fn put_blob(&self, hash: &str, bytes: &[u8]) -> Result<(), String> {
+    pub fn put_blob(&self, hash: &str, bytes: &[u8]) -> Result<(), String> {
         if !is_hash(hash) {
             return Err(format!("'{hash}' is not a sha256"));
         }
@@ -33,12 +33,12 @@ impl Store {
         if actual != hash {
             return Err(format!("content of {hash} hashes to {actual}"));
         }
-        if self.has_blob(hash).await {
+        if self.has_blob(hash) {
             return Ok(());
         }
         // Concurrent submissions may carry the same file: each writes its own temporary.
         let tmp = kestrel_core::imageio::temp_sibling(&self.blob_path(hash));
-        tokio::fs::write(&tmp, bytes).await.map_err(|e| e.to_string())?;
-        tokio::fs::rename(&tmp, self.blob_path(hash)).await.map_err(|e| e.to_string())
+        std::fs::write(&tmp, bytes).map_err(|e| e.to_string())?;
+        std::fs::rename(&tmp, self.blob_path(hash)).map_err(|e| e.to_string())
     }
 }

@@ -1,0 +1,195 @@
+//! One job's units, their states and the queue it leases them from.
+
+use super::rounds::Adaptive;
+use crate::model::BundleFile;
+use crate::plan::UnitSpec;
+use kestrel_core::film::{Block, Rect};
+use kestrel_core::job::JobSpec;
+use std::collections::BTreeSet;
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum UnitState {
+    Pending,
+    Leased {
+        lease: u64,
+        worker: String,
+        deadline: Instant,
+    },
+    Done,
+    /// Planned, but the job's time budget ran out before it was leased.
+    Skipped,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JobState {
+    Queued,
+    Running,
+    /// All units merged; the image is being written.
+    Finishing,
+    Done,
+    Failed,
+    Cancelled,
+}
+
+impl JobState {
+    pub fn name(self) -> &'static str {
+        match self {
+            JobState::Queued => "queued",
+            JobState::Running => "running",
+            JobState::Finishing => "finishing",
+            JobState::Done => "done",
+            JobState::Failed => "failed",
+            JobState::Cancelled => "cancelled",
+        }
+    }
+    /// The state a stored job was recorded in (anything unfinished resumes as queued).
+    pub fn from_stored(s: &str) -> Self {
+        match s {
+            "done" => JobState::Done,
+            "failed" => JobState::Failed,
+            "cancelled" => JobState::Cancelled,
+            _ => JobState::Queued,
+        }
+    }
+    pub fn is_final(self) -> bool {
+        matches!(self, JobState::Done | JobState::Failed | JobState::Cancelled)
+    }
+    /// Whether units of the job may be handed out.
+    pub fn is_live(self) -> bool {
+        matches!(self, JobState::Queued | JobState::Running)
+    }
+}
+
+pub struct Job {
+    pub id: String,
+    pub seq: u64,
+    pub spec: Arc<JobSpec>,
+    pub files: Arc<[BundleFile]>,
+    pub units: Vec<UnitSpec>,
+    pub unit_state: Vec<UnitState>,
+    pub attempts: Vec<u32>,
+    /// Workers a unit failed on: it is retried elsewhere while another worker can take it.
+    pub failed_on: Vec<Vec<String>>,
+    /// The merged sums, kept in memory only for adaptive jobs (their rounds are planned
+    /// from them); other jobs' images are developed from the stored partials at the end.
+    pub accum: Option<Block>,
+    /// Every unit below this index has been leased at least once.
+    pub(super) cursor: usize,
+    /// Units put back in the queue (expired, failed, dropped), lowest first.
+    pub(super) requeued: BTreeSet<usize>,
+    pub state: JobState,
+    pub error: String,
+    pub submitted: Instant,
+    pub finished: Option<Instant>,
+    pub units_done: u32,
+    pub units_skipped: u32,
+    pub samples_done: u64,
+    /// Units below this index may be leased: a job's units become leasable once the job
+    /// (or their round) is durable, so a committed unit is always one the store can name.
+    pub leasable: usize,
+    pub adaptive: Option<Adaptive>,
+}
+
+impl Job {
+    /// A job with every unit pending, none leasable yet. Only an adaptive job keeps its
+    /// sums in memory.
+    pub(super) fn new(
+        id: String,
+        seq: u64,
+        spec: JobSpec,
+        files: Vec<BundleFile>,
+        units: Vec<UnitSpec>,
+        adaptive: Option<Adaptive>,
+        now: Instant,
+    ) -> Job {
+        let n = units.len();
+        Job {
+            id,
+            seq,
+            accum: adaptive.is_some().then(|| Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height })),
+            cursor: 0,
+            requeued: Default::default(),
+            spec: Arc::new(spec),
+            files: files.into(),
+            units,
+            unit_state: vec![UnitState::Pending; n],
+            attempts: vec![0; n],
+            failed_on: vec![Vec::new(); n],
+            state: JobState::Queued,
+            error: String::new(),
+            submitted: now,
+            finished: None,
+            units_done: 0,
+            units_skipped: 0,
+            samples_done: 0,
+            leasable: 0,
+            adaptive,
+        }
+    }
+
+    /// Every planned unit is done or skipped.
+    pub fn settled(&self) -> bool {
+        (self.units_done + self.units_skipped) as usize == self.units.len()
+    }
+
+    /// Samples a unit adds: its tile's pixels times its sample range.
+    pub fn unit_samples(&self, unit: usize) -> u64 {
+        let u = &self.units[unit];
+        u.tile.area() * (u.samples.end - u.samples.start)
+    }
+
+    /// The block a unit's partial must cover.
+    pub fn expected_block(&self, unit: usize) -> Rect {
+        self.units[unit].tile.expand_clip(self.spec.filter_margin, self.spec.width, self.spec.height)
+    }
+
+    /// Add units (a new round), pending and not yet leasable.
+    pub(super) fn extend(&mut self, units: &[UnitSpec]) {
+        let k = units.len();
+        self.units.extend(units.iter().cloned());
+        self.unit_state.extend(std::iter::repeat_n(UnitState::Pending, k));
+        self.attempts.extend(std::iter::repeat_n(0, k));
+        self.failed_on.extend(std::iter::repeat_n(Vec::new(), k));
+    }
+
+    /// Put a unit back in the queue.
+    pub(super) fn requeue(&mut self, unit: usize) {
+        self.unit_state[unit] = UnitState::Pending;
+        self.requeued.insert(unit);
+    }
+
+    /// The lowest pending unit this worker may take (one that failed on it only if no
+    /// other worker could take it instead), in O(log n) but for units that failed.
+    pub(super) fn next_pending(&mut self, worker: &str, others: &[&String]) -> Option<usize> {
+        let acceptable = |failed_on: &[String]| {
+            !failed_on.iter().any(|w| w == worker) || others.iter().all(|o| failed_on.contains(o))
+        };
+        let mut stale = Vec::new();
+        let mut found = None;
+        for &u in &self.requeued {
+            if self.unit_state[u] != UnitState::Pending || u >= self.leasable {
+                stale.push(u);
+            } else if acceptable(&self.failed_on[u]) {
+                found = Some(u);
+                break;
+            }
+        }
+        for u in stale {
+            self.requeued.remove(&u);
+        }
+        if let Some(u) = found {
+            self.requeued.remove(&u);
+            return Some(u);
+        }
+        while self.cursor < self.leasable {
+            let u = self.cursor;
+            self.cursor += 1;
+            if self.unit_state[u] == UnitState::Pending {
+                return Some(u);
+            }
+        }
+        None
+    }
+}

@@ -1,0 +1,231 @@
+//! Handing units out and taking results back: leases, heartbeats, expiry, partials,
+//! failures and cancelling.
+
+use super::{Committed, FarmState, JobState, Reject, UnitRef, UnitState};
+use crate::model::{LeaseGrant, PartialMeta};
+use kestrel_core::film::wire::PartialBounds;
+use kestrel_core::film::{Block, Rect};
+use std::time::Duration;
+
+impl FarmState {
+    /// The next unit for this worker: highest priority first, then first submitted.
+    pub fn lease(&mut self, worker: &str) -> Result<Option<LeaseGrant>, Reject> {
+        if self.seen(worker)?.quarantined {
+            return Ok(None);
+        }
+        let mut order: Vec<(i32, u64)> =
+            self.jobs.values().filter(|j| j.state.is_live()).map(|j| (-j.spec.schedule.priority, j.seq)).collect();
+        order.sort_unstable();
+        let others: Vec<String> = self.others(worker).into_iter().cloned().collect();
+        let others: Vec<&String> = others.iter().collect();
+        let deadline = self.clock.now() + Duration::from_secs_f64(self.config.lease_seconds);
+        for (_, seq) in order {
+            let job = self.jobs.get_mut(&seq).expect("listed");
+            let Some(ui) = job.next_pending(worker, &others) else { continue };
+            let lease = self.next_lease;
+            self.next_lease += 1;
+            job.unit_state[ui] = UnitState::Leased { lease, worker: worker.to_string(), deadline };
+            job.attempts[ui] += 1;
+            job.state = JobState::Running;
+            self.leases.insert(lease, UnitRef { job: seq, unit: ui });
+            tracing::info!(job = %job.id, unit = ui, lease, worker, attempt = job.attempts[ui], "unit leased");
+            return Ok(Some(LeaseGrant {
+                lease_id: lease,
+                job_id: job.id.clone(),
+                unit: job.units[ui].clone(),
+                spec: job.spec.clone(),
+                files: job.files.clone(),
+                deadline_seconds: self.config.lease_seconds,
+            }));
+        }
+        Ok(None)
+    }
+
+    /// The unit a lease currently holds, if `worker` holds it.
+    fn held(&self, lease: u64, worker: &str) -> Option<UnitRef> {
+        let r = *self.leases.get(&lease)?;
+        match &self.jobs.get(&r.job)?.unit_state[r.unit] {
+            UnitState::Leased { lease: l, worker: w, .. } if *l == lease && w == worker => Some(r),
+            _ => None,
+        }
+    }
+
+    /// Check a partial's header against its lease before its payload is read. Returns
+    /// the block its payload must cover.
+    pub fn check_header(&self, h: &PartialMeta) -> Result<Rect, Reject> {
+        let r = self.held(h.lease_id, &h.worker_id).ok_or(Reject::StaleLease(h.lease_id))?;
+        let job = &self.jobs[&r.job];
+        if job.id != h.job_id || r.unit as u32 != h.unit_index {
+            return Err(Reject::Invalid(format!(
+                "lease {} is for {} unit {}, not {} unit {}",
+                h.lease_id, job.id, r.unit, h.job_id, h.unit_index
+            )));
+        }
+        let expect = job.expected_block(r.unit);
+        if h.block != expect {
+            return Err(Reject::Invalid(format!("block {:?}, expected {expect:?}", h.block)));
+        }
+        let samples = job.unit_samples(r.unit);
+        if h.samples != samples {
+            return Err(Reject::Invalid(format!("{} samples, expected {samples}", h.samples)));
+        }
+        if Some(h.payload_bytes) != kestrel_core::film::wire::payload_bytes(expect.area(), job.spec.alpha) {
+            return Err(Reject::Invalid(format!(
+                "payload of {} bytes for a {}x{} block",
+                h.payload_bytes, expect.w, expect.h
+            )));
+        }
+        Ok(expect)
+    }
+
+    /// Check a decoded partial's sums before it is made durable. An invalid one sends its
+    /// unit back to be rendered again (a failed attempt).
+    pub fn validate_partial(&mut self, h: &PartialMeta, block: &Block) -> Result<(), Reject> {
+        let checked = self.check_header(h).and_then(|_| {
+            let r = self.leases[&h.lease_id];
+            let job = &self.jobs[&r.job];
+            let u = &job.units[r.unit];
+            let bounds = PartialBounds {
+                samples: u.samples.end - u.samples.start,
+                filter_margin: job.spec.filter_margin,
+                alpha: job.spec.alpha,
+            };
+            block.check_plausible(&bounds).map_err(|e| Reject::Invalid(e.to_string()))
+        });
+        if let Err(Reject::Invalid(why)) = &checked {
+            self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}"));
+        }
+        checked
+    }
+
+    /// Commit a unit's partial: validate, merge exactly, mark done. A stale result is
+    /// dropped; an invalid one sends its unit back to be rendered again (a failed attempt).
+    pub fn complete(&mut self, h: &PartialMeta, block: &Block) -> Result<Committed, Reject> {
+        self.validate_partial(h, block)?;
+        self.complete_validated(h, block)
+    }
+
+    /// `complete` for a partial that passed `validate_partial` and is durable (its sums
+    /// cannot have changed; the lease is checked again, it may have lapsed meanwhile).
+    pub fn complete_validated(&mut self, h: &PartialMeta, block: &Block) -> Result<Committed, Reject> {
+        self.check_header(h)?;
+        let r = self.leases.remove(&h.lease_id).expect("checked");
+        self.count_unit(&h.worker_id, h.samples, h.render_seconds);
+        let job = self.jobs.get_mut(&r.job).expect("checked");
+        if let Some(accum) = job.accum.as_mut() {
+            accum.merge(block);
+        }
+        job.unit_state[r.unit] = UnitState::Done;
+        job.units_done += 1;
+        job.samples_done += h.samples;
+        tracing::info!(job = %job.id, unit = r.unit, lease = h.lease_id, worker = %h.worker_id, "unit committed");
+        if job.settled() {
+            return Ok(match self.advance(r.job) {
+                super::Advance::Complete(id) => Committed::JobComplete(id),
+                round => Committed::Round(round),
+            });
+        }
+        Ok(Committed::Unit)
+    }
+
+    /// A worker reports that it could not render a unit (or its partial was refused).
+    pub fn fail(&mut self, worker: &str, lease: u64, error: &str) {
+        let Some(r) = self.held(lease, worker) else { return };
+        self.leases.remove(&lease);
+        self.count_failure(worker);
+        let (max, now) = (self.config.max_attempts, self.clock.now());
+        let job = self.jobs.get_mut(&r.job).expect("held");
+        let ui = r.unit;
+        if !job.failed_on[ui].iter().any(|w| w == worker) {
+            job.failed_on[ui].push(worker.to_string());
+        }
+        tracing::warn!(job = %job.id, unit = ui, lease, worker, error, attempt = job.attempts[ui], "unit failed");
+        if job.attempts[ui] >= max {
+            job.state = JobState::Failed;
+            job.error = format!("unit {ui} failed {} times; last error (from {worker}): {error}", job.attempts[ui]);
+            job.finished = Some(now);
+            self.failed_jobs.push((job.id.clone(), job.error.clone()));
+            self.release_job(r.job);
+        } else {
+            job.requeue(ui);
+        }
+    }
+
+    /// Renew the deadlines of a worker's leases; returns the leases it should drop.
+    pub fn heartbeat(&mut self, worker: &str, leases: &[u64]) -> Result<Vec<u64>, Reject> {
+        self.seen(worker)?;
+        let deadline = self.clock.now() + Duration::from_secs_f64(self.config.lease_seconds);
+        let mut revoked = Vec::new();
+        for &l in leases {
+            match self.held(l, worker) {
+                Some(r) => {
+                    if let UnitState::Leased { deadline: d, .. } =
+                        &mut self.jobs.get_mut(&r.job).unwrap().unit_state[r.unit]
+                    {
+                        *d = deadline;
+                    }
+                }
+                None => revoked.push(l),
+            }
+        }
+        Ok(revoked)
+    }
+
+    /// Hand back units whose lease deadline passed. Returns how many.
+    pub fn expire(&mut self) -> usize {
+        let now = self.clock.now();
+        let expired: Vec<(u64, UnitRef)> = self
+            .leases
+            .iter()
+            .filter(|(_, r)| matches!(&self.jobs[&r.job].unit_state[r.unit], UnitState::Leased { deadline, .. } if *deadline <= now))
+            .map(|(&l, &r)| (l, r))
+            .collect();
+        for &(l, r) in &expired {
+            self.leases.remove(&l);
+            let job = self.jobs.get_mut(&r.job).unwrap();
+            if let UnitState::Leased { worker, .. } = &job.unit_state[r.unit] {
+                tracing::warn!(job = %job.id, unit = r.unit, lease = l, worker = %worker, "lease expired, unit re-queued");
+            }
+            job.requeue(r.unit);
+        }
+        expired.len()
+    }
+
+    /// Every lease held by a worker goes back to the queue (its connection broke).
+    pub fn drop_worker_leases(&mut self, worker: &str) -> usize {
+        let held: Vec<u64> = self.leases.keys().copied().filter(|&l| self.held(l, worker).is_some()).collect();
+        for l in &held {
+            let r = self.leases.remove(l).unwrap();
+            let job = self.jobs.get_mut(&r.job).unwrap();
+            job.requeue(r.unit);
+            tracing::warn!(job = %job.id, unit = r.unit, lease = l, worker, "lease dropped with its worker, unit re-queued");
+        }
+        held.len()
+    }
+
+    /// A job that ended early gives back every lease it had out.
+    fn release_job(&mut self, seq: u64) {
+        self.leases.retain(|_, r| r.job != seq);
+        let job = self.jobs.get_mut(&seq).unwrap();
+        for u in 0..job.unit_state.len() {
+            if matches!(job.unit_state[u], UnitState::Leased { .. }) {
+                job.requeue(u);
+            }
+        }
+    }
+
+    /// Cancel a job; false if it had ended already.
+    pub fn cancel(&mut self, id: &str) -> Result<bool, Reject> {
+        let now = self.clock.now();
+        let seq = *self.ids.get(id).ok_or_else(|| Reject::UnknownJob(id.into()))?;
+        let job = self.jobs.get_mut(&seq).unwrap();
+        if job.state.is_final() {
+            return Ok(false);
+        }
+        job.state = JobState::Cancelled;
+        job.finished = Some(now);
+        self.release_job(seq);
+        tracing::info!(job = id, "job cancelled");
+        Ok(true)
+    }
+}

@@ -1,0 +1,381 @@
+//! The state's rules, on a manual clock: leasing, expiry, retries, quarantine,
+//! priorities, limits, adaptive rounds and restore.
+
+use super::*;
+use crate::clock::{Clock, ManualClock};
+use crate::db::StoredJob;
+use crate::model::{BundleFile, LeaseGrant, PartialMeta};
+use kestrel_core::adaptive::Controls;
+use kestrel_core::film::{Block, Filter, Rect};
+use kestrel_core::job::{JobOptions, JobSpec, Schedule};
+use kestrel_core::math::{Spectrum, Vec2};
+use kestrel_core::sampler::SamplerKind;
+use std::sync::Arc;
+use std::time::Duration;
+
+pub(crate) fn spec(w: u32, h: u32, spp: u32, tile: u32, per: u32) -> JobSpec {
+    JobSpec {
+        scene_path: "s.xml".into(),
+        options: JobOptions::default(),
+        schedule: Schedule { tile_size: tile, spp_per_unit: per, ..Default::default() },
+        width: w,
+        height: h,
+        filter_margin: 1,
+        spp,
+        seed: 0,
+        sampler: SamplerKind::Independent,
+        variance_factor: 1.0,
+        alpha: false,
+    }
+}
+
+fn adaptive_spec(w: u32, h: u32, per: u32, target: Option<f64>, budget: Option<f64>) -> JobSpec {
+    let controls = Controls { target_error: target, time_budget: budget, max_spp: 4096 };
+    JobSpec { options: JobOptions { adaptive: Some(controls), ..Default::default() }, ..spec(w, h, 1, 0, per) }
+}
+
+pub(crate) fn files() -> Vec<BundleFile> {
+    vec![BundleFile { path: "s.xml".into(), sha256: "00".into(), size: 1 }]
+}
+
+/// A farm on a clock that moves only when told.
+fn farm(config: FarmConfig) -> (FarmState, Arc<ManualClock>) {
+    let clock = Arc::new(ManualClock::default());
+    (FarmState::new(config, clock.clone(), 0), clock)
+}
+
+/// Submit as the application layer does once the job is durable: admitted, then
+/// activated.
+fn submit(s: &mut FarmState, spec: JobSpec) -> Result<(String, u32), Reject> {
+    let (id, n) = s.submit(spec, files())?;
+    s.activate(&id);
+    Ok((id, n))
+}
+
+/// A partial for a lease whose tile pixels each take the unit's samples, at
+/// luminance `mean +- sqrt(var)` alternately (so the moments hold exactly that mean
+/// and, for an even count, that per-sample variance), through the film's own API.
+pub(crate) fn noisy_partial(s: &FarmState, worker: &str, l: &LeaseGrant, mean: f64, var: f64) -> (PartialMeta, Block) {
+    let job = s.job(&l.job_id).unwrap();
+    let rect = job.expected_block(l.unit.index as usize);
+    let mut b = Block::new(rect);
+    let tile = l.unit.tile;
+    let n = l.unit.samples.end - l.unit.samples.start;
+    let box_filter = Filter::box_filter();
+    for y in tile.y0..tile.y0 + tile.h {
+        for x in tile.x0..tile.x0 + tile.w {
+            for i in 0..n {
+                let v = if i % 2 == 0 { mean + var.sqrt() } else { mean - var.sqrt() };
+                let v = Spectrum::splat(v as f32);
+                b.splat(&box_filter, Vec2::new(x as f32 + 0.5, y as f32 + 0.5), v);
+                b.add_moment(x, y, v);
+            }
+        }
+    }
+    let h = PartialMeta {
+        worker_id: worker.into(),
+        lease_id: l.lease_id,
+        job_id: l.job_id.clone(),
+        unit_index: l.unit.index,
+        block: rect,
+        samples: tile.area() * n,
+        render_seconds: 0.0,
+        payload_bytes: kestrel_core::film::wire::payload_bytes(rect.area(), false).unwrap(),
+    };
+    (h, b)
+}
+
+fn header(s: &FarmState, worker: &str, l: &LeaseGrant) -> (PartialMeta, Block) {
+    noisy_partial(s, worker, l, 0.5, 0.0)
+}
+
+/// Lease and complete every leasable unit; the partial's noise depends on its tile.
+fn drain(
+    s: &mut FarmState,
+    w: &str,
+    var_of: impl Fn(Rect) -> f64,
+) -> (Vec<Committed>, Vec<(Rect, std::ops::Range<u64>)>) {
+    let (mut out, mut rendered) = (Vec::new(), Vec::new());
+    while let Some(l) = s.lease(w).unwrap() {
+        rendered.push((l.unit.tile, l.unit.samples.clone()));
+        let (h, b) = noisy_partial(s, w, &l, 1.0, var_of(l.unit.tile));
+        out.push(s.complete(&h, &b).unwrap());
+    }
+    (out, rendered)
+}
+
+#[test]
+fn adaptive_rounds_give_noisy_tiles_more_until_the_target_holds() {
+    let (mut s, _clock) = farm(FarmConfig::default());
+    // Two 32-pixel tiles; 8 spp in units of 4 for the first round.
+    let (job, n) = submit(&mut s, adaptive_spec(64, 32, 4, Some(0.1), None)).unwrap();
+    assert_eq!(n, 4);
+    let w = s.register("a", 1);
+    let left = |r: Rect| r.x0 == 0;
+    // Left tile: no noise. Right tile: per-sample variance 1 (relMSE 1/(8 x 1.01) at 8 spp).
+    let (done, _) = drain(&mut s, &w, |r| if left(r) { 0.0 } else { 1.0 });
+    let Some(Committed::Round(Advance::Round { round: 2, units, .. })) = done.last() else {
+        panic!("expected a second round, got {done:?}")
+    };
+    assert!(units.iter().all(|u| !left(u.tile) && u.samples.start >= 8), "{units:?}");
+    // Not leasable until the round is durable.
+    assert!(s.lease(&w).unwrap().is_none());
+    s.activate(&job);
+    // The image needs relMSE 0.01: the right tile must reach 0.02, i.e. ~50 spp (x margin).
+    let (done, rendered) = drain(&mut s, &w, |r| if left(r) { 0.0 } else { 1.0 });
+    let end = rendered.iter().map(|(_, r)| r.end).max().unwrap();
+    assert!((50..=64).contains(&end), "{rendered:?}");
+    assert_eq!(done.last(), Some(&Committed::JobComplete(job.clone())));
+    let st = s.status(&job).unwrap().jobs.remove(0);
+    assert_eq!(st.rounds, 2);
+    assert!(st.estimated_error > 0.0 && st.estimated_error <= 0.1, "{st:?}");
+    assert_eq!(st.samples_total, 32 * 32 * (8 + end));
+}
+
+#[test]
+fn past_the_deadline_unleased_units_are_skipped() {
+    let (mut s, clock) = farm(FarmConfig::default());
+    let w = s.register("a", 1);
+    // Deadline during the first round (1 spp): that round still completes, then the
+    // job is done.
+    let (job, _) = submit(&mut s, adaptive_spec(64, 32, 1, None, Some(3600.0))).unwrap();
+    assert!(s.job(&job).unwrap().spec.schedule.deadline_unix_ms.unwrap() >= clock.unix_ms() + 3_599_000);
+    let l = s.lease(&w).unwrap().unwrap();
+    assert!({
+        clock.advance(Duration::from_secs(7200));
+        s.enforce_deadlines()
+    }
+    .is_empty());
+    let (h, b) = noisy_partial(&s, &w, &l, 1.0, 1.0);
+    s.complete(&h, &b).unwrap();
+    let (done, _) = drain(&mut s, &w, |_| 1.0);
+    assert_eq!(done, vec![Committed::JobComplete(job.clone())]);
+    assert!(s.job(&job).unwrap().unit_state.iter().all(|u| *u == UnitState::Done));
+    // Deadline during the second round: the unleased unit is skipped, the leased one
+    // still counts, and then the job is done.
+    let (job, _) = submit(&mut s, adaptive_spec(64, 32, 1, None, Some(3600.0))).unwrap();
+    let (done, _) = drain(&mut s, &w, |_| 1.0);
+    let Some(Committed::Round(Advance::Round { units, .. })) = done.last() else { panic!("{done:?}") };
+    assert_eq!(units.len(), 2, "both tiles double to 2 spp, one unit each");
+    s.activate(&job);
+    let held = s.lease(&w).unwrap().unwrap();
+    assert!({
+        clock.advance(Duration::from_secs(7200));
+        s.enforce_deadlines()
+    }
+    .is_empty());
+    assert!(s.lease(&w).unwrap().is_none());
+    let (h, b) = noisy_partial(&s, &w, &held, 1.0, 1.0);
+    assert_eq!(s.complete(&h, &b).unwrap(), Committed::JobComplete(job.clone()));
+    assert_eq!(s.job(&job).unwrap().units_skipped, 1);
+}
+
+#[test]
+fn restored_adaptive_jobs_keep_their_rounds_and_their_sums() {
+    let (mut s, _clock) = farm(FarmConfig::default());
+    let spec = adaptive_spec(64, 32, 4, Some(0.1), None);
+    let (job, _) = submit(&mut s, spec.clone()).unwrap();
+    let w = s.register("a", 1);
+    // The first round, keeping every committed partial as the database would.
+    let mut partials = std::collections::HashMap::new();
+    let mut last = None;
+    while let Some(l) = s.lease(&w).unwrap() {
+        let tile = l.unit.tile;
+        let (h, b) = noisy_partial(&s, &w, &l, 1.0, if tile.x0 == 0 { 0.0 } else { 1.0 });
+        partials.insert(h.unit_index, b.clone());
+        last = Some(s.complete(&h, &b).unwrap());
+    }
+    let Some(Committed::Round(Advance::Round { units, .. })) = last else { panic!() };
+    s.activate(&job);
+    let before: Vec<UnitSpec> = s.job(&job).unwrap().units.clone();
+    let accum = s.job(&job).unwrap().accum.clone().unwrap();
+    let committed: Vec<u32> = partials.keys().copied().collect();
+    let mut r = FarmState::new(FarmConfig::default(), Arc::new(ManualClock::default()), 1);
+    let stored = StoredJob {
+        id: job.clone(),
+        seq: 1,
+        spec: s.job(&job).unwrap().spec.as_ref().clone(),
+        files: files(),
+        state: "running".into(),
+        error: String::new(),
+        committed: committed.clone(),
+        rounds: vec![units.clone()],
+    };
+    r.restore_job(stored, |u| partials.get(&u).cloned().ok_or_else(|| format!("no partial for unit {u}")), |_, _| true)
+        .unwrap();
+    let restored = r.job(&job).unwrap();
+    assert_eq!(restored.units, before);
+    assert_eq!(restored.adaptive.as_ref().unwrap().planner.rounds(), 2);
+    assert_eq!(restored.units_done as usize, committed.len());
+    // The sums are rebuilt from the stored partials to the very bits they had.
+    assert_eq!(restored.accum.as_ref().unwrap(), &accum);
+    assert!(r.resume_settled().is_empty());
+}
+
+#[test]
+fn lease_complete_and_finish() {
+    let (mut s, _clock) = farm(FarmConfig::default());
+    let (job, n) = submit(&mut s, spec(10, 6, 4, 5, 2)).unwrap();
+    assert_eq!(n, 2 * 2 * 2);
+    let w = s.register("a", 1);
+    let mut last = None;
+    for _ in 0..n {
+        let l = s.lease(&w).unwrap().unwrap();
+        let (h, b) = header(&s, &w, &l);
+        last = Some(s.complete(&h, &b).unwrap());
+        // The same result again is stale: never counted twice.
+        assert_eq!(s.complete(&h, &b), Err(Reject::StaleLease(l.lease_id)));
+    }
+    assert_eq!(last, Some(Committed::JobComplete(job.clone())));
+    assert!(s.lease(&w).unwrap().is_none());
+    assert_eq!(s.job(&job).unwrap().units_done, n);
+}
+
+#[test]
+fn expired_leases_are_reissued_and_late_results_discarded() {
+    let (mut s, clock) = farm(FarmConfig { lease_seconds: 10.0, ..Default::default() });
+    submit(&mut s, spec(4, 4, 1, 4, 1)).unwrap();
+    let a = s.register("a", 1);
+    let b = s.register("b", 1);
+    let la = s.lease(&a).unwrap().unwrap();
+    assert!(s.lease(&b).unwrap().is_none(), "one unit only");
+    clock.advance(Duration::from_secs(11));
+    assert_eq!(s.expire(), 1);
+    let lb = s.lease(&b).unwrap().unwrap();
+    assert_ne!(la.lease_id, lb.lease_id);
+    let (ha, blk) = header(&s, &a, &la);
+    assert_eq!(s.complete(&ha, &blk), Err(Reject::StaleLease(la.lease_id)));
+    let (hb, blk) = header(&s, &b, &lb);
+    assert!(s.complete(&hb, &blk).is_ok());
+}
+
+#[test]
+fn a_lost_worker_gives_its_units_back_at_once() {
+    let (mut s, _clock) = farm(FarmConfig { lease_seconds: 1000.0, ..Default::default() });
+    submit(&mut s, spec(8, 4, 1, 4, 1)).unwrap();
+    let (a, b) = (s.register("a", 1), s.register("b", 1));
+    let la = s.lease(&a).unwrap().unwrap();
+    let _lb = s.lease(&b).unwrap().unwrap();
+    assert!(s.lease(&b).unwrap().is_none());
+    assert_eq!(s.drop_worker_leases(&a), 1);
+    let again = s.lease(&b).unwrap().unwrap();
+    assert_eq!(again.unit.index, la.unit.index);
+    let (h, blk) = header(&s, &a, &la);
+    assert_eq!(s.complete(&h, &blk), Err(Reject::StaleLease(la.lease_id)));
+}
+
+#[test]
+fn heartbeats_keep_leases_alive() {
+    let (mut s, clock) = farm(FarmConfig { lease_seconds: 10.0, ..Default::default() });
+    submit(&mut s, spec(4, 4, 1, 4, 1)).unwrap();
+    let a = s.register("a", 1);
+    let l = s.lease(&a).unwrap().unwrap();
+    clock.advance(Duration::from_secs(8));
+    assert!(s.heartbeat(&a, &[l.lease_id]).unwrap().is_empty());
+    clock.advance(Duration::from_secs(4));
+    assert_eq!(s.expire(), 0, "12 s after the lease, 4 s after the heartbeat");
+    clock.advance(Duration::from_secs(7));
+    assert_eq!(s.expire(), 1, "19 s after the lease, 11 s after the heartbeat");
+    clock.advance(Duration::from_secs(1));
+    assert_eq!(s.heartbeat(&a, &[l.lease_id]).unwrap(), vec![l.lease_id]);
+}
+
+#[test]
+fn bad_partials_are_rejected() {
+    let (mut s, _clock) = farm(FarmConfig { max_attempts: 10, quarantine_after: 10, ..Default::default() });
+    submit(&mut s, spec(8, 8, 2, 4, 2)).unwrap();
+    let a = s.register("a", 1);
+    let l = s.lease(&a).unwrap().unwrap();
+    let (h, b) = header(&s, &a, &l);
+    let mut wrong = h.clone();
+    wrong.samples += 1;
+    assert!(matches!(s.complete(&wrong, &b), Err(Reject::Invalid(m)) if m.contains("samples")));
+    let l = s.lease(&a).unwrap().unwrap();
+    let (h, b) = header(&s, &a, &l);
+    let mut wrong = h.clone();
+    wrong.block = Rect { x0: 0, y0: 0, w: 1, h: 1 };
+    assert!(matches!(s.complete(&wrong, &b), Err(Reject::Invalid(m)) if m.contains("block")));
+    // Each rejection re-queues the unit under a new lease, and counts as an attempt.
+    let l = s.lease(&a).unwrap().unwrap();
+    let (h, b) = header(&s, &a, &l);
+    let mut bad = b.clone();
+    // Negative weights are genuine with negative-lobe filters, but not beyond what
+    // the unit's samples can bring.
+    bad.data[0][3] = -(1i128 << 100);
+    assert!(matches!(s.complete(&h, &bad), Err(Reject::Invalid(m)) if m.contains("impossible")));
+    assert_eq!(s.complete(&h, &b), Err(Reject::StaleLease(h.lease_id)), "the rejected lease is gone");
+    // A coverage plane the job did not ask for.
+    let l = s.lease(&a).unwrap().unwrap();
+    let (h, b) = header(&s, &a, &l);
+    let mut with_alpha = b.clone();
+    with_alpha.alpha = Some(vec![0; b.data.len()]);
+    assert!(matches!(s.complete(&h, &with_alpha), Err(Reject::Invalid(m)) if m.contains("alpha")));
+    let l = s.lease(&a).unwrap().unwrap();
+    let (h, b) = header(&s, &a, &l);
+    assert!(s.complete(&h, &b).is_ok());
+}
+
+#[test]
+fn failures_retry_then_fail_the_job_and_quarantine() {
+    let (mut s, _clock) = farm(FarmConfig { max_attempts: 2, quarantine_after: 2, ..Default::default() });
+    let (job, _) = submit(&mut s, spec(4, 4, 1, 4, 1)).unwrap();
+    let a = s.register("a", 1);
+    let l = s.lease(&a).unwrap().unwrap();
+    s.fail(&a, l.lease_id, "out of memory");
+    assert_eq!(s.job(&job).unwrap().state, JobState::Running);
+    let l = s.lease(&a).unwrap().unwrap();
+    s.fail(&a, l.lease_id, "out of memory");
+    let j = s.job(&job).unwrap();
+    assert_eq!(j.state, JobState::Failed);
+    assert!(j.error.contains("out of memory") && j.error.contains("from worker-0-1"), "{}", j.error);
+    assert!(s.workers[&a].quarantined);
+}
+
+#[test]
+fn a_failed_unit_goes_to_another_worker() {
+    let (mut s, _clock) = farm(FarmConfig { max_attempts: 5, quarantine_after: 5, ..Default::default() });
+    submit(&mut s, spec(4, 4, 1, 4, 1)).unwrap();
+    let (a, b) = (s.register("a", 1), s.register("b", 1));
+    let l = s.lease(&a).unwrap().unwrap();
+    s.fail(&a, l.lease_id, "driver crash");
+    assert!(s.lease(&a).unwrap().is_none(), "not back to the worker it failed on");
+    let l = s.lease(&b).unwrap().unwrap();
+    s.fail(&b, l.lease_id, "driver crash");
+    // Every worker has failed it: any of them may try again.
+    assert!(s.lease(&a).unwrap().is_some());
+}
+
+#[test]
+fn priorities_then_fifo() {
+    let (mut s, _clock) = farm(FarmConfig::default());
+    let (j1, _) = submit(&mut s, spec(4, 4, 1, 4, 1)).unwrap();
+    let mut hi = spec(4, 4, 1, 4, 1);
+    hi.schedule.priority = 5;
+    let (j2, _) = submit(&mut s, hi).unwrap();
+    let (j3, _) = submit(&mut s, spec(4, 4, 1, 4, 1)).unwrap();
+    let a = s.register("a", 1);
+    let order: Vec<String> = (0..3).map(|_| s.lease(&a).unwrap().unwrap().job_id).collect();
+    assert_eq!(order, vec![j2, j1, j3]);
+}
+
+#[test]
+fn oversized_jobs_are_refused() {
+    let (mut s, _clock) = farm(FarmConfig { max_samples: 1000, ..Default::default() });
+    let err = submit(&mut s, spec(100, 100, 1, 4, 1)).unwrap_err().to_string();
+    assert!(err.contains("limit of 1000"), "{err}");
+    // An adaptive job is judged by its max spp, and its controls must make sense.
+    let (mut s, _clock) = farm(FarmConfig::default());
+    let mut huge = adaptive_spec(64, 64, 4, Some(0.1), None);
+    huge.options.adaptive.as_mut().unwrap().max_spp = 1 << 40;
+    assert!(submit(&mut s, huge).unwrap_err().to_string().contains("limit"));
+    for (bad, why) in [
+        (adaptive_spec(64, 64, 4, Some(f64::NAN), None), "target error"),
+        (adaptive_spec(64, 64, 4, None, Some(-5.0)), "time budget"),
+        (JobSpec { variance_factor: 0.0, ..adaptive_spec(64, 64, 4, Some(0.1), None) }, "variance factor"),
+        (JobSpec { variance_factor: f64::NAN, ..adaptive_spec(64, 64, 4, Some(0.1), None) }, "variance factor"),
+    ] {
+        let err = submit(&mut s, bad).unwrap_err().to_string();
+        assert!(err.contains(why), "{err}");
+    }
+    assert!(s.jobs().next().is_none());
+}
