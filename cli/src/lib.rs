@@ -62,3 +62,41 @@ impl AdaptiveArgs {
         c.is_adaptive().then_some(c)
     }
 }
+
+/// What to render of a scene, shared by `kestrel` and `kestrel-coord submit`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct JobArgs {
+    /// Integrator: path, direct or direct_bsdf (replaces the scene's).
+    #[arg(short, long)]
+    pub integrator: Option<String>,
+    /// Samples per pixel (replaces the scene's sample_count).
+    #[arg(short = 's', long = "spp")]
+    pub spp: Option<u32>,
+    /// Scene parameter, overriding a <default>: -D name=value (repeatable).
+    #[arg(short = 'D', value_name = "KEY=VALUE")]
+    pub defines: Vec<String>,
+    /// Random seed (replaces the sampler's seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Sampler: independent or sobol (replaces the scene's).
+    #[arg(long)]
+    pub sampler: Option<String>,
+    #[command(flatten)]
+    pub adaptive: AdaptiveArgs,
+}
+
+impl JobArgs {
+    /// The job options these flags ask for, checked.
+    pub fn options(&self) -> anyhow::Result<kestrel_core::job::JobOptions> {
+        let o = kestrel_core::job::JobOptions {
+            defines: parse_defines(&self.defines)?,
+            integrator: self.integrator.clone(),
+            spp: self.spp,
+            seed: self.seed,
+            sampler: self.sampler.clone(),
+            adaptive: self.adaptive.controls(),
+        };
+        o.validate()?;
+        Ok(o)
+    }
+}

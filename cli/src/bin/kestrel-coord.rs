@@ -6,7 +6,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use kestrel_coordinator::client::{self, SubmitOptions};
 use kestrel_coordinator::service::{serve, FarmService, Limits};
 use kestrel_coordinator::state::FarmConfig;
-use kestrel_core::job::{JobOptions, Schedule};
+use kestrel_core::job::Schedule;
 use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -84,17 +84,8 @@ struct SubmitArgs {
     /// Output image (.exr or .png), written when the job is done (implies --wait).
     #[arg(short, long)]
     output: Option<PathBuf>,
-    #[arg(short, long)]
-    integrator: Option<String>,
-    #[arg(short = 's', long = "spp")]
-    spp: Option<u32>,
-    #[arg(short = 'D', value_name = "KEY=VALUE")]
-    defines: Vec<String>,
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Sampler: independent or sobol (replaces the scene's).
-    #[arg(long)]
-    sampler: Option<String>,
+    #[command(flatten)]
+    job: kestrel_cli::JobArgs,
     /// Tile edge in pixels (default 64).
     #[arg(long, default_value_t = 0)]
     tile: u32,
@@ -104,8 +95,6 @@ struct SubmitArgs {
     /// Higher runs first; FIFO within a priority.
     #[arg(long, default_value_t = 0)]
     priority: i32,
-    #[command(flatten)]
-    adaptive: kestrel_cli::AdaptiveArgs,
     #[arg(long, default_value = "http://127.0.0.1:7878")]
     coordinator: String,
     /// Follow the job to the end.
@@ -259,17 +248,9 @@ async fn run(cli: Cli) -> Result<()> {
 }
 
 async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u8>>) -> Result<()> {
-    let defines = kestrel_cli::parse_defines(&a.defines)?;
     let opts = SubmitOptions {
         scene: a.scene.clone(),
-        options: JobOptions {
-            defines,
-            integrator: a.integrator.clone(),
-            spp: a.spp,
-            seed: a.seed,
-            sampler: a.sampler.clone(),
-            adaptive: a.adaptive.controls(),
-        },
+        options: a.job.options()?,
         schedule: Schedule {
             tile_size: a.tile,
             spp_per_unit: a.spp_per_unit,

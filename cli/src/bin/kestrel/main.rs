@@ -7,7 +7,6 @@ mod plot;
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
-use kestrel_core::job::JobOptions;
 use kestrel_core::{adaptive, imageio, integrator, loader, render};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -21,26 +20,11 @@ struct Args {
     /// Output image: .exr (linear float RGB) or .png (sRGB).
     #[arg(short, long)]
     output: PathBuf,
-    /// Integrator: path, direct or direct_bsdf (replaces the scene's).
-    #[arg(short, long)]
-    integrator: Option<String>,
-    /// Samples per pixel (replaces the scene's sample_count).
-    #[arg(short = 's', long = "spp")]
-    spp: Option<u32>,
-    /// Scene parameter, overriding a <default>: -D name=value (repeatable).
-    #[arg(short = 'D', value_name = "KEY=VALUE")]
-    defines: Vec<String>,
     /// Worker threads (default: all cores).
     #[arg(short = 't', long)]
     threads: Option<usize>,
-    /// Random seed (replaces the sampler's seed).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Sampler: independent or sobol (replaces the scene's).
-    #[arg(long)]
-    sampler: Option<String>,
     #[command(flatten)]
-    adaptive: kestrel_cli::AdaptiveArgs,
+    job: kestrel_cli::JobArgs,
 }
 
 fn main() -> std::process::ExitCode {
@@ -66,21 +50,12 @@ fn run() -> Result<()> {
         return converge::run(args);
     }
     let args = Args::parse();
-    let params = kestrel_cli::parse_defines(&args.defines)?;
     match args.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("exr") | Some("png") => {}
         _ => bail!("{}: output must end in .exr or .png", args.output.display()),
     }
     set_threads(args.threads)?;
-    let job = JobOptions {
-        defines: params,
-        integrator: args.integrator.clone(),
-        spp: args.spp,
-        seed: args.seed,
-        sampler: args.sampler.clone(),
-        adaptive: args.adaptive.controls(),
-    };
-    job.validate()?;
+    let job = args.job.options()?;
     let opts = job.load_options()?;
     let t0 = Instant::now();
     let scene = loader::load_file(&args.scene, &opts)?;
