@@ -16,7 +16,14 @@ fn bad_arguments_are_refused_clearly() {
         .output()
         .unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--lease-seconds must be positive"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("lease seconds 0 is not a number of seconds"));
+    let out = coord()
+        .args(["serve", "--listen", "127.0.0.1:0", "--lease-seconds", "inf", "--data-dir"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("lease seconds inf is not a number of seconds"));
     let out =
         coord().args(["status", "--coordinator", "http://127.0.0.1:9"]).env_remove("KESTREL_TOKEN").output().unwrap();
     assert!(!out.status.success());

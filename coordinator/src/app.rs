@@ -93,9 +93,10 @@ impl<D: Durable> Farm<D> {
         clock: Arc<dyn Clock>,
         durable: D,
     ) -> Result<Arc<Self>, String> {
+        config.validate()?;
         let store = Store::open(data_dir).map_err(|e| format!("{}: {e}", data_dir.display()))?;
         let db = durable.db();
-        let mut state = FarmState::new(config, clock, db.next_boot()?);
+        let mut state = FarmState::new(config, clock, db.next_boot()?, &db.site()?);
         for j in db.load()? {
             let id = j.id.clone();
             let alpha = j.spec.alpha;
@@ -120,8 +121,11 @@ impl<D: Durable> Farm<D> {
         Ok(farm)
     }
 
+    /// The state, even after a panic elsewhere held its lock: every method leaves it
+    /// consistent before anything that can panic, and one failed request must not
+    /// take every later one down with it.
     fn state(&self) -> std::sync::MutexGuard<'_, FarmState> {
-        self.state.lock().unwrap()
+        self.state.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
     pub fn store(&self) -> &Store {
@@ -415,7 +419,7 @@ mod tests {
     }
 
     /// A one-unit job (4 x 4 pixels, 2 spp) with a real scene file in its bundle.
-    fn submit(farm: &Farm<Gated>) -> Result<(String, u32), Reject> {
+    fn submit<D: Durable>(farm: &Farm<D>) -> Result<(String, u32), Reject> {
         let scene = b"<scene version=\"3.0.0\"/>";
         let files = vec![BundleFile {
             path: "s.xml".into(),
@@ -460,7 +464,7 @@ mod tests {
         h.farm.durable.fail.store(true, Ordering::SeqCst);
         let err = submit(&h.farm).unwrap_err();
         assert!(matches!(&err, Reject::Storage(m) if m.contains("disk full")), "{err}");
-        assert_eq!(h.farm.status("job-2"), Err(Reject::UnknownJob("job-2".into())));
+        assert_eq!(h.farm.status("").unwrap().jobs.len(), 1, "only the first job");
         assert!(h.farm.lease(&w).unwrap().is_none());
     }
 
@@ -495,5 +499,45 @@ mod tests {
         assert_eq!(stored.iter().find(|j| j.id == id).unwrap().state, "done");
         let image = kestrel_core::imageio::read_exr(&h.farm.result_path(&id).unwrap()).unwrap();
         assert_eq!((image.width, image.height), (4, 4));
+    }
+
+    #[test]
+    fn job_ids_are_unique_across_data_dirs_and_lifetimes() {
+        let (a, b) = (harness(), harness());
+        let (ja, jb) = (submit(&a.farm).unwrap().0, submit(&b.farm).unwrap().0);
+        assert_ne!(ja, jb, "two fresh data dirs");
+        assert!(ja.starts_with("job-1-"), "{ja}");
+        let dir = a.dir;
+        drop(a.farm);
+        let again = Farm::open(FarmConfig::default(), dir.path(), Limits::default(), Arc::new(ManualClock::default()));
+        let (jc, _) = submit(&again.unwrap()).unwrap();
+        assert!(jc != ja && jc != jb && jc.ends_with(&ja[6..]), "the same data dir, a later job: {jc} after {ja}");
+    }
+
+    #[test]
+    fn settings_that_mean_nothing_are_refused_and_a_panic_poisons_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let clock = Arc::new(ManualClock::default());
+        for (bad, why) in [
+            (FarmConfig { lease_seconds: f64::INFINITY, ..Default::default() }, "lease seconds inf"),
+            (FarmConfig { lease_seconds: f64::NAN, ..Default::default() }, "lease seconds NaN"),
+            (FarmConfig { heartbeat_seconds: 100.0, ..Default::default() }, "shorter than the lease"),
+            (FarmConfig { max_attempts: 0, ..Default::default() }, "max attempts 0"),
+            (FarmConfig { default_tile: 0, ..Default::default() }, "default tile 0"),
+        ] {
+            let err = Farm::open(bad, dir.path(), Limits::default(), clock.clone()).err().unwrap();
+            assert!(err.contains(why), "{why}: {err}");
+        }
+        let h = harness();
+        let w = h.farm.register("w", 1);
+        let farm = h.farm.clone();
+        let panicked = std::thread::spawn(move || {
+            let _held = farm.state();
+            panic!("a bug in one request");
+        })
+        .join();
+        assert!(panicked.is_err());
+        submit(&h.farm).unwrap();
+        assert!(h.farm.lease(&w).unwrap().is_some(), "the farm goes on after a panic under its lock");
     }
 }

@@ -68,6 +68,12 @@ fn err(e: impl std::fmt::Display) -> String {
 }
 
 impl Db {
+    /// The connection, even after a panic elsewhere held it (SQLite's own transactions
+    /// keep the database whole).
+    fn conn(&self) -> std::sync::MutexGuard<'_, Connection> {
+        self.conn.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
     pub fn open(dir: &Path) -> Result<Self, String> {
         std::fs::create_dir_all(dir.join("partials")).map_err(err)?;
         let conn = Connection::open(dir.join("state.sqlite")).map_err(err)?;
@@ -85,9 +91,21 @@ impl Db {
         Ok(Db { conn: Arc::new(Mutex::new(conn)), partials: dir.join("partials") })
     }
 
+    /// This data dir's name: 12 random hex digits drawn when it was created.
+    pub fn site(&self) -> Result<String, String> {
+        let c = self.conn();
+        let mut b = [0u8; 6];
+        getrandom::fill(&mut b).map_err(err)?;
+        let fresh = i64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], 0, 0]);
+        c.execute("INSERT OR IGNORE INTO meta (key, value) VALUES ('site', ?1)", params![fresh]).map_err(err)?;
+        c.query_row("SELECT value FROM meta WHERE key = 'site'", [], |r| r.get::<_, i64>(0))
+            .map(|v| format!("{v:012x}"))
+            .map_err(err)
+    }
+
     /// A new boot number, different from every earlier run on this data dir.
     pub fn next_boot(&self) -> Result<u64, String> {
-        let c = self.conn.lock().unwrap();
+        let c = self.conn();
         c.execute(
             "INSERT INTO meta (key, value) VALUES ('boot', 1) ON CONFLICT(key) DO UPDATE SET value = value + 1",
             [],
@@ -102,7 +120,7 @@ impl Db {
     /// units can be leased.
     pub fn insert_job(&self, id: &str, seq: u64, spec: &JobSpec, files: &[BundleFile]) -> Result<(), String> {
         let header = crate::convert::to_submit_header(spec, files);
-        let c = self.conn.lock().unwrap();
+        let c = self.conn();
         c.execute(
             "INSERT INTO jobs (id, seq, header, state) VALUES (?1, ?2, ?3, 'queued')",
             params![id, seq as i64, header.encode_to_vec()],
@@ -112,14 +130,14 @@ impl Db {
     }
 
     pub fn set_state(&self, id: &str, state: &str, error: &str) -> Result<(), String> {
-        let c = self.conn.lock().unwrap();
+        let c = self.conn();
         c.execute("UPDATE jobs SET state = ?2, error = ?3 WHERE id = ?1", params![id, state, error]).map_err(err)?;
         Ok(())
     }
 
     /// Record an adaptive job's new round before any of its units can be leased.
     pub fn insert_round(&self, job: &str, round: u32, units: &[UnitSpec]) -> Result<(), String> {
-        let c = self.conn.lock().unwrap();
+        let c = self.conn();
         c.execute(
             "INSERT OR REPLACE INTO rounds (job, round, units) VALUES (?1, ?2, ?3)",
             params![job, round, encode_units(units)],
@@ -154,7 +172,7 @@ impl Db {
             f.sync_all().map_err(err)?;
         }
         std::fs::rename(&tmp, &path).map_err(err)?;
-        let c = self.conn.lock().unwrap();
+        let c = self.conn();
         c.execute("INSERT OR IGNORE INTO units (job, unit) VALUES (?1, ?2)", params![job, unit]).map_err(err)?;
         Ok(())
     }
@@ -183,7 +201,7 @@ impl Db {
     }
 
     pub fn load(&self) -> Result<Vec<StoredJob>, String> {
-        let c = self.conn.lock().unwrap();
+        let c = self.conn();
         let mut q = c.prepare("SELECT id, seq, header, state, error FROM jobs ORDER BY seq").map_err(err)?;
         let rows = q
             .query_map([], |r| {

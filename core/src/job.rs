@@ -157,6 +157,15 @@ impl JobSpec {
             return bad("the job names no scene file".into());
         }
         self.options.validate()?;
+        let spp = self.adaptive().map_or(self.spp as u64, |c| c.max_spp);
+        let reach = (2 * self.filter_margin as u64 + 1).pow(2);
+        if spp.checked_mul(reach).is_none_or(|n| n > crate::film::MAX_PIXEL_SAMPLES) {
+            return bad(format!(
+                "{spp} spp with a filter reaching {reach} pixels is more than a pixel's exact sums can hold \
+                 ({} samples per pixel at most)",
+                crate::film::MAX_PIXEL_SAMPLES
+            ));
+        }
         if self.adaptive().is_some() && !(self.variance_factor > 0.0 && self.variance_factor <= 1.0) {
             return bad(format!("variance factor {} is not in (0, 1]", self.variance_factor));
         }
@@ -254,6 +263,8 @@ mod tests {
                 JobSpec { options: JobOptions { sampler: Some("halton".into()), ..Default::default() }, ..job.clone() },
                 "sampler",
             ),
+            (JobSpec { spp: u32::MAX, ..job.clone() }, "exact sums can hold"),
+            (adaptive(Controls { max_spp: u64::MAX, ..c.clone() }), "exact sums can hold"),
         ] {
             let err = bad.validate().unwrap_err().to_string();
             assert!(err.contains(why), "{why}: {err}");

@@ -47,6 +47,12 @@ enum Cmd {
         /// Largest width x height x spp a job may ask for.
         #[arg(long, default_value_t = 1 << 40)]
         max_samples: u64,
+        /// Most work units one job may be planned into.
+        #[arg(long, default_value_t = 1 << 22)]
+        max_units: u64,
+        /// Most coordinator memory one job may take (its units; an adaptive job's sums).
+        #[arg(long, default_value_t = 8 << 30)]
+        max_job_bytes: u64,
         /// Serve TLS with this PEM certificate (needs --tls-key).
         #[arg(long, requires = "tls_key")]
         tls_cert: Option<PathBuf>,
@@ -157,16 +163,22 @@ async fn run(cli: Cli) -> Result<()> {
             max_attempts,
             max_bundle_bytes,
             max_samples,
+            max_units,
+            max_job_bytes,
             tls_cert,
             tls_key,
         } => {
-            if lease_seconds.is_nan() || lease_seconds <= 0.0 {
-                bail!("--lease-seconds must be positive");
-            }
             // Several heartbeats per lease, so one late heartbeat never costs a unit.
             let heartbeat_seconds = (lease_seconds / 4.0).min(2.0);
-            let config =
-                FarmConfig { lease_seconds, heartbeat_seconds, max_attempts, max_samples, ..Default::default() };
+            let config = FarmConfig {
+                lease_seconds,
+                heartbeat_seconds,
+                max_attempts,
+                max_samples,
+                max_units,
+                max_job_bytes,
+                ..Default::default()
+            };
             let service =
                 FarmService::open(config, &data_dir, Limits { max_bundle_bytes }).await.map_err(anyhow::Error::msg)?;
             let token = server_token(token_file.as_deref(), &data_dir).await?;

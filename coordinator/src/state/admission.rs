@@ -5,6 +5,9 @@ use crate::model::BundleFile;
 use crate::plan::{plan, UnitSpec};
 use kestrel_core::job::JobSpec;
 
+/// Coordinator memory per planned unit: its spec, state, attempt count and failure list.
+const UNIT_BYTES: u64 = 128;
+
 impl FarmState {
     /// Accept a job whose files are already stored: checked against the job contract
     /// and this coordinator's limits, its defaults and deadline filled in. Its units
@@ -19,6 +22,7 @@ impl FarmState {
                 spec.width, spec.height, self.config.max_samples
             ))
         })?;
+        self.check_size(&spec)?;
         if !files.iter().any(|f| f.path == spec.scene_path) {
             return Err(Reject::BadJob(format!("the bundle does not contain the scene file {}", spec.scene_path)));
         }
@@ -38,10 +42,52 @@ impl FarmState {
         let (units, adaptive) = self.initial_units(&spec);
         let n = units.len();
         let seq = self.next_seq;
-        let id = format!("job-{seq}");
+        let id = format!("job-{seq}-{}", self.site);
         self.insert_job(Job::new(id.clone(), seq, spec, files, units, adaptive, self.clock.now()));
         tracing::info!(job = %id, units = n, samples, "job accepted");
         Ok((id, n as u32))
+    }
+
+    /// Refuse a job whose plan or memory would be over this coordinator's limits,
+    /// computed (with checked arithmetic) before anything is allocated.
+    fn check_size(&self, spec: &JobSpec) -> Result<(), Reject> {
+        let c = &self.config;
+        let tiles_of = |edge: u64| {
+            let along = |n: u32| (n as u64).div_ceil(edge);
+            along(spec.width).checked_mul(along(spec.height))
+        };
+        let per_unit =
+            (if spec.schedule.spp_per_unit == 0 { c.default_spp_per_unit } else { spec.schedule.spp_per_unit }) as u64;
+        let (units, sums) = match spec.adaptive() {
+            None => {
+                let tile = if spec.schedule.tile_size == 0 { c.default_tile } else { spec.schedule.tile_size };
+                (tiles_of(tile as u64).and_then(|t| t.checked_mul((spec.spp as u64).div_ceil(per_unit))), Some(0))
+            }
+            // Every tile at max spp; the sums are held in memory for the rounds' planning.
+            Some(a) => (
+                tiles_of(kestrel_core::adaptive::ADAPTIVE_TILE as u64)
+                    .and_then(|t| t.checked_mul(a.max_spp.div_ceil(per_unit))),
+                kestrel_core::film::wire::payload_bytes(spec.width as u64 * spec.height as u64, spec.alpha),
+            ),
+        };
+        let units = units.filter(|&u| u <= c.max_units).ok_or_else(|| {
+            Reject::BadJob(format!(
+                "the job plans into more than {} work units (this coordinator's limit): use larger tiles or more samples per unit",
+                c.max_units
+            ))
+        })?;
+        let bytes = sums.and_then(|s| s.checked_add(units * UNIT_BYTES));
+        if bytes.is_none_or(|b| b > c.max_job_bytes) {
+            return Err(Reject::BadJob(format!(
+                "the job needs {} bytes of coordinator memory ({} x {} pixels{}), over its limit of {}",
+                bytes.map_or("more than 2^64".to_string(), |b| b.to_string()),
+                spec.width,
+                spec.height,
+                if spec.adaptive().is_some() { ", adaptive: its sums are kept for planning" } else { "" },
+                c.max_job_bytes
+            )));
+        }
+        Ok(())
     }
 
     /// A job's units as first planned (all of them, or an adaptive job's first round),

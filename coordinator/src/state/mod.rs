@@ -49,6 +49,45 @@ pub struct FarmConfig {
     pub quarantine_after: u32,
     /// Largest resolution x spp a job may ask for.
     pub max_samples: u64,
+    /// Most work units one job may be planned into (each costs ~100 bytes of state).
+    pub max_units: u64,
+    /// Most memory one job's state may take (its units, and an adaptive job's sums).
+    pub max_job_bytes: u64,
+}
+
+impl FarmConfig {
+    /// Refuse settings that cannot mean anything (NaN, infinite, zero, absurd).
+    pub fn validate(&self) -> Result<(), String> {
+        let seconds = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 && v <= 7.0 * 86400.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} {v} is not a number of seconds in (0, one week]"))
+            }
+        };
+        seconds("lease seconds", self.lease_seconds)?;
+        seconds("heartbeat seconds", self.heartbeat_seconds)?;
+        if self.heartbeat_seconds >= self.lease_seconds {
+            return Err(format!(
+                "heartbeat seconds {} must be shorter than the lease ({} s)",
+                self.heartbeat_seconds, self.lease_seconds
+            ));
+        }
+        for (name, v, max) in [
+            ("default tile", self.default_tile as u64, kestrel_core::job::MAX_EDGE as u64),
+            ("default spp per unit", self.default_spp_per_unit as u64, u32::MAX as u64),
+            ("max attempts", self.max_attempts as u64, 1000),
+            ("quarantine after", self.quarantine_after as u64, u32::MAX as u64),
+            ("max samples", self.max_samples, u64::MAX),
+            ("max units", self.max_units, u32::MAX as u64),
+            ("max job bytes", self.max_job_bytes, u64::MAX),
+        ] {
+            if v == 0 || v > max {
+                return Err(format!("{name} {v} is not in 1..={max}"));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for FarmConfig {
@@ -61,6 +100,8 @@ impl Default for FarmConfig {
             max_attempts: 3,
             quarantine_after: 3,
             max_samples: 1 << 40,
+            max_units: 1 << 22,
+            max_job_bytes: 8 << 30,
         }
     }
 }
@@ -123,12 +164,16 @@ pub struct FarmState {
     /// This run's boot number: worker and lease ids carry it, so ids handed out before
     /// a restart can never be mistaken for new ones.
     boot: u64,
+    /// This data dir's random name, in every job id: ids are unique across data dirs
+    /// and (with the sequence number the store keeps) across lifetimes, so no worker's
+    /// cache or client can mistake a new job for an old one.
+    site: String,
     /// Jobs that failed since the last drain, for the durable store: (job, error).
     pub failed_jobs: Vec<(String, String)>,
 }
 
 impl FarmState {
-    pub fn new(config: FarmConfig, clock: Arc<dyn Clock>, boot: u64) -> Self {
+    pub fn new(config: FarmConfig, clock: Arc<dyn Clock>, boot: u64, site: &str) -> Self {
         FarmState {
             config,
             clock,
@@ -140,6 +185,7 @@ impl FarmState {
             next_seq: 1,
             next_worker: 1,
             boot,
+            site: site.to_string(),
             failed_jobs: Vec::new(),
         }
     }

@@ -50,7 +50,7 @@ impl Adaptive {
 impl FarmState {
     /// A job whose units are all settled: plan its next round, or finish it.
     pub(super) fn advance(&mut self, seq: u64) -> Advance {
-        let (now, now_ms) = (self.clock.now(), self.clock.unix_ms());
+        let (now, now_ms, max_units) = (self.clock.now(), self.clock.unix_ms(), self.config.max_units);
         let job = self.jobs.get_mut(&seq).expect("a known job");
         let Some(a) = job.adaptive.as_mut() else {
             job.state = JobState::Finishing;
@@ -77,6 +77,11 @@ impl FarmState {
         };
         let estimated_error = a.planner.estimated_error();
         let units = round_units(&round, job.spec.schedule.spp_per_unit, job.units.len());
+        if (job.units.len() + units.len()) as u64 > max_units {
+            tracing::warn!(job = %job.id, units = job.units.len(), max_units, "adaptive job stopped at the unit limit");
+            job.state = JobState::Finishing;
+            return Advance::Complete(job.id.clone());
+        }
         job.extend(&units);
         tracing::info!(job = %job.id, round = round.number, units = units.len(), estimated_error, "round planned");
         Advance::Round { job: job.id.clone(), round: round.number, units }

@@ -41,7 +41,7 @@ pub(crate) fn files() -> Vec<BundleFile> {
 /// A farm on a clock that moves only when told.
 fn farm(config: FarmConfig) -> (FarmState, Arc<ManualClock>) {
     let clock = Arc::new(ManualClock::default());
-    (FarmState::new(config, clock.clone(), 0), clock)
+    (FarmState::new(config, clock.clone(), 0, "test"), clock)
 }
 
 /// Submit as the application layer does once the job is durable: admitted, then
@@ -190,7 +190,7 @@ fn restored_adaptive_jobs_keep_their_rounds_and_their_sums() {
     let before: Vec<UnitSpec> = s.job(&job).unwrap().units.clone();
     let accum = s.job(&job).unwrap().accum.clone().unwrap();
     let committed: Vec<u32> = partials.keys().copied().collect();
-    let mut r = FarmState::new(FarmConfig::default(), Arc::new(ManualClock::default()), 1);
+    let mut r = FarmState::new(FarmConfig::default(), Arc::new(ManualClock::default()), 1, "test");
     let stored = StoredJob {
         id: job.clone(),
         seq: 1,
@@ -364,9 +364,9 @@ fn oversized_jobs_are_refused() {
     let err = submit(&mut s, spec(100, 100, 1, 4, 1)).unwrap_err().to_string();
     assert!(err.contains("limit of 1000"), "{err}");
     // An adaptive job is judged by its max spp, and its controls must make sense.
-    let (mut s, _clock) = farm(FarmConfig::default());
+    let (mut s, _clock) = farm(FarmConfig { max_samples: 1 << 20, ..Default::default() });
     let mut huge = adaptive_spec(64, 64, 4, Some(0.1), None);
-    huge.options.adaptive.as_mut().unwrap().max_spp = 1 << 40;
+    huge.options.adaptive.as_mut().unwrap().max_spp = 1 << 10;
     assert!(submit(&mut s, huge).unwrap_err().to_string().contains("limit"));
     for (bad, why) in [
         (adaptive_spec(64, 64, 4, Some(f64::NAN), None), "target error"),

@@ -195,6 +195,10 @@ pub const FIXED_SHIFT: u32 = 60;
 const FIXED_SCALE: f64 = (1u64 << FIXED_SHIFT) as f64;
 /// Larger per-splat values are clamped, so that a pixel can take ~10^8 of them before the i128 sum could overflow.
 pub const MAX_SPLAT: f64 = 1e12;
+/// Most samples that may reach one pixel (its own and its neighbours' within the
+/// filter margin): past it the clamped sums (colour at 2^-60, squared luminance at
+/// 2^-40) could leave i128. Jobs that could exceed it are refused.
+pub const MAX_PIXEL_SAMPLES: u64 = 100_000_000;
 
 /// `x` rounded to the nearest integer, ties to even, in plain SSE2 arithmetic: below
 /// 2^52 in magnitude, adding and removing 2^52 (with x's sign) rounds; at or above it
@@ -368,7 +372,9 @@ impl Block {
         }
     }
 
-    /// Add another block's sums where the rectangles overlap. Exact and order-free.
+    /// Add another block's sums where the rectangles overlap. Exact and order-free:
+    /// wrapping addition is associative, so the result is exact whenever the final sums
+    /// fit, which [`MAX_PIXEL_SAMPLES`] guarantees for every job that is accepted.
     pub fn merge(&mut self, other: &Block) {
         let a = self.rect;
         let b = other.rect;

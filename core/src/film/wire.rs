@@ -84,9 +84,12 @@ impl Block {
     /// 1), colour sums bounded by the clamp on single splats, moments by their count.
     pub fn check_plausible(&self, b: &PartialBounds) -> Result<(), PartialError> {
         let bad = |why: String| Err(PartialError::Implausible(why));
-        let m = b.filter_margin as i128 * 2 + 1;
-        let n = b.samples as i128;
-        let per_pixel = n * m * m;
+        let m = b.filter_margin as u64 * 2 + 1;
+        let per_pixel = b.samples.checked_mul(m * m).filter(|&p| p <= super::MAX_PIXEL_SAMPLES);
+        let Some(per_pixel) = per_pixel else {
+            return bad(format!("claims {} samples per pixel, more than its sums can hold", b.samples));
+        };
+        let (n, per_pixel) = (b.samples as i128, per_pixel as i128);
         let max_w = to_fixed(1.0) * per_pixel;
         let max_c = to_fixed(MAX_SPLAT) * per_pixel;
         let max_y = to_fixed(MAX_MOMENT) * n;
@@ -153,6 +156,9 @@ mod tests {
         assert_eq!(b.check_plausible(&bounds), Ok(()));
         // More samples than the unit has.
         assert!(b.check_plausible(&PartialBounds { samples: 3, ..bounds }).is_err());
+        // Sample counts whose bounds would overflow are refused, not wrapped.
+        let huge = PartialBounds { samples: u64::MAX / 2, filter_margin: 8, alpha: false };
+        assert!(b.check_plausible(&huge).unwrap_err().to_string().contains("more than its sums can hold"));
         let mut neg = b.clone();
         neg.data[1][W] = -(1i128 << 100);
         assert!(neg.check_plausible(&bounds).unwrap_err().to_string().contains("pixel 1"));
