@@ -100,7 +100,7 @@ impl<D: Durable> Farm<D> {
         for j in db.load()? {
             let id = j.id.clone();
             let alpha = j.spec.alpha;
-            state.restore_job(j, |u| db.read_partial(&id, u), |u, rect| db.partial_is_whole(&id, u, rect, alpha))?;
+            state.restore_job(j, |u| db.read_partial(&id, u), |u, rect| db.partial_is_whole(&id, u, rect, alpha));
         }
         let farm = Arc::new(Farm {
             state: Mutex::new(state),
@@ -110,6 +110,7 @@ impl<D: Durable> Farm<D> {
             work: Notify::new(),
             job_ended: Notify::new(),
         });
+        farm.persist_failures();
         let finishing = farm.state().finishing_jobs();
         for j in finishing {
             farm.finish_job(j);
@@ -351,7 +352,7 @@ impl<D: Durable> Farm<D> {
 mod tests {
     use super::*;
     use crate::clock::ManualClock;
-    use crate::state::tests::{noisy_partial, spec};
+    use crate::state::tests::{adaptive_spec, noisy_partial, spec};
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::mpsc;
     use std::time::Duration;
@@ -539,5 +540,61 @@ mod tests {
         assert!(panicked.is_err());
         submit(&h.farm).unwrap();
         assert!(h.farm.lease(&w).unwrap().is_some(), "the farm goes on after a panic under its lock");
+    }
+
+    /// Submit an adaptive 64 x 32 job and commit `units` of its first round (noise 1
+    /// per sample, so it needs a second round).
+    fn adaptive_job_with_commits(farm: &Arc<Farm<Gated>>, worker: &str, units: usize, priority: i32) -> String {
+        let scene = b"<scene version=\"3.0.0\"/>";
+        let files = vec![BundleFile {
+            path: "s.xml".into(),
+            sha256: kestrel_proto::sha256_hex(scene),
+            size: scene.len() as u64,
+        }];
+        let mut upload = farm.begin_upload(&files).unwrap();
+        upload.chunk(&files[0].sha256, scene).unwrap();
+        let mut spec = adaptive_spec(64, 32, 4, Some(0.01), None);
+        spec.schedule.priority = priority;
+        let (id, _) = farm.submit(spec, files, upload).unwrap();
+        for _ in 0..units {
+            let l = farm.lease(worker).unwrap().unwrap();
+            let (h, b) = noisy_partial(&farm.state(), worker, &l, 1.0, 1.0);
+            farm.complete(&h, &kestrel_core::film::wire::encode(&b)).unwrap();
+        }
+        id
+    }
+
+    #[test]
+    fn damaged_state_on_disk_costs_a_unit_or_a_job_never_the_coordinator() {
+        let h = harness();
+        let w = h.farm.register("w", 1);
+        // A: two units of its first round committed. B: its first round done (4 units),
+        // so a second round is stored.
+        let b = adaptive_job_with_commits(&h.farm, &w, 4, 0);
+        let a = adaptive_job_with_commits(&h.farm, &w, 2, 1);
+        assert_eq!(h.farm.status(&b).unwrap().jobs[0].rounds, 2);
+        let dir = h.dir;
+        drop(h.farm);
+        // A's first partial is cut short; B's stored round is garbage.
+        let part = dir.path().join("partials").join(&a).join("0.bin");
+        let bytes = std::fs::read(&part).unwrap();
+        std::fs::write(&part, &bytes[..bytes.len() / 2]).unwrap();
+        let conn = rusqlite::Connection::open(dir.path().join("state.sqlite")).unwrap();
+        conn.execute("UPDATE rounds SET units = x'00' WHERE job = ?1", [&b]).unwrap();
+        drop(conn);
+        let farm = Farm::open(FarmConfig::default(), dir.path(), Limits::default(), Arc::new(ManualClock::default()))
+            .expect("the coordinator comes up");
+        let st = farm.status("").unwrap();
+        let find = |id: &str| st.jobs.iter().find(|j| j.job_id == id).unwrap();
+        let (ja, jb) = (find(&a), find(&b));
+        assert_eq!((ja.state, ja.units_done), ("running", 1), "A lost only its damaged unit: {ja:?}");
+        assert_eq!(jb.state, "failed");
+        assert!(jb.error.contains("cannot be restored") && jb.error.contains("whole units"), "{}", jb.error);
+        // The damaged unit is rendered again; the failure is recorded.
+        let w = farm.register("w", 1);
+        let l = farm.lease(&w).unwrap().unwrap();
+        assert_eq!((l.job_id.as_str(), l.unit.index), (a.as_str(), 0));
+        let stored = Db::open(dir.path()).unwrap().load().unwrap();
+        assert_eq!(stored.iter().find(|j| j.id == b).unwrap().state, "failed");
     }
 }

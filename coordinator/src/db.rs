@@ -30,8 +30,8 @@ pub struct StoredJob {
     pub state: String,
     pub error: String,
     pub committed: Vec<u32>,
-    /// An adaptive job's rounds after the first, as planned.
-    pub rounds: Vec<Vec<UnitSpec>>,
+    /// An adaptive job's rounds after the first, as planned, or why they cannot be read.
+    pub rounds: Result<Vec<Vec<UnitSpec>>, String>,
 }
 
 /// Bytes of one stored unit: index, tile (4 x u32), sample range (2 x u64).
@@ -200,6 +200,8 @@ impl Db {
         let _ = std::fs::remove_dir_all(self.partials.join(job));
     }
 
+    /// Every stored job. A job whose header cannot be read is left out (logged): every
+    /// other job still comes back.
     pub fn load(&self) -> Result<Vec<StoredJob>, String> {
         let c = self.conn();
         let mut q = c.prepare("SELECT id, seq, header, state, error FROM jobs ORDER BY seq").map_err(err)?;
@@ -218,14 +220,23 @@ impl Db {
             .map_err(err)?;
         let mut out = Vec::new();
         for (id, seq, header, state, error) in rows {
-            let mut header = v1::SubmitHeader::decode(header.as_slice()).map_err(|e| format!("job {id}: {e}"))?;
+            let Ok(mut header) = v1::SubmitHeader::decode(header.as_slice()) else {
+                tracing::error!(job = %id, "stored job header is unreadable; the job is left out");
+                continue;
+            };
             if let Some(spec) = header.job.as_mut().filter(|s| s.resolved_sampler.is_empty()) {
                 // Stored before protocol 3 named the resolved sampler: the one asked for,
                 // else the default. A worker that loads another refuses the job clearly.
                 spec.resolved_sampler =
                     if spec.sampler.is_empty() { "independent".into() } else { spec.sampler.clone() };
             }
-            let (spec, files) = crate::convert::submit_header(&header).map_err(|e| format!("job {id}: {e}"))?;
+            let (spec, files) = match crate::convert::submit_header(&header) {
+                Ok(h) => h,
+                Err(e) => {
+                    tracing::error!(job = %id, error = %e, "stored job header is invalid; the job is left out");
+                    continue;
+                }
+            };
             let mut q = c.prepare("SELECT unit FROM units WHERE job = ?1 ORDER BY unit").map_err(err)?;
             let committed =
                 q.query_map([&id], |r| r.get::<_, u32>(0)).map_err(err)?.collect::<Result<Vec<_>, _>>().map_err(err)?;
@@ -234,8 +245,7 @@ impl Db {
                 .query_map([&id], |r| r.get::<_, Vec<u8>>(0))
                 .map_err(err)?
                 .map(|b| b.map_err(err).and_then(|b| decode_units(&b)))
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(|e| format!("job {id}: {e}"))?;
+                .collect::<Result<Vec<_>, _>>();
             out.push(StoredJob { id, seq: seq as u64, spec, files, state, error, committed, rounds });
         }
         Ok(out)
@@ -260,7 +270,7 @@ mod tests {
         db.insert_round("job-1", 2, &units).unwrap();
         db.insert_round("job-1", 3, &units[1..]).unwrap();
         let jobs = db.load().unwrap();
-        assert_eq!(jobs[0].rounds, vec![units.clone(), units[1..].to_vec()]);
+        assert_eq!(jobs[0].rounds, Ok(vec![units.clone(), units[1..].to_vec()]));
         assert_eq!(jobs[0].spec, spec);
         assert!(decode_units(&[0; 35]).is_err());
     }

@@ -2,23 +2,47 @@
 
 use super::{FarmState, Job, JobState, UnitState};
 use crate::db::StoredJob;
+use kestrel_core::film::wire::PartialBounds;
 use kestrel_core::film::{Block, Rect};
 
 impl FarmState {
     /// Bring back a job from the durable store: its committed units are done and their
     /// partials merged (read by `partial`; for jobs that keep no sums only checked by
     /// `present`), the rest will be leased again.
+    ///
+    /// A job that cannot be brought back (its rounds unreadable) comes back failed, with
+    /// the reason; a damaged partial only sends its unit back to be rendered again.
     pub fn restore_job(
+        &mut self,
+        stored: StoredJob,
+        partial: impl Fn(u32) -> Result<Block, String>,
+        present: impl Fn(u32, Rect) -> bool,
+    ) {
+        let (id, seq) = (stored.id.clone(), stored.seq);
+        let (spec, files) = (stored.spec.clone(), stored.files.clone());
+        if let Err(e) = self.try_restore(stored, partial, present) {
+            tracing::error!(job = %id, error = %e, "job cannot be restored; it is marked failed");
+            let mut job = Job::new(id.clone(), seq, spec, files, Vec::new(), None, self.clock.now());
+            job.state = JobState::Failed;
+            job.error = format!("cannot be restored after a restart: {e}");
+            job.finished = Some(self.clock.now());
+            self.failed_jobs.push((id, job.error.clone()));
+            self.insert_job(job);
+        }
+    }
+
+    fn try_restore(
         &mut self,
         stored: StoredJob,
         partial: impl Fn(u32) -> Result<Block, String>,
         present: impl Fn(u32, Rect) -> bool,
     ) -> Result<(), String> {
         let StoredJob { id, seq, spec, files, state, error, committed, rounds } = stored;
+        let state = JobState::from_stored(&state);
         let (mut units, mut adaptive) = self.initial_units(&spec);
         // Later rounds exactly as they were planned.
-        if let Some(a) = adaptive.as_mut() {
-            for round in &rounds {
+        if let Some(a) = adaptive.as_mut().filter(|_| !state.is_final()) {
+            for round in &rounds? {
                 for u in round {
                     if u.index as usize != units.len() {
                         return Err(format!("job {id}: stored round out of order at unit {}", u.index));
@@ -32,7 +56,6 @@ impl FarmState {
             }
         }
         let n = units.len();
-        let state = JobState::from_stored(&state);
         // A job that ended needs neither its rounds nor its sums again.
         let adaptive = if state.is_final() { None } else { adaptive };
         let mut job = Job::new(id.clone(), seq, spec, files, units, adaptive, self.clock.now());
@@ -45,19 +68,28 @@ impl FarmState {
                 if u >= n || job.unit_state[u] == UnitState::Done {
                     continue;
                 }
-                match job.accum.as_mut() {
-                    Some(accum) => accum.merge(&partial(u as u32)?),
-                    None => {
-                        // Only its presence matters now; it is read when the image is made.
-                        if !present(u as u32, job.expected_block(u)) {
-                            tracing::warn!(
-                                job = %id,
-                                unit = u,
-                                "committed unit's partial is missing or damaged; it will be rendered again"
-                            );
-                            continue;
-                        }
-                    }
+                let expect = job.expected_block(u);
+                let whole = match job.accum.is_some() {
+                    // Merged now, so it must be the unit's block with sums it can hold.
+                    true => partial(u as u32)
+                        .and_then(|b| {
+                            let bounds = PartialBounds {
+                                samples: job.units[u].samples.end - job.units[u].samples.start,
+                                filter_margin: job.spec.filter_margin,
+                                alpha: job.spec.alpha,
+                            };
+                            (b.rect == expect).then_some(()).ok_or("wrong block")?;
+                            b.check_plausible(&bounds).map_err(|e| e.to_string())?;
+                            Ok(b)
+                        })
+                        .map(|b| job.accum.as_mut().unwrap().merge(&b))
+                        .map_err(|e| e.to_string()),
+                    // Only its presence matters now; it is read when the image is made.
+                    false => present(u as u32, expect).then_some(()).ok_or_else(|| "missing or truncated".to_string()),
+                };
+                if let Err(e) = whole {
+                    tracing::warn!(job = %id, unit = u, error = %e, "committed unit's partial is damaged; it will be rendered again");
+                    continue;
                 }
                 job.unit_state[u] = UnitState::Done;
                 job.units_done += 1;

@@ -29,7 +29,7 @@ pub(crate) fn spec(w: u32, h: u32, spp: u32, tile: u32, per: u32) -> JobSpec {
     }
 }
 
-fn adaptive_spec(w: u32, h: u32, per: u32, target: Option<f64>, budget: Option<f64>) -> JobSpec {
+pub(crate) fn adaptive_spec(w: u32, h: u32, per: u32, target: Option<f64>, budget: Option<f64>) -> JobSpec {
     let controls = Controls { target_error: target, time_budget: budget, max_spp: 4096 };
     JobSpec { options: JobOptions { adaptive: Some(controls), ..Default::default() }, ..spec(w, h, 1, 0, per) }
 }
@@ -199,10 +199,9 @@ fn restored_adaptive_jobs_keep_their_rounds_and_their_sums() {
         state: "running".into(),
         error: String::new(),
         committed: committed.clone(),
-        rounds: vec![units.clone()],
+        rounds: Ok(vec![units.clone()]),
     };
-    r.restore_job(stored, |u| partials.get(&u).cloned().ok_or_else(|| format!("no partial for unit {u}")), |_, _| true)
-        .unwrap();
+    r.restore_job(stored, |u| partials.get(&u).cloned().ok_or_else(|| format!("no partial for unit {u}")), |_, _| true);
     let restored = r.job(&job).unwrap();
     assert_eq!(restored.units, before);
     assert_eq!(restored.adaptive.as_ref().unwrap().planner.rounds(), 2);
