@@ -28,11 +28,13 @@ use tokio::sync::Notify;
 pub struct Limits {
     /// Largest scene bundle accepted, in bytes.
     pub max_bundle_bytes: u64,
+    /// Submissions uploading at once; more wait (up to a minute) for a turn.
+    pub max_uploads: usize,
 }
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits { max_bundle_bytes: 4 << 30 }
+        Limits { max_bundle_bytes: 4 << 30, max_uploads: 4 }
     }
 }
 
@@ -139,15 +141,13 @@ impl<D: Durable> Farm<D> {
 
     /// Start receiving a submission's files.
     pub fn begin_upload(&self, files: &[BundleFile]) -> Result<BundleUpload, crate::bundle::BundleError> {
-        BundleUpload::new(files, self.limits.max_bundle_bytes, |h| self.store.has_blob(h))
+        BundleUpload::new(files, self.limits.max_bundle_bytes, &self.store)
     }
 
     /// Accept a job whose files are stored: admitted, made durable, then leasable.
     /// Returns its id and unit count.
     pub fn submit(&self, spec: JobSpec, files: Vec<BundleFile>, upload: BundleUpload) -> Result<(String, u32), Reject> {
-        for (hash, bytes) in upload.finish().map_err(|e| Reject::BadJob(e.to_string()))? {
-            self.store.put_blob(&hash, &bytes).map_err(Reject::BadJob)?;
-        }
+        upload.finish().map_err(|e| Reject::BadJob(e.to_string()))?;
         let (id, units) = self.state().submit(spec, files)?;
         let (seq, spec, files) = {
             let st = self.state();
@@ -278,6 +278,14 @@ impl<D: Durable> Farm<D> {
     /// leasing, or write its image.
     fn handle_advance(self: &Arc<Self>, advance: Advance) {
         match advance {
+            Advance::Plan(job) if job.is_empty() => {}
+            Advance::Plan(job) => {
+                let Some(mut planning) = self.state().begin_planning(&job) else { return };
+                // The whole-image estimate, with the lock released.
+                let round = planning.plan();
+                let next = self.state().finish_planning(planning, round);
+                self.handle_advance(next);
+            }
             Advance::Complete(job) => self.finish_job(job),
             Advance::Round { job, round, units } => match self.durable.insert_round(&job, round, &units) {
                 Ok(()) => {

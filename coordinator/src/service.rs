@@ -20,7 +20,12 @@ pub type ByteStream<T> = Pin<Box<dyn futures::Stream<Item = Result<T, Status>> +
 #[derive(Clone)]
 pub struct FarmService {
     pub farm: Arc<Farm>,
+    /// Turns for submissions uploading files (`Limits::max_uploads`).
+    uploads: Arc<tokio::sync::Semaphore>,
 }
+
+/// How long a submission waits for an upload turn.
+const UPLOAD_WAIT: std::time::Duration = std::time::Duration::from_secs(60);
 
 /// How long a `lease` call waits for work before answering "nothing now".
 const LEASE_WAIT: std::time::Duration = std::time::Duration::from_secs(1);
@@ -46,10 +51,11 @@ impl FarmService {
         limits: Limits,
     ) -> Result<Self, String> {
         let dir = data_dir.to_path_buf();
+        let uploads = Arc::new(tokio::sync::Semaphore::new(limits.max_uploads.max(1)));
         let farm = blocking(move || Farm::open(config, &dir, limits, Arc::new(crate::clock::SystemClock)))
             .await
             .map_err(|e| e.to_string())??;
-        Ok(FarmService { farm })
+        Ok(FarmService { farm, uploads })
     }
 
     /// Re-queue expired leases and end budgeted rounds, ten times a second, until the
@@ -67,6 +73,28 @@ impl FarmService {
     }
 }
 
+/// A file as a stream of chunks of at most `CHUNK_BYTES`, read as they are sent.
+fn chunks_of(file: tokio::fs::File) -> impl futures::Stream<Item = Result<Vec<u8>, Status>> + Send {
+    futures::stream::unfold(Some(file), |file| async move {
+        use tokio::io::AsyncReadExt;
+        let mut file = file?;
+        let mut buf = vec![0u8; CHUNK_BYTES];
+        let mut filled = 0;
+        while filled < buf.len() {
+            match file.read(&mut buf[filled..]).await {
+                Ok(0) => break,
+                Ok(n) => filled += n,
+                Err(e) => return Some((Err(Status::internal(e.to_string())), None)),
+            }
+        }
+        if filled == 0 {
+            return None;
+        }
+        buf.truncate(filled);
+        Some((Ok(buf), Some(file)))
+    })
+}
+
 #[tonic::async_trait]
 impl FarmRpc for FarmService {
     async fn submit(&self, req: Request<Streaming<SubmitRequest>>) -> Result<Response<SubmitResponse>, Status> {
@@ -78,6 +106,10 @@ impl FarmRpc for FarmService {
             return Err(Status::invalid_argument("a submission starts with its header"));
         };
         let (spec, files) = convert::submit_header(&header).map_err(Status::invalid_argument)?;
+        let _turn = tokio::time::timeout(UPLOAD_WAIT, self.uploads.clone().acquire_owned())
+            .await
+            .map_err(|_| Status::resource_exhausted("too many submissions uploading at once; try again later"))?
+            .map_err(|e| Status::internal(e.to_string()))?;
         let (farm, list) = (self.farm.clone(), files.clone());
         let mut upload = blocking(move || farm.begin_upload(&list)).await?.map_err(|e| match e {
             crate::bundle::BundleError::TooLarge(m) => Status::resource_exhausted(m),
@@ -87,7 +119,10 @@ impl FarmRpc for FarmService {
             let Some(submit_request::Part::Chunk(c)) = msg.part else {
                 return Err(Status::invalid_argument("only file chunks may follow the header"));
             };
-            upload.chunk(&c.sha256, &c.data).map_err(|e| Status::invalid_argument(e.to_string()))?;
+            // Written and hashed off the async threads.
+            upload = blocking(move || upload.chunk(&c.sha256, &c.data).map(|()| upload))
+                .await?
+                .map_err(|e| Status::invalid_argument(e.to_string()))?;
         }
         let farm = self.farm.clone();
         let (job_id, units) = blocking(move || farm.submit(spec, files, upload)).await?.map_err(reject)?;
@@ -122,24 +157,7 @@ impl FarmRpc for FarmService {
         })?;
         // Streamed from the file a chunk at a time: an image may be larger than memory allows.
         let file = tokio::fs::File::open(path).await.map_err(|e| Status::internal(e.to_string()))?;
-        let stream = futures::stream::unfold(Some(file), |file| async move {
-            use tokio::io::AsyncReadExt;
-            let mut file = file?;
-            let mut buf = vec![0u8; CHUNK_BYTES];
-            let mut filled = 0;
-            while filled < buf.len() {
-                match file.read(&mut buf[filled..]).await {
-                    Ok(0) => break,
-                    Ok(n) => filled += n,
-                    Err(e) => return Some((Err(Status::internal(e.to_string())), None)),
-                }
-            }
-            if filled == 0 {
-                return None;
-            }
-            buf.truncate(filled);
-            Some((Ok(ResultResponse { data: buf }), Some(file)))
-        });
+        let stream = chunks_of(file).map(|c| c.map(|data| ResultResponse { data }));
         Ok(Response::new(Box::pin(stream)))
     }
 
@@ -187,12 +205,11 @@ impl FarmRpc for FarmService {
         if !crate::store::is_hash(&hash) {
             return Err(Status::invalid_argument(format!("'{hash}' is not a sha256")));
         }
-        let bytes = tokio::fs::read(self.farm.store().blob_path(&hash))
+        // A chunk at a time: a scene's meshes may be gigabytes.
+        let file = tokio::fs::File::open(self.farm.store().blob_path(&hash))
             .await
             .map_err(|_| Status::not_found(format!("no file {hash}")))?;
-        let chunks: Vec<Result<FetchFileResponse, Status>> =
-            bytes.chunks(CHUNK_BYTES).map(|c| Ok(FetchFileResponse { data: c.to_vec() })).collect();
-        Ok(Response::new(Box::pin(futures::stream::iter(chunks))))
+        Ok(Response::new(Box::pin(chunks_of(file).map(|c| c.map(|data| FetchFileResponse { data })))))
     }
 
     async fn complete(&self, req: Request<Streaming<CompleteRequest>>) -> Result<Response<CompleteResponse>, Status> {

@@ -1,7 +1,7 @@
 //! Content-addressed files on disk: scene bundles by sha256, and finished images.
 //! Writes go to a temporary name and are renamed, so a crash never leaves half a file.
 
-pub use kestrel_proto::{is_hash, sha256_hex};
+pub use kestrel_proto::is_hash;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, Clone)]
@@ -13,6 +13,9 @@ impl Store {
     pub fn open(root: &Path) -> std::io::Result<Self> {
         std::fs::create_dir_all(root.join("blobs"))?;
         std::fs::create_dir_all(root.join("results"))?;
+        // Uploads in progress; whatever a crash left here is garbage.
+        let _ = std::fs::remove_dir_all(root.join("uploads"));
+        std::fs::create_dir_all(root.join("uploads"))?;
         Ok(Store { root: root.to_path_buf() })
     }
     pub fn blob_path(&self, hash: &str) -> PathBuf {
@@ -24,21 +27,19 @@ impl Store {
     pub fn has_blob(&self, hash: &str) -> bool {
         is_hash(hash) && std::fs::metadata(self.blob_path(hash)).is_ok()
     }
-    /// Store bytes under their hash, refusing them if the hash does not match.
-    pub fn put_blob(&self, hash: &str, bytes: &[u8]) -> Result<(), String> {
+    /// A fresh temporary file for an upload in progress.
+    pub fn upload_file(&self) -> std::io::Result<(PathBuf, std::fs::File)> {
+        let mut b = [0u8; 8];
+        getrandom::fill(&mut b).map_err(|e| std::io::Error::other(e.to_string()))?;
+        let path = self.root.join("uploads").join(hex::encode(b));
+        Ok((path.clone(), std::fs::File::create_new(&path)?))
+    }
+
+    /// Move a finished upload whose content hashes to `hash` into the store.
+    pub fn adopt_upload(&self, hash: &str, path: &Path) -> Result<(), String> {
         if !is_hash(hash) {
             return Err(format!("'{hash}' is not a sha256"));
         }
-        let actual = sha256_hex(bytes);
-        if actual != hash {
-            return Err(format!("content of {hash} hashes to {actual}"));
-        }
-        if self.has_blob(hash) {
-            return Ok(());
-        }
-        // Concurrent submissions may carry the same file: each writes its own temporary.
-        let tmp = kestrel_core::imageio::temp_sibling(&self.blob_path(hash));
-        std::fs::write(&tmp, bytes).map_err(|e| e.to_string())?;
-        std::fs::rename(&tmp, self.blob_path(hash)).map_err(|e| e.to_string())
+        std::fs::rename(path, self.blob_path(hash)).map_err(|e| e.to_string())
     }
 }

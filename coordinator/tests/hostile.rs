@@ -12,7 +12,10 @@ use kestrel_proto::{sha256_hex, FarmClient};
 const TOKEN: &str = "hostile-test-token-0123456789";
 
 async fn coordinator(dir: &std::path::Path) -> FarmClient {
-    let service = FarmService::open(FarmConfig::default(), dir, Limits { max_bundle_bytes: 1 << 20 }).await.unwrap();
+    let service =
+        FarmService::open(FarmConfig::default(), dir, Limits { max_bundle_bytes: 1 << 20, ..Default::default() })
+            .await
+            .unwrap();
     let token = Token::new(TOKEN).unwrap();
     let (addr, _task) = serve("127.0.0.1:0".parse().unwrap(), service, token.clone(), None).await.unwrap();
     kestrel_proto::connect(&format!("http://{addr}"), &token, None).await.unwrap()

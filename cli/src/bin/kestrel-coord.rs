@@ -44,6 +44,9 @@ enum Cmd {
         /// Largest scene bundle accepted, in bytes.
         #[arg(long, default_value_t = 4 << 30)]
         max_bundle_bytes: u64,
+        /// Submissions uploading files at once (more wait for a turn).
+        #[arg(long, default_value_t = 4)]
+        max_uploads: usize,
         /// Largest width x height x spp a job may ask for.
         #[arg(long, default_value_t = 1 << 40)]
         max_samples: u64,
@@ -162,6 +165,7 @@ async fn run(cli: Cli) -> Result<()> {
             lease_seconds,
             max_attempts,
             max_bundle_bytes,
+            max_uploads,
             max_samples,
             max_units,
             max_job_bytes,
@@ -179,8 +183,9 @@ async fn run(cli: Cli) -> Result<()> {
                 max_job_bytes,
                 ..Default::default()
             };
-            let service =
-                FarmService::open(config, &data_dir, Limits { max_bundle_bytes }).await.map_err(anyhow::Error::msg)?;
+            let service = FarmService::open(config, &data_dir, Limits { max_bundle_bytes, max_uploads })
+                .await
+                .map_err(anyhow::Error::msg)?;
             let token = server_token(token_file.as_deref(), &data_dir).await?;
             let tls = match (tls_cert, tls_key) {
                 (Some(c), Some(k)) => Some((

@@ -29,7 +29,7 @@ mod workers;
 pub(crate) mod tests;
 
 pub use job::{Job, JobState, UnitState};
-pub use rounds::Adaptive;
+pub use rounds::{Adaptive, Planning};
 pub use workers::Worker;
 
 use crate::clock::Clock;
@@ -126,6 +126,8 @@ pub enum Reject {
 /// What a job needs after its units settled.
 #[derive(Debug, PartialEq)]
 pub enum Advance {
+    /// An adaptive job's next round needs planning (an empty id: nothing to do).
+    Plan(String),
     /// A new round: make it durable, then call [`FarmState::activate`].
     Round { job: String, round: u32, units: Vec<UnitSpec> },
     /// Nothing more to render: the image is ready to be written.

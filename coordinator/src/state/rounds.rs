@@ -3,12 +3,29 @@
 
 use super::{Advance, FarmState, JobState, UnitState};
 use crate::plan::UnitSpec;
-use kestrel_core::adaptive::{Budget, Round, RoundPlanner};
+use kestrel_core::adaptive::{Budget, Round, RoundPlanner, StopReason};
 use kestrel_core::job::JobSpec;
 use std::time::Instant;
 
+/// An adaptive job's round being planned, outside the state's lock.
+pub struct Planning {
+    job: String,
+    planner: RoundPlanner,
+    sums: kestrel_core::film::Block,
+    budget: Budget,
+}
+
+impl Planning {
+    /// The next round, from the job's sums: the whole-image error estimate.
+    pub fn plan(&mut self) -> Result<Round, StopReason> {
+        self.planner.next_round(&self.sums, self.budget)
+    }
+}
+
 pub struct Adaptive {
     pub planner: RoundPlanner,
+    /// Its next round is being planned outside the lock (its sums are out).
+    pub planning: bool,
     /// Units of the first round, which always complete, even past the deadline.
     pub first_round_units: usize,
     pub deadline_unix_ms: Option<u64>,
@@ -42,20 +59,39 @@ impl Adaptive {
             started: now,
             samples_at_start: 0,
             expired: false,
+            planning: false,
         };
         (a, units)
     }
 }
 
 impl FarmState {
-    /// A job whose units are all settled: plan its next round, or finish it.
+    /// A job whose units are all settled: finish it, or, for an adaptive job, have its
+    /// next round planned ([`Advance::Plan`]; the planning reads the whole image, so it
+    /// runs outside the state's lock: [`Self::begin_planning`], then
+    /// [`Self::finish_planning`]).
     pub(super) fn advance(&mut self, seq: u64) -> Advance {
-        let (now, now_ms, max_units) = (self.clock.now(), self.clock.unix_ms(), self.config.max_units);
         let job = self.jobs.get_mut(&seq).expect("a known job");
-        let Some(a) = job.adaptive.as_mut() else {
-            job.state = JobState::Finishing;
-            return Advance::Complete(job.id.clone());
-        };
+        match job.adaptive.as_mut() {
+            Some(a) if !a.planning => {
+                a.planning = true;
+                Advance::Plan(job.id.clone())
+            }
+            // Being planned already (a deadline passed meanwhile): that planning decides.
+            Some(_) => Advance::Plan(String::new()),
+            None => {
+                job.state = JobState::Finishing;
+                Advance::Complete(job.id.clone())
+            }
+        }
+    }
+
+    /// What planning an adaptive job's next round needs, taken out of the state: its
+    /// planner, its sums and the time left. None if the job is not waiting for a plan.
+    pub fn begin_planning(&mut self, id: &str) -> Option<Planning> {
+        let (now, now_ms) = (self.clock.now(), self.clock.unix_ms());
+        let job = self.job_mut(id)?;
+        let a = job.adaptive.as_ref().filter(|a| a.planning)?;
         let budget = match a.deadline_unix_ms {
             None => Budget::Unlimited,
             Some(_) if a.expired => Budget::Spent,
@@ -65,17 +101,34 @@ impl FarmState {
                 (now - a.started).as_secs_f64(),
             ),
         };
-        let accum = job.accum.as_ref().expect("adaptive jobs keep their sums");
-        let round = match a.planner.next_round(accum, budget) {
+        let planner = a.planner.clone();
+        // Taken, not copied (it can be gigabytes); nothing reads it until it is back.
+        let sums = job.accum.take().expect("adaptive jobs keep their sums");
+        Some(Planning { job: id.to_string(), planner, sums, budget })
+    }
+
+    /// Put a planned round into its job: its units (not leasable until the round is
+    /// durable), or the job's end.
+    pub fn finish_planning(&mut self, p: Planning, round: Result<Round, StopReason>) -> Advance {
+        let max_units = self.config.max_units;
+        let Some(job) = self.job_mut(&p.job) else { return Advance::Plan(String::new()) };
+        job.accum = Some(p.sums);
+        let a = job.adaptive.as_mut().expect("adaptive");
+        a.planning = false;
+        a.planner = p.planner;
+        if !job.state.is_live() {
+            // Cancelled or failed while it was being planned.
+            return Advance::Plan(String::new());
+        }
+        let estimated_error = a.planner.estimated_error();
+        let round = match round {
             Ok(r) => r,
             Err(why) => {
-                let error = a.planner.estimated_error();
-                tracing::info!(job = %job.id, rounds = a.planner.rounds(), estimated_error = error, why = why.describe(), "adaptive job done");
+                tracing::info!(job = %job.id, rounds = a.planner.rounds(), estimated_error, why = why.describe(), "adaptive job done");
                 job.state = JobState::Finishing;
                 return Advance::Complete(job.id.clone());
             }
         };
-        let estimated_error = a.planner.estimated_error();
         let units = round_units(&round, job.spec.schedule.spp_per_unit, job.units.len());
         if (job.units.len() + units.len()) as u64 > max_units {
             tracing::warn!(job = %job.id, units = job.units.len(), max_units, "adaptive job stopped at the unit limit");
@@ -85,6 +138,15 @@ impl FarmState {
         job.extend(&units);
         tracing::info!(job = %job.id, round = round.number, units = units.len(), estimated_error, "round planned");
         Advance::Round { job: job.id.clone(), round: round.number, units }
+    }
+
+    /// Plan a settled job's round here and now, under the caller's hold of the state
+    /// (the rules' unit tests; the service plans outside its lock).
+    pub fn plan_now(&mut self, advance: Advance) -> Advance {
+        let Advance::Plan(id) = advance else { return advance };
+        let Some(mut p) = self.begin_planning(&id) else { return Advance::Plan(id) };
+        let round = p.plan();
+        self.finish_planning(p, round)
     }
 
     /// Restored adaptive jobs whose planned units are all settled: plan what follows.
@@ -123,7 +185,8 @@ impl FarmState {
             if skipped > 0 {
                 tracing::info!(job = %job.id, skipped, "time budget spent, unleased units skipped");
             }
-            if job.settled() && job.leasable == job.units.len() {
+            let planning = a.planning;
+            if job.settled() && job.leasable == job.units.len() && !planning {
                 due.push(job.seq);
             }
         }

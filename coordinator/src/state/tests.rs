@@ -89,6 +89,18 @@ fn header(s: &FarmState, worker: &str, l: &LeaseGrant) -> (PartialMeta, Block) {
     noisy_partial(s, worker, l, 0.5, 0.0)
 }
 
+/// Complete a unit as the application layer does, planning a settled adaptive job's
+/// next round at once.
+fn commit(s: &mut FarmState, h: &PartialMeta, b: &Block) -> Result<Committed, Reject> {
+    Ok(match s.complete(h, b)? {
+        Committed::Round(a) => match s.plan_now(a) {
+            Advance::Complete(id) => Committed::JobComplete(id),
+            round => Committed::Round(round),
+        },
+        c => c,
+    })
+}
+
 /// Lease and complete every leasable unit; the partial's noise depends on its tile.
 fn drain(
     s: &mut FarmState,
@@ -99,7 +111,7 @@ fn drain(
     while let Some(l) = s.lease(w).unwrap() {
         rendered.push((l.unit.tile, l.unit.samples.clone()));
         let (h, b) = noisy_partial(s, w, &l, 1.0, var_of(l.unit.tile));
-        out.push(s.complete(&h, &b).unwrap());
+        out.push(commit(s, &h, &b).unwrap());
     }
     (out, rendered)
 }
@@ -147,7 +159,7 @@ fn past_the_deadline_unleased_units_are_skipped() {
     }
     .is_empty());
     let (h, b) = noisy_partial(&s, &w, &l, 1.0, 1.0);
-    s.complete(&h, &b).unwrap();
+    commit(&mut s, &h, &b).unwrap();
     let (done, _) = drain(&mut s, &w, |_| 1.0);
     assert_eq!(done, vec![Committed::JobComplete(job.clone())]);
     assert!(s.job(&job).unwrap().unit_state.iter().all(|u| *u == UnitState::Done));
@@ -166,7 +178,7 @@ fn past_the_deadline_unleased_units_are_skipped() {
     .is_empty());
     assert!(s.lease(&w).unwrap().is_none());
     let (h, b) = noisy_partial(&s, &w, &held, 1.0, 1.0);
-    assert_eq!(s.complete(&h, &b).unwrap(), Committed::JobComplete(job.clone()));
+    assert_eq!(commit(&mut s, &h, &b).unwrap(), Committed::JobComplete(job.clone()));
     assert_eq!(s.job(&job).unwrap().units_skipped, 1);
 }
 
@@ -183,7 +195,7 @@ fn restored_adaptive_jobs_keep_their_rounds_and_their_sums() {
         let tile = l.unit.tile;
         let (h, b) = noisy_partial(&s, &w, &l, 1.0, if tile.x0 == 0 { 0.0 } else { 1.0 });
         partials.insert(h.unit_index, b.clone());
-        last = Some(s.complete(&h, &b).unwrap());
+        last = Some(commit(&mut s, &h, &b).unwrap());
     }
     let Some(Committed::Round(Advance::Round { units, .. })) = last else { panic!() };
     s.activate(&job);
@@ -221,9 +233,9 @@ fn lease_complete_and_finish() {
     for _ in 0..n {
         let l = s.lease(&w).unwrap().unwrap();
         let (h, b) = header(&s, &w, &l);
-        last = Some(s.complete(&h, &b).unwrap());
+        last = Some(commit(&mut s, &h, &b).unwrap());
         // The same result again is stale: never counted twice.
-        assert_eq!(s.complete(&h, &b), Err(Reject::StaleLease(l.lease_id)));
+        assert_eq!(commit(&mut s, &h, &b), Err(Reject::StaleLease(l.lease_id)));
     }
     assert_eq!(last, Some(Committed::JobComplete(job.clone())));
     assert!(s.lease(&w).unwrap().is_none());
@@ -243,9 +255,9 @@ fn expired_leases_are_reissued_and_late_results_discarded() {
     let lb = s.lease(&b).unwrap().unwrap();
     assert_ne!(la.lease_id, lb.lease_id);
     let (ha, blk) = header(&s, &a, &la);
-    assert_eq!(s.complete(&ha, &blk), Err(Reject::StaleLease(la.lease_id)));
+    assert_eq!(commit(&mut s, &ha, &blk), Err(Reject::StaleLease(la.lease_id)));
     let (hb, blk) = header(&s, &b, &lb);
-    assert!(s.complete(&hb, &blk).is_ok());
+    assert!(commit(&mut s, &hb, &blk).is_ok());
 }
 
 #[test]
@@ -260,7 +272,7 @@ fn a_lost_worker_gives_its_units_back_at_once() {
     let again = s.lease(&b).unwrap().unwrap();
     assert_eq!(again.unit.index, la.unit.index);
     let (h, blk) = header(&s, &a, &la);
-    assert_eq!(s.complete(&h, &blk), Err(Reject::StaleLease(la.lease_id)));
+    assert_eq!(commit(&mut s, &h, &blk), Err(Reject::StaleLease(la.lease_id)));
 }
 
 #[test]
@@ -288,12 +300,12 @@ fn bad_partials_are_rejected() {
     let (h, b) = header(&s, &a, &l);
     let mut wrong = h.clone();
     wrong.samples += 1;
-    assert!(matches!(s.complete(&wrong, &b), Err(Reject::Invalid(m)) if m.contains("samples")));
+    assert!(matches!(commit(&mut s, &wrong, &b), Err(Reject::Invalid(m)) if m.contains("samples")));
     let l = s.lease(&a).unwrap().unwrap();
     let (h, b) = header(&s, &a, &l);
     let mut wrong = h.clone();
     wrong.block = Rect { x0: 0, y0: 0, w: 1, h: 1 };
-    assert!(matches!(s.complete(&wrong, &b), Err(Reject::Invalid(m)) if m.contains("block")));
+    assert!(matches!(commit(&mut s, &wrong, &b), Err(Reject::Invalid(m)) if m.contains("block")));
     // Each rejection re-queues the unit under a new lease, and counts as an attempt.
     let l = s.lease(&a).unwrap().unwrap();
     let (h, b) = header(&s, &a, &l);
@@ -301,17 +313,17 @@ fn bad_partials_are_rejected() {
     // Negative weights are genuine with negative-lobe filters, but not beyond what
     // the unit's samples can bring.
     bad.data[0][3] = -(1i128 << 100);
-    assert!(matches!(s.complete(&h, &bad), Err(Reject::Invalid(m)) if m.contains("impossible")));
-    assert_eq!(s.complete(&h, &b), Err(Reject::StaleLease(h.lease_id)), "the rejected lease is gone");
+    assert!(matches!(commit(&mut s, &h, &bad), Err(Reject::Invalid(m)) if m.contains("impossible")));
+    assert_eq!(commit(&mut s, &h, &b), Err(Reject::StaleLease(h.lease_id)), "the rejected lease is gone");
     // A coverage plane the job did not ask for.
     let l = s.lease(&a).unwrap().unwrap();
     let (h, b) = header(&s, &a, &l);
     let mut with_alpha = b.clone();
     with_alpha.alpha = Some(vec![0; b.data.len()]);
-    assert!(matches!(s.complete(&h, &with_alpha), Err(Reject::Invalid(m)) if m.contains("alpha")));
+    assert!(matches!(commit(&mut s, &h, &with_alpha), Err(Reject::Invalid(m)) if m.contains("alpha")));
     let l = s.lease(&a).unwrap().unwrap();
     let (h, b) = header(&s, &a, &l);
-    assert!(s.complete(&h, &b).is_ok());
+    assert!(commit(&mut s, &h, &b).is_ok());
 }
 
 #[test]
