@@ -54,6 +54,9 @@ pub trait Durable: Send + Sync + 'static {
     fn set_state(&self, id: &str, state: &str, error: &str) -> Result<(), String> {
         self.db().set_state(id, state, error)
     }
+    fn insert_split(&self, job: &str, unit: u32, at: u64, rest: u32) -> Result<(), String> {
+        self.db().insert_split(job, unit, at, rest)
+    }
 }
 
 impl Durable for Db {
@@ -203,12 +206,31 @@ impl<D: Durable> Farm<D> {
         let valid = self.state().validate_partial(h, &block);
         self.persist_failures();
         valid?;
+        // A drained worker's partial: the cut is durable before the partial, so a crash
+        // in between re-renders the shortened unit and never loses the rest.
+        let split = self.state().split_unit(h)?;
+        if let Some((unit, at, rest)) = split {
+            if let Err(e) = self.durable.insert_split(&h.job_id, unit, at, rest) {
+                let why = format!("cannot record a drained unit's cut: {e}");
+                self.state().mark_done(&h.job_id, Err(why.clone()));
+                self.job_ended.notify_waiters();
+                let _ = self.durable.set_state(&h.job_id, "failed", &why);
+                return Err(Reject::Storage(why));
+            }
+        }
         // If the lease lapses meanwhile, the unit's next render is the same bits, so a
         // partial recorded here is never wrong, only early.
         self.durable
             .commit_payload(&h.job_id, h.unit_index, rect, payload)
             .map_err(|e| Reject::Storage(format!("cannot store the partial: {e}")))?;
-        let committed = self.state().complete_validated(h, &block)?;
+        let committed = {
+            let mut st = self.state();
+            if let Some((_, _, rest)) = split {
+                st.activate_units(&h.job_id, rest as usize..rest as usize + 1);
+                self.work.notify_waiters();
+            }
+            st.complete_validated(h, &block)?
+        };
         match committed {
             Committed::Unit => {}
             Committed::JobComplete(job) => self.finish_job(job),
@@ -223,8 +245,20 @@ impl<D: Durable> Farm<D> {
         self.persist_failures();
     }
 
-    pub fn heartbeat(&self, worker: &str, leases: &[u64]) -> Result<Vec<u64>, Reject> {
+    /// Renew a worker's leases: the ones it should drop, and whether it should drain.
+    pub fn heartbeat(&self, worker: &str, leases: &[u64]) -> Result<(Vec<u64>, bool), Reject> {
         self.state().heartbeat(worker, leases)
+    }
+
+    /// A draining worker gives a unit back unrendered.
+    pub fn release(&self, worker: &str, lease: u64) {
+        self.state().release(worker, lease);
+        self.work.notify_waiters();
+    }
+
+    /// Ask a worker to drain (it learns so at its next heartbeat).
+    pub fn drain(&self, worker: &str) -> Result<(), Reject> {
+        self.state().drain(worker).then_some(()).ok_or_else(|| Reject::UnknownWorker(worker.into()))
     }
 
     /// A worker's connection broke: its units go back to the queue.
@@ -289,7 +323,9 @@ impl<D: Durable> Farm<D> {
             Advance::Complete(job) => self.finish_job(job),
             Advance::Round { job, round, units } => match self.durable.insert_round(&job, round, &units) {
                 Ok(()) => {
-                    self.state().activate(&job);
+                    let range =
+                        units.first().map_or(0, |u| u.index as usize)..units.last().map_or(0, |u| u.index as usize + 1);
+                    self.state().activate_units(&job, range);
                     self.work.notify_waiters();
                 }
                 Err(e) => {

@@ -56,6 +56,7 @@ pub fn partial_meta(h: &v1::PartialHeader) -> Result<PartialMeta, String> {
         samples: h.samples,
         render_seconds: h.render_seconds,
         payload_bytes: h.payload_bytes,
+        sample_end: (h.sample_end != 0).then_some(h.sample_end),
     })
 }
 
@@ -74,6 +75,7 @@ impl From<JobStatus> for v1::JobStatus {
             priority: j.priority,
             rounds: j.rounds,
             estimated_error: j.estimated_error,
+            samples_received: j.samples_received,
         }
     }
 }

@@ -32,6 +32,9 @@ pub struct StoredJob {
     pub committed: Vec<u32>,
     /// An adaptive job's rounds after the first, as planned, or why they cannot be read.
     pub rounds: Result<Vec<Vec<UnitSpec>>, String>,
+    /// Units cut short by draining workers, in order: (unit, cut at sample, index of the
+    /// unit made of the rest).
+    pub splits: Vec<(u32, u64, u32)>,
 }
 
 /// Bytes of one stored unit: index, tile (4 x u32), sample range (2 x u64).
@@ -85,6 +88,8 @@ impl Db {
              CREATE TABLE IF NOT EXISTS units (job TEXT NOT NULL, unit INTEGER NOT NULL, PRIMARY KEY (job, unit));
              CREATE TABLE IF NOT EXISTS rounds (job TEXT NOT NULL, round INTEGER NOT NULL, units BLOB NOT NULL,
                  PRIMARY KEY (job, round));
+             CREATE TABLE IF NOT EXISTS splits (job TEXT NOT NULL, unit INTEGER NOT NULL, at INTEGER NOT NULL,
+                 rest INTEGER NOT NULL, PRIMARY KEY (job, rest));
              CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value INTEGER NOT NULL);",
         )
         .map_err(err)?;
@@ -141,6 +146,19 @@ impl Db {
         c.execute(
             "INSERT OR REPLACE INTO rounds (job, round, units) VALUES (?1, ?2, ?3)",
             params![job, round, encode_units(units)],
+        )
+        .map_err(err)?;
+        Ok(())
+    }
+
+    /// Record that `unit` now ends at sample `at` and unit `rest` holds the remainder,
+    /// before the cut partial is committed (a crash in between re-renders the shortened
+    /// unit, never loses the remainder).
+    pub fn insert_split(&self, job: &str, unit: u32, at: u64, rest: u32) -> Result<(), String> {
+        let c = self.conn();
+        c.execute(
+            "INSERT OR REPLACE INTO splits (job, unit, at, rest) VALUES (?1, ?2, ?3, ?4)",
+            params![job, unit, at as i64, rest],
         )
         .map_err(err)?;
         Ok(())
@@ -246,7 +264,13 @@ impl Db {
                 .map_err(err)?
                 .map(|b| b.map_err(err).and_then(|b| decode_units(&b)))
                 .collect::<Result<Vec<_>, _>>();
-            out.push(StoredJob { id, seq: seq as u64, spec, files, state, error, committed, rounds });
+            let mut q = c.prepare("SELECT unit, at, rest FROM splits WHERE job = ?1 ORDER BY rest").map_err(err)?;
+            let splits = q
+                .query_map([&id], |r| Ok((r.get::<_, u32>(0)?, r.get::<_, i64>(1)? as u64, r.get::<_, u32>(2)?)))
+                .map_err(err)?
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(err)?;
+            out.push(StoredJob { id, seq: seq as u64, spec, files, state, error, committed, rounds, splits });
         }
         Ok(out)
     }

@@ -39,6 +39,8 @@ pub struct PartialMeta {
     pub samples: u64,
     pub render_seconds: f64,
     pub payload_bytes: u64,
+    /// Set when a drained worker covers only the unit's samples up to here.
+    pub sample_end: Option<u64>,
 }
 
 /// A job as `status` reports it.
@@ -58,6 +60,9 @@ pub struct JobStatus {
     /// standard error after the last settled one (0 before).
     pub rounds: u32,
     pub estimated_error: f64,
+    /// Samples of every partial that passed its checks: equal to `samples_done` when no
+    /// unit was rendered twice.
+    pub samples_received: u64,
 }
 
 /// A worker as `status` reports it.

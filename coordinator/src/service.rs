@@ -254,7 +254,11 @@ impl FarmRpc for FarmService {
     async fn fail(&self, req: Request<FailRequest>) -> Result<Response<FailResponse>, Status> {
         let r = req.into_inner();
         let farm = self.farm.clone();
-        blocking(move || farm.fail(&r.worker_id, r.lease_id, &r.error)).await?;
+        blocking(move || match r.released {
+            true => farm.release(&r.worker_id, r.lease_id),
+            false => farm.fail(&r.worker_id, r.lease_id, &r.error),
+        })
+        .await?;
         Ok(Response::new(FailResponse {}))
     }
 
@@ -284,8 +288,13 @@ impl FarmRpc for FarmService {
 
     async fn heartbeat(&self, req: Request<HeartbeatRequest>) -> Result<Response<HeartbeatResponse>, Status> {
         let r = req.into_inner();
-        let revoked = self.farm.heartbeat(&r.worker_id, &r.lease_ids).map_err(reject)?;
-        Ok(Response::new(HeartbeatResponse { revoked }))
+        let (revoked, drain) = self.farm.heartbeat(&r.worker_id, &r.lease_ids).map_err(reject)?;
+        Ok(Response::new(HeartbeatResponse { revoked, drain }))
+    }
+
+    async fn drain(&self, req: Request<DrainRequest>) -> Result<Response<DrainResponse>, Status> {
+        self.farm.drain(&req.into_inner().worker_id).map_err(reject)?;
+        Ok(Response::new(DrainResponse {}))
     }
 }
 

@@ -137,6 +137,38 @@ pub fn render_rect(
     (out.into_inner().unwrap(), total.into_inner().unwrap())
 }
 
+/// Sample work per pass of [`render_rect_until`]: small enough that a stop request is
+/// honoured within a fraction of a second, large enough that a pass keeps every thread
+/// busy.
+const SAMPLES_PER_PASS: u64 = 1 << 16;
+
+/// [`render_rect`] in passes over consecutive sample ranges, stopping before a pass
+/// once `stop` is set. Returns the block, its stats and the end of the samples it
+/// covers (`samples.start` if it stopped before the first pass). The same bits as
+/// `render_rect` over the covered range: sample values depend only on their indices.
+pub fn render_rect_until(
+    scene: &Scene,
+    integ: &dyn Integrator,
+    rect: Rect,
+    samples: Range<u64>,
+    seed: u64,
+    stop: &std::sync::atomic::AtomicBool,
+) -> (Block, RenderStats, u64) {
+    let crop = scene.film.crop;
+    let mut out = Block::with_alpha(rect.expand_clip(scene.film.filter.margin(), crop.w, crop.h), scene.film.alpha);
+    let mut stats = RenderStats::default();
+    let per_pass = (SAMPLES_PER_PASS / rect.area().max(1)).max(1);
+    let mut at = samples.start;
+    while at < samples.end && !stop.load(Ordering::Relaxed) {
+        let end = (at + per_pass).min(samples.end);
+        let (b, st) = render_rect(scene, integ, rect, at..end, seed, &|_| {});
+        out.merge(&b);
+        stats.add(&st);
+        at = end;
+    }
+    (out, stats, at)
+}
+
 /// The whole image for the scene's own sample count.
 pub fn render_image(scene: &Scene, integ: &dyn Integrator, progress: &(dyn Fn(u64) + Sync)) -> (Block, RenderStats) {
     let crop = scene.film.crop;

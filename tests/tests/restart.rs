@@ -133,8 +133,8 @@ fn adaptive_job_survives_a_coordinator_restart() {
     assert!(restored_log.contains("job restored"), "{restored_log}");
 }
 
-/// A coordinator reset onto a fresh data dir issues `job-1` again. A worker that stayed
-/// up must render the new `job-1`, not serve it from its cache of the old one: it keys
+/// A coordinator reset onto a fresh data dir. A worker that stayed
+/// up must render the new job, not serve it from its cache of the old one: it keys
 /// its files and loaded scene by content. The old worker kept both by job id and
 /// returned the previous job's image, ten times too dark here.
 #[test]

@@ -12,6 +12,7 @@ use kestrel_proto::FarmClient;
 use kestrel_proto::{CHUNK_BYTES, PROTOCOL_VERSION};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -72,6 +73,9 @@ pub struct Worker {
     current: Option<LoadedJob>,
     have: HashSet<String>,
     active: Arc<Mutex<Vec<u64>>>,
+    /// Set to drain: the unit in hand stops at its next sample pass and returns what it
+    /// finished, then the worker stops.
+    drain: Arc<AtomicBool>,
 }
 
 impl Worker {
@@ -95,7 +99,8 @@ impl Worker {
         tracing::info!(worker = %r.worker_id, coordinator = %opts.coordinator, threads = opts.threads, "registered");
         let active = Arc::new(Mutex::new(Vec::new()));
         let shared_id = Arc::new(Mutex::new(r.worker_id.clone()));
-        spawn_heartbeat(client.clone(), shared_id.clone(), active.clone(), r.heartbeat_seconds.max(0.2));
+        let drain = Arc::new(AtomicBool::new(false));
+        spawn_heartbeat(client.clone(), shared_id.clone(), active.clone(), drain.clone(), r.heartbeat_seconds.max(0.2));
         spawn_attach(client.clone(), shared_id.clone());
         Ok(Worker {
             opts,
@@ -103,6 +108,7 @@ impl Worker {
             id: r.worker_id,
             shared_id,
             pool: Arc::new(pool),
+            drain,
             current: None,
             have: HashSet::new(),
             active,
@@ -130,12 +136,21 @@ impl Worker {
         &self.id
     }
 
-    /// Lease and render until `max_units` (or forever).
+    /// Setting it drains the worker (SIGTERM, or the coordinator's drain request).
+    pub fn drain_handle(&self) -> Arc<AtomicBool> {
+        self.drain.clone()
+    }
+
+    /// Lease and render until `max_units`, until drained, or forever.
     pub async fn run(mut self) -> Result<(), WorkerError> {
         let mut done = 0u64;
         let mut idle = Duration::from_millis(5);
         loop {
             if self.opts.max_units.is_some_and(|m| done >= m) {
+                return Ok(());
+            }
+            if self.drain.load(Ordering::Relaxed) {
+                tracing::info!(worker = %self.id, "drained");
                 return Ok(());
             }
             let lease = match self.client.lease(LeaseRequest { worker_id: self.id.clone() }).await {
@@ -174,8 +189,10 @@ impl Worker {
             self.active.lock().unwrap().retain(|&l| l != lease_id);
             if let Err(e) = outcome {
                 tracing::warn!(lease = lease_id, error = %e, "unit failed");
-                let _ =
-                    self.client.fail(FailRequest { worker_id: self.id.clone(), lease_id, error: e.to_string() }).await;
+                let _ = self
+                    .client
+                    .fail(FailRequest { worker_id: self.id.clone(), lease_id, error: e.to_string(), released: false })
+                    .await;
             }
             done += 1;
         }
@@ -272,12 +289,34 @@ impl Worker {
         let samples = unit.sample_start..unit.sample_end;
         let seed = scene.seed;
         let (tx, rx) = tokio::sync::oneshot::channel();
+        let drain = self.drain.clone();
+        let start = samples.start;
         self.pool.spawn(move || {
             let t = Instant::now();
-            let (block, stats) = render::render_rect(&scene, integ.as_ref(), tile, samples, seed, &|_| {});
-            let _ = tx.send((block, stats, t.elapsed().as_secs_f64()));
+            let (block, stats, end) = render::render_rect_until(&scene, integ.as_ref(), tile, samples, seed, &drain);
+            let _ = tx.send((block, stats, end, t.elapsed().as_secs_f64()));
         });
-        let (block, stats, secs) = rx.await.map_err(|_| WorkerError::Io("render task vanished".into()))?;
+        let (block, stats, end, secs) = rx.await.map_err(|_| WorkerError::Io("render task vanished".into()))?;
+        if end == start {
+            // Drained before any of it was rendered: give it back, not a failure.
+            tracing::info!(lease = lease.lease_id, "draining: unit given back");
+            let release = FailRequest {
+                worker_id: self.id.clone(),
+                lease_id: lease.lease_id,
+                error: "draining".into(),
+                released: true,
+            };
+            self.client.fail(release).await.map_err(|s| WorkerError::Refused(s.message().to_string()))?;
+            return Ok(());
+        }
+        if end < unit.sample_end {
+            tracing::info!(
+                lease = lease.lease_id,
+                done = end - start,
+                of = unit.sample_end - start,
+                "draining: returning the samples finished"
+            );
+        }
         let payload = kestrel_core::film::wire::encode(&block);
         let header = PartialHeader {
             worker_id: self.id.clone(),
@@ -290,6 +329,7 @@ impl Worker {
             rays: stats.rays + stats.shadow_rays,
             render_seconds: secs,
             payload_bytes: payload.len() as u64,
+            sample_end: if end < unit.sample_end { end } else { 0 },
         };
         let mut msgs = vec![CompleteRequest { part: Some(complete_request::Part::Header(header)) }];
         for c in payload.chunks(CHUNK_BYTES) {
@@ -326,15 +366,25 @@ fn spawn_attach(mut client: FarmClient, id: Arc<Mutex<String>>) {
     });
 }
 
-fn spawn_heartbeat(mut client: FarmClient, id: Arc<Mutex<String>>, active: Arc<Mutex<Vec<u64>>>, every: f64) {
+fn spawn_heartbeat(
+    mut client: FarmClient,
+    id: Arc<Mutex<String>>,
+    active: Arc<Mutex<Vec<u64>>>,
+    drain: Arc<AtomicBool>,
+    every: f64,
+) {
     tokio::spawn(async move {
         let mut tick = tokio::time::interval(Duration::from_secs_f64(every));
         loop {
             tick.tick().await;
             let lease_ids = active.lock().unwrap().clone();
             let worker_id = id.lock().unwrap().clone();
-            if client.heartbeat(HeartbeatRequest { worker_id: worker_id.clone(), lease_ids }).await.is_err() {
-                tracing::debug!(worker = %worker_id, "heartbeat failed");
+            match client.heartbeat(HeartbeatRequest { worker_id: worker_id.clone(), lease_ids }).await {
+                Ok(r) if r.get_ref().drain && !drain.swap(true, Ordering::Relaxed) => {
+                    tracing::info!(worker = %worker_id, "the coordinator asks this worker to drain");
+                }
+                Ok(_) => {}
+                Err(_) => tracing::debug!(worker = %worker_id, "heartbeat failed"),
             }
         }
     });

@@ -85,6 +85,12 @@ enum Cmd {
         #[arg(long, default_value = "http://127.0.0.1:7878")]
         coordinator: String,
     },
+    /// Drain a worker: it returns the samples it has finished and stops (as on SIGTERM).
+    Drain {
+        worker: String,
+        #[arg(long, default_value = "http://127.0.0.1:7878")]
+        coordinator: String,
+    },
 }
 
 #[derive(clap::Args, Debug)]
@@ -213,14 +219,21 @@ async fn run(cli: Cli) -> Result<()> {
                 .await
                 .map_err(|s| anyhow::anyhow!("{}", s.message()))?
                 .into_inner();
-            println!("{:<10} {:<10} {:>13} {:>9} {:>8}  scene", "job", "state", "units", "priority", "time(s)");
+            println!(
+                "{:<20} {:<10} {:>13} {:>14} {:>14} {:>9} {:>8}  scene",
+                "job", "state", "units", "samples", "rendered", "priority", "time(s)"
+            );
             for j in &r.jobs {
+                // "rendered": samples of every partial received; above "samples" only if
+                // some unit was rendered more than once (a lost lease, a retry).
                 println!(
-                    "{:<10} {:<10} {:>6}/{:<6} {:>9} {:>8.1}  {}{}",
+                    "{:<20} {:<10} {:>6}/{:<6} {:>14} {:>14} {:>9} {:>8.1}  {}{}",
                     j.job_id,
                     j.state,
                     j.units_done,
                     j.units_total,
+                    j.samples_done,
+                    j.samples_received,
                     j.priority,
                     j.elapsed_seconds,
                     j.scene_path,
@@ -228,12 +241,12 @@ async fn run(cli: Cli) -> Result<()> {
                 );
             }
             println!(
-                "\n{:<10} {:<20} {:>7} {:>7} {:>12} {:>10}  state",
+                "\n{:<14} {:<20} {:>7} {:>7} {:>12} {:>10}  state",
                 "worker", "name", "threads", "units", "samples/s", "heartbeat"
             );
             for w in &r.workers {
                 println!(
-                    "{:<10} {:<20} {:>7} {:>7} {:>12.0} {:>9.1}s  {}",
+                    "{:<14} {:<20} {:>7} {:>7} {:>12.0} {:>9.1}s  {}",
                     w.worker_id,
                     w.name,
                     w.threads,
@@ -259,6 +272,14 @@ async fn run(cli: Cli) -> Result<()> {
                 .map_err(|s| anyhow::anyhow!("{}", s.message()))?
                 .into_inner();
             println!("{job}: {}", if r.cancelled { "cancelled" } else { "already finished" });
+            Ok(())
+        }
+        Cmd::Drain { worker, coordinator } => {
+            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
+            c.drain(kestrel_proto::v1::DrainRequest { worker_id: worker.clone() })
+                .await
+                .map_err(|s| anyhow::anyhow!("{}", s.message()))?;
+            println!("{worker}: draining");
             Ok(())
         }
     }

@@ -53,6 +53,19 @@ async fn run(args: Args) -> Result<()> {
     let opts =
         WorkerOptions { coordinator: args.coordinator, threads, name, cache_dir, token, tls_ca, max_units: None };
     let worker = Worker::register(opts).await?;
+    // SIGTERM (Slurm preemption, scancel, Kubernetes eviction, a spot reclaim) drains:
+    // the unit in hand returns the samples it finished and the worker exits. A second
+    // SIGTERM exits at once.
+    let drain = worker.drain_handle();
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+    tokio::spawn(async move {
+        term.recv().await;
+        tracing::info!("SIGTERM: draining (send it again to stop at once)");
+        drain.store(true, std::sync::atomic::Ordering::Relaxed);
+        term.recv().await;
+        tracing::warn!("second SIGTERM: stopping now");
+        std::process::exit(143);
+    });
     worker.run().await?;
     Ok(())
 }

@@ -86,9 +86,12 @@ pub struct Job {
     pub units_done: u32,
     pub units_skipped: u32,
     pub samples_done: u64,
-    /// Units below this index may be leased: a job's units become leasable once the job
-    /// (or their round) is durable, so a committed unit is always one the store can name.
-    pub leasable: usize,
+    /// Units not yet durable (a new job, a new round, the rest of a drained unit), as
+    /// index ranges: they become leasable once recorded, so a committed unit is always
+    /// one the store can name.
+    pub unrecorded: Vec<std::ops::Range<usize>>,
+    /// Samples of every partial that passed its checks (see `JobStatus`).
+    pub samples_received: u64,
     pub adaptive: Option<Adaptive>,
 }
 
@@ -124,7 +127,8 @@ impl Job {
             units_done: 0,
             units_skipped: 0,
             samples_done: 0,
-            leasable: 0,
+            unrecorded: std::iter::once(0..n).collect(),
+            samples_received: 0,
             adaptive,
         }
     }
@@ -145,9 +149,24 @@ impl Job {
         self.units[unit].tile.expand_clip(self.spec.filter_margin, self.spec.width, self.spec.height)
     }
 
-    /// Add units (a new round), pending and not yet leasable.
+    pub fn is_unrecorded(&self, unit: usize) -> bool {
+        self.unrecorded.iter().any(|r| r.contains(&unit))
+    }
+
+    /// Units made durable: they may be leased.
+    pub(super) fn record(&mut self, units: std::ops::Range<usize>) {
+        self.unrecorded.retain(|r| !(r.start >= units.start && r.end <= units.end));
+        // Units the cursor has passed (it skips none unrecorded, but a restored job's
+        // cursor starts past all) are looked at first; the cursor reaches the rest.
+        let cursor = self.cursor;
+        self.requeued.extend(units.filter(|&u| u < cursor && self.unit_state[u] == UnitState::Pending));
+    }
+
+    /// Add units (a new round, the rest of a drained unit), pending and not yet leasable.
     pub(super) fn extend(&mut self, units: &[UnitSpec]) {
         let k = units.len();
+        let n = self.units.len();
+        self.unrecorded.push(n..n + k);
         self.units.extend(units.iter().cloned());
         self.unit_state.extend(std::iter::repeat_n(UnitState::Pending, k));
         self.attempts.extend(std::iter::repeat_n(0, k));
@@ -169,7 +188,7 @@ impl Job {
         let mut stale = Vec::new();
         let mut found = None;
         for &u in &self.requeued {
-            if self.unit_state[u] != UnitState::Pending || u >= self.leasable {
+            if self.unit_state[u] != UnitState::Pending || self.is_unrecorded(u) {
                 stale.push(u);
             } else if acceptable(&self.failed_on[u]) {
                 found = Some(u);
@@ -183,7 +202,7 @@ impl Job {
             self.requeued.remove(&u);
             return Some(u);
         }
-        while self.cursor < self.leasable {
+        while self.cursor < self.units.len() && !self.is_unrecorded(self.cursor) {
             let u = self.cursor;
             self.cursor += 1;
             if self.unit_state[u] == UnitState::Pending {

@@ -3,6 +3,7 @@
 
 use super::{Committed, FarmState, JobState, Reject, UnitRef, UnitState};
 use crate::model::{LeaseGrant, PartialMeta};
+use crate::plan::UnitSpec;
 use kestrel_core::film::wire::PartialBounds;
 use kestrel_core::film::{Block, Rect};
 use std::time::Duration;
@@ -10,7 +11,8 @@ use std::time::Duration;
 impl FarmState {
     /// The next unit for this worker: highest priority first, then first submitted.
     pub fn lease(&mut self, worker: &str) -> Result<Option<LeaseGrant>, Reject> {
-        if self.seen(worker)?.quarantined {
+        let w = self.seen(worker)?;
+        if w.quarantined || w.draining {
             return Ok(None);
         }
         let mut order: Vec<(i32, u64)> =
@@ -65,7 +67,15 @@ impl FarmState {
         if h.block != expect {
             return Err(Reject::Invalid(format!("block {:?}, expected {expect:?}", h.block)));
         }
-        let samples = job.unit_samples(r.unit);
+        let u = &job.units[r.unit];
+        let end = h.sample_end.unwrap_or(u.samples.end);
+        if end <= u.samples.start || end > u.samples.end {
+            return Err(Reject::Invalid(format!(
+                "samples up to {end}, outside the unit's {}..{}",
+                u.samples.start, u.samples.end
+            )));
+        }
+        let samples = u.tile.area() * (end - u.samples.start);
         if h.samples != samples {
             return Err(Reject::Invalid(format!("{} samples, expected {samples}", h.samples)));
         }
@@ -86,16 +96,38 @@ impl FarmState {
             let job = &self.jobs[&r.job];
             let u = &job.units[r.unit];
             let bounds = PartialBounds {
-                samples: u.samples.end - u.samples.start,
+                samples: h.sample_end.unwrap_or(u.samples.end) - u.samples.start,
                 filter_margin: job.spec.filter_margin,
                 alpha: job.spec.alpha,
             };
             block.check_plausible(&bounds).map_err(|e| Reject::Invalid(e.to_string()))
         });
-        if let Err(Reject::Invalid(why)) = &checked {
-            self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}"));
+        match &checked {
+            Err(Reject::Invalid(why)) => self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}")),
+            Err(_) => {}
+            Ok(()) => {
+                let r = self.leases[&h.lease_id];
+                self.jobs.get_mut(&r.job).unwrap().samples_received += h.samples;
+            }
         }
         checked
+    }
+
+    /// A drained worker's partial covers its unit only up to `h.sample_end`: the unit
+    /// is cut there and the rest becomes a new unit, not leasable until the cut is
+    /// recorded. Returns (unit, cut, new unit), or None if the partial covers it all.
+    pub fn split_unit(&mut self, h: &PartialMeta) -> Result<Option<(u32, u64, u32)>, Reject> {
+        self.check_header(h)?;
+        let r = self.leases[&h.lease_id];
+        let job = self.jobs.get_mut(&r.job).unwrap();
+        let Some(at) = h.sample_end.filter(|&at| at < job.units[r.unit].samples.end) else { return Ok(None) };
+        let new = job.units.len() as u32;
+        let u = &mut job.units[r.unit];
+        let rest = UnitSpec { index: new, tile: u.tile, samples: at..u.samples.end };
+        u.samples.end = at;
+        job.extend(std::slice::from_ref(&rest));
+        tracing::info!(job = %job.id, unit = r.unit, at, new, "unit cut short by a draining worker");
+        Ok(Some((r.unit as u32, at, new)))
     }
 
     /// Commit a unit's partial: validate, merge exactly, mark done. A stale result is
@@ -128,6 +160,16 @@ impl FarmState {
         Ok(Committed::Unit)
     }
 
+    /// A draining worker gives a unit back unrendered: requeued, not a failure.
+    pub fn release(&mut self, worker: &str, lease: u64) {
+        let Some(r) = self.held(lease, worker) else { return };
+        self.leases.remove(&lease);
+        let job = self.jobs.get_mut(&r.job).unwrap();
+        job.attempts[r.unit] = job.attempts[r.unit].saturating_sub(1);
+        job.requeue(r.unit);
+        tracing::info!(job = %job.id, unit = r.unit, lease, worker, "unit given back by a draining worker");
+    }
+
     /// A worker reports that it could not render a unit (or its partial was refused).
     pub fn fail(&mut self, worker: &str, lease: u64, error: &str) {
         let Some(r) = self.held(lease, worker) else { return };
@@ -151,9 +193,10 @@ impl FarmState {
         }
     }
 
-    /// Renew the deadlines of a worker's leases; returns the leases it should drop.
-    pub fn heartbeat(&mut self, worker: &str, leases: &[u64]) -> Result<Vec<u64>, Reject> {
-        self.seen(worker)?;
+    /// Renew the deadlines of a worker's leases; returns the leases it should drop and
+    /// whether it should drain.
+    pub fn heartbeat(&mut self, worker: &str, leases: &[u64]) -> Result<(Vec<u64>, bool), Reject> {
+        let drain = self.seen(worker)?.draining;
         let deadline = self.clock.now() + Duration::from_secs_f64(self.config.lease_seconds);
         let mut revoked = Vec::new();
         for &l in leases {
@@ -168,7 +211,7 @@ impl FarmState {
                 None => revoked.push(l),
             }
         }
-        Ok(revoked)
+        Ok((revoked, drain))
     }
 
     /// Hand back units whose lease deadline passed. Returns how many.

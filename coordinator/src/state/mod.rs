@@ -221,7 +221,14 @@ impl FarmState {
     /// A job's units planned so far are durable: they may be leased.
     pub fn activate(&mut self, job: &str) {
         if let Some(j) = self.job_mut(job) {
-            j.leasable = j.units.len();
+            j.record(0..j.units.len());
+        }
+    }
+
+    /// Some of a job's units are durable (a round, the rest of a drained unit).
+    pub fn activate_units(&mut self, job: &str, units: std::ops::Range<usize>) {
+        if let Some(j) = self.job_mut(job) {
+            j.record(units);
         }
     }
 

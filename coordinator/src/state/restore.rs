@@ -2,6 +2,7 @@
 
 use super::{FarmState, Job, JobState, UnitState};
 use crate::db::StoredJob;
+use crate::plan::UnitSpec;
 use kestrel_core::film::wire::PartialBounds;
 use kestrel_core::film::{Block, Rect};
 
@@ -37,22 +38,38 @@ impl FarmState {
         partial: impl Fn(u32) -> Result<Block, String>,
         present: impl Fn(u32, Rect) -> bool,
     ) -> Result<(), String> {
-        let StoredJob { id, seq, spec, files, state, error, committed, rounds } = stored;
+        let StoredJob { id, seq, spec, files, state, error, committed, rounds, splits } = stored;
         let state = JobState::from_stored(&state);
         let (mut units, mut adaptive) = self.initial_units(&spec);
-        // Later rounds exactly as they were planned.
-        if let Some(a) = adaptive.as_mut().filter(|_| !state.is_final()) {
-            for round in &rounds? {
-                for u in round {
-                    if u.index as usize != units.len() {
-                        return Err(format!("job {id}: stored round out of order at unit {}", u.index));
+        // Later rounds and cuts exactly as they were made, in the order of the units they
+        // added.
+        if !state.is_final() {
+            let rounds = if adaptive.is_some() { rounds? } else { Vec::new() };
+            let (mut rounds, mut splits) = (rounds.into_iter().peekable(), splits.into_iter().peekable());
+            loop {
+                let next = units.len() as u32;
+                if let Some((unit, at, _)) = splits.next_if(|s| s.2 == next) {
+                    let u = units.get_mut(unit as usize).filter(|u| u.samples.start < at && at < u.samples.end);
+                    let u = u.ok_or_else(|| format!("stored cut of unit {unit} at {at} does not fit it"))?;
+                    let piece = UnitSpec { index: next, tile: u.tile, samples: at..u.samples.end };
+                    u.samples.end = at;
+                    units.push(piece);
+                } else if let Some(round) = rounds.next_if(|r| r.first().is_some_and(|u| u.index == next)) {
+                    let a = adaptive.as_mut().expect("rounds only for adaptive jobs");
+                    for u in &round {
+                        if u.index as usize != units.len() {
+                            return Err(format!("stored round out of order at unit {}", u.index));
+                        }
+                        units.push(u.clone());
                     }
-                    units.push(u.clone());
+                    let ranges: Vec<_> = round.iter().map(|u| (u.tile, u.samples.clone())).collect();
+                    a.planner.replay_round(&ranges).map_err(|e| format!("stored unit on an unknown tile: {e}"))?;
+                } else {
+                    break;
                 }
-                let ranges: Vec<_> = round.iter().map(|u| (u.tile, u.samples.clone())).collect();
-                a.planner
-                    .replay_round(&ranges)
-                    .map_err(|e| format!("job {id}: stored unit on an unknown tile: {e}"))?;
+            }
+            if rounds.peek().is_some() || splits.peek().is_some() {
+                return Err("stored rounds or cuts out of order".into());
             }
         }
         let n = units.len();
@@ -61,7 +78,7 @@ impl FarmState {
         let mut job = Job::new(id.clone(), seq, spec, files, units, adaptive, self.clock.now());
         job.state = state;
         job.error = error;
-        job.leasable = n;
+        job.unrecorded.clear();
         if !job.state.is_final() {
             for &u in &committed {
                 let u = u as usize;

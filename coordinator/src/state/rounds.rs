@@ -186,7 +186,7 @@ impl FarmState {
                 tracing::info!(job = %job.id, skipped, "time budget spent, unleased units skipped");
             }
             let planning = a.planning;
-            if job.settled() && job.leasable == job.units.len() && !planning {
+            if job.settled() && job.unrecorded.is_empty() && !planning {
                 due.push(job.seq);
             }
         }

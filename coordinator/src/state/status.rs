@@ -22,6 +22,7 @@ impl FarmState {
             priority: j.spec.schedule.priority,
             rounds: j.adaptive.as_ref().map_or(0, |a| a.planner.rounds()),
             estimated_error: j.adaptive.as_ref().map_or(0.0, |a| a.planner.estimated_error()),
+            samples_received: j.samples_received,
         }
     }
 
@@ -46,6 +47,8 @@ impl FarmState {
                 let since = (now - w.last_heartbeat).as_secs_f64();
                 let state = if w.quarantined {
                     "quarantined"
+                } else if w.draining {
+                    "draining"
                 } else if since > self.config.lease_seconds {
                     "lost"
                 } else if busy.contains(w.id.as_str()) {

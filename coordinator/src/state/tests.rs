@@ -5,6 +5,7 @@ use super::*;
 use crate::clock::{Clock, ManualClock};
 use crate::db::StoredJob;
 use crate::model::{BundleFile, LeaseGrant, PartialMeta};
+use crate::plan::UnitSpec;
 use kestrel_core::adaptive::Controls;
 use kestrel_core::film::{Block, Filter, Rect};
 use kestrel_core::job::{JobOptions, JobSpec, Schedule};
@@ -81,6 +82,7 @@ pub(crate) fn noisy_partial(s: &FarmState, worker: &str, l: &LeaseGrant, mean: f
         samples: tile.area() * n,
         render_seconds: 0.0,
         payload_bytes: kestrel_core::film::wire::payload_bytes(rect.area(), false).unwrap(),
+        sample_end: None,
     };
     (h, b)
 }
@@ -212,6 +214,7 @@ fn restored_adaptive_jobs_keep_their_rounds_and_their_sums() {
         error: String::new(),
         committed: committed.clone(),
         rounds: Ok(vec![units.clone()]),
+        splits: Vec::new(),
     };
     r.restore_job(stored, |u| partials.get(&u).cloned().ok_or_else(|| format!("no partial for unit {u}")), |_, _| true);
     let restored = r.job(&job).unwrap();
@@ -282,13 +285,13 @@ fn heartbeats_keep_leases_alive() {
     let a = s.register("a", 1);
     let l = s.lease(&a).unwrap().unwrap();
     clock.advance(Duration::from_secs(8));
-    assert!(s.heartbeat(&a, &[l.lease_id]).unwrap().is_empty());
+    assert!(s.heartbeat(&a, &[l.lease_id]).unwrap().0.is_empty());
     clock.advance(Duration::from_secs(4));
     assert_eq!(s.expire(), 0, "12 s after the lease, 4 s after the heartbeat");
     clock.advance(Duration::from_secs(7));
     assert_eq!(s.expire(), 1, "19 s after the lease, 11 s after the heartbeat");
     clock.advance(Duration::from_secs(1));
-    assert_eq!(s.heartbeat(&a, &[l.lease_id]).unwrap(), vec![l.lease_id]);
+    assert_eq!(s.heartbeat(&a, &[l.lease_id]).unwrap().0, vec![l.lease_id]);
 }
 
 #[test]
@@ -389,4 +392,49 @@ fn oversized_jobs_are_refused() {
         assert!(err.contains(why), "{err}");
     }
     assert!(s.jobs().next().is_none());
+}
+
+#[test]
+fn a_drained_partial_cuts_its_unit_and_the_rest_is_leased_once_recorded() {
+    let (mut s, _clock) = farm(FarmConfig::default());
+    let (job, n) = submit(&mut s, spec(4, 4, 8, 4, 8)).unwrap();
+    assert_eq!(n, 1);
+    let w = s.register("a", 1);
+    let l = s.lease(&w).unwrap().unwrap();
+    // The worker finished samples 0..3 of 0..8.
+    let cut = LeaseGrant { unit: UnitSpec { samples: 0..3, ..l.unit.clone() }, ..l.clone() };
+    let (mut h, b) = noisy_partial(&s, &w, &cut, 0.5, 0.0);
+    h.sample_end = Some(3);
+    let mut beyond = h.clone();
+    beyond.sample_end = Some(9);
+    assert!(matches!(s.check_header(&beyond), Err(Reject::Invalid(m)) if m.contains("outside the unit")));
+    s.validate_partial(&h, &b).unwrap();
+    assert_eq!(s.split_unit(&h).unwrap(), Some((0, 3, 1)));
+    assert_eq!(s.complete_validated(&h, &b).unwrap(), Committed::Unit);
+    // The rest is not leasable until its cut is durable.
+    assert!(s.lease(&w).unwrap().is_none());
+    s.activate_units(&job, 1..2);
+    let rest = s.lease(&w).unwrap().unwrap();
+    assert_eq!((rest.unit.index, rest.unit.samples.clone()), (1, 3..8));
+    let (h2, b2) = noisy_partial(&s, &w, &rest, 0.5, 0.0);
+    assert_eq!(commit(&mut s, &h2, &b2).unwrap(), Committed::JobComplete(job.clone()));
+    let st = s.status(&job).unwrap().jobs.remove(0);
+    assert_eq!((st.samples_done, st.samples_received), (16 * 8, 16 * 8), "no sample rendered twice");
+    // A restart replays the cut.
+    let stored = StoredJob {
+        id: job.clone(),
+        seq: 1,
+        spec: s.job(&job).unwrap().spec.as_ref().clone(),
+        files: files(),
+        state: "running".into(),
+        error: String::new(),
+        committed: vec![0],
+        rounds: Ok(Vec::new()),
+        splits: vec![(0, 3, 1)],
+    };
+    let mut r = FarmState::new(FarmConfig::default(), Arc::new(ManualClock::default()), 1, "test");
+    r.restore_job(stored, |_| Err("not read".into()), |_, _| true);
+    let restored = r.job(&job).unwrap();
+    assert_eq!(restored.units, s.job(&job).unwrap().units);
+    assert_eq!((restored.units_done, restored.state), (1, JobState::Running));
 }

@@ -13,6 +13,8 @@ pub struct Worker {
     pub busy_seconds: f64,
     pub failures: u32,
     pub quarantined: bool,
+    /// Asked to drain: it gets no more units, and its heartbeats tell it so.
+    pub draining: bool,
 }
 
 impl FarmState {
@@ -31,10 +33,23 @@ impl FarmState {
                 busy_seconds: 0.0,
                 failures: 0,
                 quarantined: false,
+                draining: false,
             },
         );
         tracing::info!(worker = %id, name, threads, "worker registered");
         id
+    }
+
+    /// Ask a worker to drain; false if it is unknown.
+    pub fn drain(&mut self, worker: &str) -> bool {
+        match self.workers.get_mut(worker) {
+            Some(w) => {
+                w.draining = true;
+                tracing::info!(worker, "worker asked to drain");
+                true
+            }
+            None => false,
+        }
     }
 
     /// A known worker, its heartbeat renewed.

@@ -1,0 +1,58 @@
+//! Preemption without lost work: a worker sent SIGTERM in the middle of a unit stops at
+//! the next sample pass, returns the exact sums of the samples it finished and exits;
+//! the coordinator commits them and requeues the rest. The image equals `kestrel`'s bit
+//! for bit, and no sample is rendered twice.
+
+use kestrel_tests::*;
+use std::time::{Duration, Instant};
+
+/// The row of `kestrel-coord status` for the farm's only job, split into columns.
+fn job_row(url: &str) -> Vec<String> {
+    let out = run_ok(bin("kestrel-coord").args(["status", "--coordinator", url]));
+    let line = out.lines().nth(1).unwrap_or_else(|| panic!("no job in {out}"));
+    line.split_whitespace().map(str::to_string).collect()
+}
+
+#[test]
+fn a_worker_sent_sigterm_mid_unit_returns_its_samples_and_exits() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("coord.log");
+    let (_coord, url) = start_coordinator_at(&dir.path().join("coord"), "127.0.0.1:0", &[], Some(&log));
+    let scene = workspace().join("data/scenes/cornell/cornell.xml");
+    let args = ["-s", "256", "-D", "res=96"];
+    let out = dir.path().join("farm.exr");
+    // One unit: the whole image, every sample; seconds of work for one thread.
+    let submit = spawn_submit(&scene, &out, &[&args[..], &["--tile", "96", "--spp-per-unit", "256"]].concat(), &url);
+    let mut first = start_worker(&url, &dir.path().join("w1"), "first");
+    let t0 = Instant::now();
+    while !std::fs::read_to_string(&log).unwrap_or_default().contains("unit leased") {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the unit was never leased");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    run_ok(std::process::Command::new("kill").args(["-TERM", &first.0.id().to_string()]));
+    let signalled = Instant::now();
+    let status = loop {
+        if let Some(s) = first.0.try_wait().unwrap() {
+            break s;
+        }
+        assert!(signalled.elapsed() < Duration::from_secs(1), "the worker did not exit within a second of SIGTERM");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    println!("worker exited {:.3} s after SIGTERM ({status})", signalled.elapsed().as_secs_f64());
+    assert!(status.success(), "a drained worker exits cleanly: {status}");
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.contains("unit cut short by a draining worker"), "the unit was not cut: {text}");
+    // Another worker renders the rest.
+    let _second = start_worker(&url, &dir.path().join("w2"), "second");
+    let (ok, err) = finish_submit(submit);
+    assert!(ok, "{err}");
+    let reference = dir.path().join("single.exr");
+    run_ok(bin("kestrel").arg(&scene).arg("-o").arg(&reference).args(args));
+    same_pixels(&out, &reference).unwrap();
+    // units 2/2 (the unit and its rest); samples done = samples received = the image's.
+    let row = job_row(&url);
+    assert_eq!(row[2], "2/2", "{row:?}");
+    let image: u64 = 96 * 96 * 256;
+    assert_eq!((row[3].parse::<u64>().unwrap(), row[4].parse::<u64>().unwrap()), (image, image), "{row:?}");
+}
