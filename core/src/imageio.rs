@@ -51,6 +51,9 @@ pub fn decode(bytes: &[u8], path: &Path, raw: bool) -> Result<RgbImage> {
                 "hdr" => image::ImageFormat::Hdr,
                 _ => image::ImageFormat::Jpeg,
             };
+            let reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), fmt);
+            let (w, h) = reader.into_dimensions().map_err(|e| Error::file(path, e))?;
+            check_claimed_size(w as u64, h as u64, bytes.len(), path)?;
             let img = image::load_from_memory_with_format(bytes, fmt).map_err(|e| Error::file(path, e))?;
             let float_data = matches!(img, image::DynamicImage::ImageRgb32F(_) | image::DynamicImage::ImageRgba32F(_));
             let rgb = img.to_rgb32f();
@@ -73,8 +76,28 @@ pub fn decode(bytes: &[u8], path: &Path, raw: bool) -> Result<RgbImage> {
     }
 }
 
+/// Most pixels an image file may decode to (4 GiB of RGB floats at most, whatever its
+/// header claims).
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
+
+/// Refuse an image whose claimed size is absurd, before anything is allocated for it:
+/// over [`MAX_IMAGE_PIXELS`], or over 4096 pixels per byte of the file (no compression
+/// of real pictures comes near).
+fn check_claimed_size(w: u64, h: u64, file_bytes: usize, path: &Path) -> Result<()> {
+    let px = w.saturating_mul(h);
+    if px > MAX_IMAGE_PIXELS || px > (file_bytes as u64).saturating_mul(4096) {
+        return Err(Error::file(path, format!("claims {w}x{h} pixels, more than a {file_bytes}-byte image can hold")));
+    }
+    Ok(())
+}
+
 fn read_exr_bytes(bytes: &[u8], path: &Path) -> Result<RgbImage> {
     use exr::prelude::*;
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
+        .map_err(|e| crate::error::Error::file(path, format!("cannot read EXR: {e}")))?;
+    for h in meta.headers.iter() {
+        check_claimed_size(h.layer_size.width() as u64, h.layer_size.height() as u64, bytes.len(), path)?;
+    }
     let image = read()
         .no_deep_data()
         .largest_resolution_level()

@@ -438,3 +438,170 @@ fn a_drained_partial_cuts_its_unit_and_the_rest_is_leased_once_recorded() {
     assert_eq!(restored.units, s.job(&job).unwrap().units);
     assert_eq!((restored.units_done, restored.state), (1, JobState::Running));
 }
+
+/// One step of a careless or hostile farm: any message with any numbers.
+#[derive(Debug, Clone)]
+enum Op {
+    Submit {
+        w: u32,
+        h: u32,
+        spp: u32,
+        tile: u32,
+        per: u32,
+        margin: u32,
+        adaptive: Option<(f64, f64, u64)>,
+    },
+    Register,
+    Lease(usize),
+    /// A partial for one of the current leases, its header tampered with by `skew`.
+    Complete {
+        lease: usize,
+        skew: u8,
+        end: u64,
+        noise: f64,
+    },
+    Fail(usize),
+    Release(usize),
+    Heartbeat(usize),
+    Advance(u32),
+    Cancel(usize),
+    Drain(usize),
+}
+
+fn op() -> impl proptest::strategy::Strategy<Value = Op> {
+    use proptest::prelude::*;
+    let odd = prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(-1.0), Just(0.0), 1e-3..2.0f64];
+    prop_oneof![
+        (
+            0..300u32,
+            0..200u32,
+            0..40u32,
+            0..70u32,
+            0..20u32,
+            0..10u32,
+            proptest::option::of((odd.clone(), odd, 0..5000u64))
+        )
+            .prop_map(|(w, h, spp, tile, per, margin, adaptive)| Op::Submit {
+                w,
+                h,
+                spp,
+                tile,
+                per,
+                margin,
+                adaptive
+            }),
+        Just(Op::Register),
+        (0..4usize).prop_map(Op::Lease),
+        (0..8usize, 0..6u8, 0..80u64, 0.0..2.0f64).prop_map(|(lease, skew, end, noise)| Op::Complete {
+            lease,
+            skew,
+            end,
+            noise
+        }),
+        (0..8usize).prop_map(Op::Fail),
+        (0..8usize).prop_map(Op::Release),
+        (0..4usize).prop_map(Op::Heartbeat),
+        (0..200u32).prop_map(Op::Advance),
+        (0..6usize).prop_map(Op::Cancel),
+        (0..4usize).prop_map(Op::Drain),
+    ]
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::test_runner::Config {
+        cases: 2000,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x6661_726d),
+        ..Default::default()
+    })]
+
+    /// Whatever arrives in whatever order, the state never panics, never counts a
+    /// sample twice, and never claims more than it planned.
+    #[test]
+    fn any_sequence_of_messages_keeps_the_state_sound(ops in proptest::collection::vec(op(), 1..60)) {
+        let (mut s, clock) = farm(FarmConfig { max_attempts: 4, quarantine_after: 50, ..Default::default() });
+        let (mut workers, mut jobs, mut leases): (Vec<String>, Vec<String>, Vec<(String, LeaseGrant)>) = Default::default();
+        for op in ops {
+            match op {
+                Op::Submit { w, h, spp, tile, per, margin, adaptive } => {
+                    let mut spec = spec(w, h, spp, tile, per);
+                    spec.filter_margin = margin;
+                    if let Some((t, b, m)) = adaptive {
+                        spec.options.adaptive = Some(Controls { target_error: Some(t), time_budget: (b > 1.0).then_some(b), max_spp: m });
+                    }
+                    if let Ok((id, _)) = submit(&mut s, spec) {
+                        jobs.push(id);
+                    }
+                }
+                Op::Register => workers.push(s.register("w", 1)),
+                Op::Lease(i) => {
+                    if let Some(w) = workers.get(i) {
+                        if let Ok(Some(l)) = s.lease(w) {
+                            leases.push((w.clone(), l));
+                        }
+                    }
+                }
+                Op::Complete { lease, skew, end, noise } => {
+                    if let Some((w, l)) = leases.get(lease).cloned() {
+                        let (mut h, b) = noisy_partial(&s, &w, &l, 1.0, noise);
+                        match skew {
+                            1 => h.samples += 1,
+                            2 => h.sample_end = Some(end),
+                            3 => h.block.w += 1,
+                            4 => h.lease_id ^= 1,
+                            _ => {}
+                        }
+                        if s.validate_partial(&h, &b).is_ok() && s.split_unit(&h).is_ok() {
+                            if let Ok(Committed::Round(a)) = s.complete_validated(&h, &b) {
+                                let next = s.plan_now(a);
+                                if let Advance::Round { job, .. } = next {
+                                    s.activate(&job);
+                                }
+                            }
+                            s.activate(&h.job_id);
+                        }
+                    }
+                }
+                Op::Fail(i) => {
+                    if let Some((w, l)) = leases.get(i) {
+                        s.fail(w, l.lease_id, "boom");
+                    }
+                }
+                Op::Release(i) => {
+                    if let Some((w, l)) = leases.get(i) {
+                        s.release(w, l.lease_id);
+                    }
+                }
+                Op::Heartbeat(i) => {
+                    if let Some(w) = workers.get(i) {
+                        let ids: Vec<u64> = leases.iter().map(|(_, l)| l.lease_id).collect();
+                        let _ = s.heartbeat(w, &ids);
+                    }
+                }
+                Op::Advance(secs) => {
+                    clock.advance(Duration::from_secs(secs as u64));
+                    s.expire();
+                    for a in s.enforce_deadlines() {
+                        s.plan_now(a);
+                    }
+                }
+                Op::Cancel(i) => {
+                    if let Some(j) = jobs.get(i) {
+                        let _ = s.cancel(j);
+                    }
+                }
+                Op::Drain(i) => {
+                    if let Some(w) = workers.get(i) {
+                        s.drain(w);
+                    }
+                }
+            }
+            for j in s.jobs() {
+                let planned: u64 = (0..j.units.len()).map(|u| j.unit_samples(u)).sum();
+                proptest::prop_assert!((j.units_done + j.units_skipped) as usize <= j.units.len());
+                proptest::prop_assert!(j.samples_done <= planned, "{} done of {planned} planned", j.samples_done);
+                proptest::prop_assert!(j.samples_done <= j.samples_received);
+            }
+        }
+    }
+}

@@ -108,6 +108,12 @@ impl<'a> Builder<'a> {
     fn make_shape(&mut self, n: &'a Node, scene_index: Option<u32>) -> Result<Shape> {
         let p = Plugin::new(n, self.ids);
         let geom = (SHAPES.lookup(&p)?)(self, &p)?;
+        if !geom.within_extent() {
+            return Err(p.err(format!(
+                "the shape reaches beyond {:e} or is not finite (its to_world or parameters)",
+                shape::MAX_EXTENT
+            )));
+        }
         // Mitsuba's shapes read it for differentiable rendering only: no effect here.
         let w = p.float_or("silhouette_sampling_weight", 1.0)?;
         if !(w >= 0.0 && w.is_finite()) {

@@ -215,6 +215,39 @@ fn intersect_tri(v: &[Vec3A; 3], o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Op
     }
 }
 
+/// Farthest a shape may reach from the origin (as for mesh vertices): beyond it the
+/// BVH's arithmetic and the ray offsets lose all precision.
+pub const MAX_EXTENT: f32 = 1e15;
+
+impl ShapeGeom {
+    /// The corners of an analytic shape's world-space bounds (meshes: None).
+    fn analytic_corners(&self) -> Option<Vec<Vec3A>> {
+        Some(match self {
+            ShapeGeom::Mesh(_) => return None,
+            ShapeGeom::Sphere(sp) => {
+                let (c, r) = (Vec3A::from(sp.center), Vec3A::splat(sp.radius));
+                vec![c - r, c + r]
+            }
+            ShapeGeom::Disk(d) => [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                .iter()
+                .map(|&(x, y)| Vec3A::from(d.to_world.transform_point3(Vec3::new(x, y, 0.0))))
+                .collect(),
+            ShapeGeom::Instance(inst) => inst.world_corners().map(Vec3A::from).to_vec(),
+            ShapeGeom::Cylinder(c) => c.corners().map(Vec3A::from).to_vec(),
+        })
+    }
+
+    /// Whether the shape lies within [`MAX_EXTENT`], every coordinate finite.
+    pub fn within_extent(&self) -> bool {
+        let sane = |v: Vec3A| v.is_finite() && v.abs().max_element() < MAX_EXTENT;
+        match self {
+            // Only vertices of triangles: those of dropped ones are never used.
+            ShapeGeom::Mesh(m) => (0..m.indices.len()).all(|i| m.tri(i).into_iter().all(|p| sane(Vec3A::from(p)))),
+            other => other.analytic_corners().unwrap_or_default().into_iter().all(sane),
+        }
+    }
+}
+
 impl Geometry {
     pub fn build(shapes: Vec<Shape>) -> Self {
         let mut prims = Vec::new();
@@ -230,30 +263,8 @@ impl Geometry {
                         tri_verts.push(t);
                     }
                 }
-                ShapeGeom::Sphere(sp) => {
-                    let r = Vec3A::splat(sp.radius);
-                    let c = Vec3A::from(sp.center);
-                    prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
-                    aabbs.push(Aabb::new(c - r, c + r));
-                    tri_verts.push([Vec3A::ZERO; 3]);
-                }
-                ShapeGeom::Disk(d) => {
-                    let pts: Vec<Vec3A> = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
-                        .iter()
-                        .map(|&(x, y)| Vec3A::from(d.to_world.transform_point3(Vec3::new(x, y, 0.0))))
-                        .collect();
-                    prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
-                    aabbs.push(Aabb::from_points(&pts));
-                    tri_verts.push([Vec3A::ZERO; 3]);
-                }
-                ShapeGeom::Instance(inst) => {
-                    let pts = inst.world_corners().map(Vec3A::from);
-                    prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
-                    aabbs.push(Aabb::from_points(&pts));
-                    tri_verts.push([Vec3A::ZERO; 3]);
-                }
-                ShapeGeom::Cylinder(c) => {
-                    let pts = c.corners().map(Vec3A::from);
+                analytic => {
+                    let pts = analytic.analytic_corners().expect("not a mesh");
                     prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
                     aabbs.push(Aabb::from_points(&pts));
                     tri_verts.push([Vec3A::ZERO; 3]);
