@@ -102,7 +102,7 @@ pub async fn submit(client: &mut FarmClient, p: Prepared) -> Result<(String, u32
 
 pub async fn job_status(client: &mut FarmClient, job: &str) -> Result<JobStatus, ClientError> {
     let r =
-        client.status(StatusRequest { job_id: job.to_string(), wait_seconds: 0.0 }).await.map_err(rpc)?.into_inner();
+        client.status(StatusRequest { job_id: job.to_string(), ..Default::default() }).await.map_err(rpc)?.into_inner();
     r.jobs.into_iter().next().ok_or_else(|| ClientError::Job(job.into(), "is unknown".into()))
 }
 
@@ -146,7 +146,7 @@ pub async fn wait(
             let mut c = client.clone();
             let job_id = job.to_string();
             // Held by the coordinator until the job ends or half a second passes.
-            async move { c.status(StatusRequest { job_id, wait_seconds: 0.5 }).await }
+            async move { c.status(StatusRequest { job_id, wait_seconds: 0.5, ..Default::default() }).await }
         })
         .await
         .map_err(rpc)?;

@@ -99,6 +99,7 @@ impl From<Status> for v1::StatusResponse {
         v1::StatusResponse {
             jobs: s.jobs.into_iter().map(Into::into).collect(),
             workers: s.workers.into_iter().map(Into::into).collect(),
+            jobs_total: s.jobs_total,
         }
     }
 }

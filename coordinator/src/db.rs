@@ -213,6 +213,18 @@ impl Db {
             .is_ok_and(|m| Some(m.len()) == kestrel_core::film::wire::payload_bytes(rect.area(), alpha).map(|b| b + 16))
     }
 
+    /// Forget a job: its rows and its partials.
+    pub fn delete_job(&self, job: &str) -> Result<(), String> {
+        let c = self.conn();
+        for table in ["units", "rounds", "splits"] {
+            c.execute(&format!("DELETE FROM {table} WHERE job = ?1"), [job]).map_err(err)?;
+        }
+        c.execute("DELETE FROM jobs WHERE id = ?1", [job]).map_err(err)?;
+        drop(c);
+        self.drop_partials(job);
+        Ok(())
+    }
+
     /// Partials are only needed until the job's image is written.
     pub fn drop_partials(&self, job: &str) {
         let _ = std::fs::remove_dir_all(self.partials.join(job));

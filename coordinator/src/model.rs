@@ -82,4 +82,22 @@ pub struct WorkerStatus {
 pub struct Status {
     pub jobs: Vec<JobStatus>,
     pub workers: Vec<WorkerStatus>,
+    /// Jobs matching the query before paging.
+    pub jobs_total: u32,
+}
+
+/// Which jobs a `status` of every job lists.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct JobQuery {
+    /// Only jobs in this state (`queued`, `running`, ..., by name).
+    pub state: Option<String>,
+    /// Newest first: skip this many ...
+    pub offset: u32,
+    /// ... and list at most this many (0: the default page).
+    pub limit: u32,
+}
+
+impl JobQuery {
+    pub const DEFAULT_LIMIT: u32 = 100;
+    pub const MAX_LIMIT: u32 = 1000;
 }

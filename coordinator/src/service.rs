@@ -140,7 +140,15 @@ impl FarmRpc for FarmService {
             let ended = self.farm.job_ended.notified();
             tokio::pin!(ended);
             ended.as_mut().enable();
-            let settled = id.is_empty() || wait == 0.0 || self.farm.job_state(&id).map_err(reject)?.is_final();
+            if id.is_empty() {
+                let q = crate::model::JobQuery {
+                    state: (!r.state.is_empty()).then(|| r.state.clone()),
+                    offset: r.offset,
+                    limit: r.limit.min(crate::model::JobQuery::MAX_LIMIT),
+                };
+                return Ok(Response::new(self.farm.status_of(&q).map_err(reject)?.into()));
+            }
+            let settled = wait == 0.0 || self.farm.job_state(&id).map_err(reject)?.is_final();
             if settled || tokio::time::timeout_at(deadline, ended).await.is_err() {
                 return Ok(Response::new(self.farm.status(&id).map_err(reject)?.into()));
             }
@@ -166,6 +174,13 @@ impl FarmRpc for FarmService {
         let farm = self.farm.clone();
         let cancelled = blocking(move || farm.cancel(&id)).await?.map_err(reject)?;
         Ok(Response::new(CancelResponse { cancelled }))
+    }
+
+    async fn delete(&self, req: Request<DeleteRequest>) -> Result<Response<DeleteResponse>, Status> {
+        let id = req.into_inner().job_id;
+        let farm = self.farm.clone();
+        blocking(move || farm.delete(&id)).await?.map_err(reject)?;
+        Ok(Response::new(DeleteResponse {}))
     }
 
     async fn register(&self, req: Request<RegisterRequest>) -> Result<Response<RegisterResponse>, Status> {

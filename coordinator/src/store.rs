@@ -27,6 +27,21 @@ impl Store {
     pub fn has_blob(&self, hash: &str) -> bool {
         is_hash(hash) && std::fs::metadata(self.blob_path(hash)).is_ok()
     }
+    /// Remove stored scene files not in `keep` and not written in the last `grace`
+    /// (an upload may have just put one there for a job being admitted). Returns how many.
+    pub fn collect_garbage(&self, keep: &std::collections::HashSet<String>, grace: std::time::Duration) -> usize {
+        let Ok(entries) = std::fs::read_dir(self.root.join("blobs")) else { return 0 };
+        let mut removed = 0;
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let young = e.metadata().and_then(|m| m.modified()).is_ok_and(|t| t.elapsed().is_ok_and(|a| a < grace));
+            if is_hash(&name) && !keep.contains(&name) && !young && std::fs::remove_file(e.path()).is_ok() {
+                removed += 1;
+            }
+        }
+        removed
+    }
+
     /// A fresh temporary file for an upload in progress.
     pub fn upload_file(&self) -> std::io::Result<(PathBuf, std::fs::File)> {
         let mut b = [0u8; 8];

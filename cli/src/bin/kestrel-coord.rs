@@ -47,6 +47,10 @@ enum Cmd {
         /// Submissions uploading files at once (more wait for a turn).
         #[arg(long, default_value_t = 4)]
         max_uploads: usize,
+        /// Delete finished jobs (and their images) this many hours after they end
+        /// (default: keep them until `kestrel-coord delete`).
+        #[arg(long)]
+        retain_hours: Option<f64>,
         /// Largest width x height x spp a job may ask for.
         #[arg(long, default_value_t = 1 << 40)]
         max_samples: u64,
@@ -68,6 +72,15 @@ enum Cmd {
     /// Jobs, workers and each worker's throughput.
     Status {
         job: Option<String>,
+        /// Only jobs in this state (queued, running, finishing, done, failed, cancelled).
+        #[arg(long)]
+        state: Option<String>,
+        /// Newest first: at most this many jobs ...
+        #[arg(long, default_value_t = 100)]
+        limit: u32,
+        /// ... after skipping this many.
+        #[arg(long, default_value_t = 0)]
+        offset: u32,
         #[arg(long, default_value = "http://127.0.0.1:7878")]
         coordinator: String,
     },
@@ -81,6 +94,13 @@ enum Cmd {
     },
     /// Cancel a job.
     Cancel {
+        job: String,
+        #[arg(long, default_value = "http://127.0.0.1:7878")]
+        coordinator: String,
+    },
+    /// Delete a job: cancelled if it runs, then its records, partials and image, and the
+    /// scene files no other job uses.
+    Delete {
         job: String,
         #[arg(long, default_value = "http://127.0.0.1:7878")]
         coordinator: String,
@@ -172,12 +192,18 @@ async fn run(cli: Cli) -> Result<()> {
             max_attempts,
             max_bundle_bytes,
             max_uploads,
+            retain_hours,
             max_samples,
             max_units,
             max_job_bytes,
             tls_cert,
             tls_key,
         } => {
+            let retain_finished = match retain_hours {
+                Some(h) if h.is_finite() && h > 0.0 && h < 1e6 => Some(std::time::Duration::from_secs_f64(h * 3600.0)),
+                Some(h) => bail!("--retain-hours {h} is not a number of hours in (0, 10^6)"),
+                None => None,
+            };
             // Several heartbeats per lease, so one late heartbeat never costs a unit.
             let heartbeat_seconds = (lease_seconds / 4.0).min(2.0);
             let config = FarmConfig {
@@ -189,9 +215,10 @@ async fn run(cli: Cli) -> Result<()> {
                 max_job_bytes,
                 ..Default::default()
             };
-            let service = FarmService::open(config, &data_dir, Limits { max_bundle_bytes, max_uploads })
-                .await
-                .map_err(anyhow::Error::msg)?;
+            let service =
+                FarmService::open(config, &data_dir, Limits { max_bundle_bytes, max_uploads, retain_finished })
+                    .await
+                    .map_err(anyhow::Error::msg)?;
             let token = server_token(token_file.as_deref(), &data_dir).await?;
             let tls = match (tls_cert, tls_key) {
                 (Some(c), Some(k)) => Some((
@@ -212,10 +239,16 @@ async fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Submit(a) => submit(a, token_file, tls_ca).await,
-        Cmd::Status { job, coordinator } => {
+        Cmd::Status { job, state, limit, offset, coordinator } => {
             let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
             let r = c
-                .status(kestrel_proto::v1::StatusRequest { job_id: job.unwrap_or_default(), wait_seconds: 0.0 })
+                .status(kestrel_proto::v1::StatusRequest {
+                    job_id: job.unwrap_or_default(),
+                    state: state.unwrap_or_default(),
+                    limit,
+                    offset,
+                    ..Default::default()
+                })
                 .await
                 .map_err(|s| anyhow::anyhow!("{}", s.message()))?
                 .into_inner();
@@ -239,6 +272,9 @@ async fn run(cli: Cli) -> Result<()> {
                     j.scene_path,
                     if j.error.is_empty() { String::new() } else { format!("  ({})", j.error) }
                 );
+            }
+            if (r.jobs.len() as u32) < r.jobs_total {
+                println!("({} of {} jobs; see --limit and --offset)", r.jobs.len(), r.jobs_total);
             }
             println!(
                 "\n{:<14} {:<20} {:>7} {:>7} {:>12} {:>10}  state",
@@ -272,6 +308,14 @@ async fn run(cli: Cli) -> Result<()> {
                 .map_err(|s| anyhow::anyhow!("{}", s.message()))?
                 .into_inner();
             println!("{job}: {}", if r.cancelled { "cancelled" } else { "already finished" });
+            Ok(())
+        }
+        Cmd::Delete { job, coordinator } => {
+            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
+            c.delete(kestrel_proto::v1::DeleteRequest { job_id: job.clone() })
+                .await
+                .map_err(|s| anyhow::anyhow!("{}", s.message()))?;
+            println!("{job}: deleted");
             Ok(())
         }
         Cmd::Drain { worker, coordinator } => {

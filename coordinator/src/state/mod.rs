@@ -232,6 +232,16 @@ impl FarmState {
         }
     }
 
+    /// Jobs that ended at least `age` ago.
+    pub fn ended_before(&self, age: std::time::Duration) -> Vec<String> {
+        let now = self.clock.now();
+        self.jobs
+            .values()
+            .filter(|j| j.state.is_final() && j.finished.is_some_and(|t| now.saturating_duration_since(t) >= age))
+            .map(|j| j.id.clone())
+            .collect()
+    }
+
     /// Jobs whose units are all committed but whose image is not written yet.
     pub fn finishing_jobs(&self) -> Vec<String> {
         self.jobs.values().filter(|j| j.state == JobState::Finishing).map(|j| j.id.clone()).collect()

@@ -78,6 +78,8 @@ impl FarmState {
         let mut job = Job::new(id.clone(), seq, spec, files, units, adaptive, self.clock.now());
         job.state = state;
         job.error = error;
+        // Retention counts from the restart for jobs that ended before it.
+        job.finished = state.is_final().then(|| self.clock.now());
         job.unrecorded.clear();
         if !job.state.is_final() {
             for &u in &committed {

@@ -1,7 +1,7 @@
 //! What `status` reports about jobs and workers.
 
 use super::{FarmState, Job, Reject, UnitState};
-use crate::model::{JobStatus, Status, WorkerStatus};
+use crate::model::{JobQuery, JobStatus, Status, WorkerStatus};
 
 impl FarmState {
     fn job_status(&self, j: &Job) -> JobStatus {
@@ -26,13 +26,34 @@ impl FarmState {
         }
     }
 
-    /// One job (or every job, for an empty id) and every worker.
+    /// One job and every worker.
     pub fn status(&self, id: &str) -> Result<Status, Reject> {
-        let jobs = if id.is_empty() {
-            self.jobs.values().map(|j| self.job_status(j)).collect()
-        } else {
-            vec![self.job_status(self.job(id).ok_or_else(|| Reject::UnknownJob(id.into()))?)]
+        if id.is_empty() {
+            return self.status_of(&JobQuery { limit: u32::MAX, ..Default::default() });
+        }
+        let jobs = vec![self.job_status(self.job(id).ok_or_else(|| Reject::UnknownJob(id.into()))?)];
+        Ok(Status { jobs, jobs_total: 1, workers: self.worker_status() })
+    }
+
+    /// A page of jobs (newest first) and every worker.
+    pub fn status_of(&self, q: &JobQuery) -> Result<Status, Reject> {
+        if let Some(s) = &q.state {
+            const STATES: [&str; 6] = ["queued", "running", "finishing", "done", "failed", "cancelled"];
+            if !STATES.contains(&s.as_str()) {
+                return Err(Reject::BadJob(format!("no job state '{s}' ({})", STATES.join(", "))));
+            }
+        }
+        let limit = match q.limit {
+            0 => JobQuery::DEFAULT_LIMIT,
+            l => l,
         };
+        let matching = self.jobs.values().rev().filter(|j| q.state.as_deref().is_none_or(|s| j.state.name() == s));
+        let total = matching.clone().count() as u32;
+        let jobs = matching.skip(q.offset as usize).take(limit as usize).map(|j| self.job_status(j)).collect();
+        Ok(Status { jobs, jobs_total: total, workers: self.worker_status() })
+    }
+
+    fn worker_status(&self) -> Vec<WorkerStatus> {
         let now = self.clock.now();
         let mut busy = std::collections::HashSet::new();
         for r in self.leases.values() {
@@ -68,6 +89,6 @@ impl FarmState {
             })
             .collect();
         workers.sort_by(|a, b| a.worker_id.cmp(&b.worker_id));
-        Ok(Status { jobs, workers })
+        workers
     }
 }

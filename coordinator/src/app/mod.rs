@@ -30,11 +30,14 @@ pub struct Limits {
     pub max_bundle_bytes: u64,
     /// Submissions uploading at once; more wait (up to a minute) for a turn.
     pub max_uploads: usize,
+    /// Finished jobs (done, failed, cancelled) are deleted this long after they ended
+    /// (after a restart: after the restart). None: kept until deleted.
+    pub retain_finished: Option<std::time::Duration>,
 }
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits { max_bundle_bytes: 4 << 30, max_uploads: 4 }
+        Limits { max_bundle_bytes: 4 << 30, max_uploads: 4, retain_finished: None }
     }
 }
 
@@ -74,6 +77,9 @@ pub struct Farm<D: Durable = Db> {
     pub work: Notify,
     /// Woken whenever a job ends, for clients waiting in `status`.
     pub job_ended: Notify,
+    /// Held while a job's files are checked and the job admitted, and while unused
+    /// files are collected, so no job is admitted with a file being removed.
+    files: Mutex<()>,
 }
 
 impl Farm<Db> {
@@ -114,6 +120,7 @@ impl<D: Durable> Farm<D> {
             limits,
             work: Notify::new(),
             job_ended: Notify::new(),
+            files: Mutex::new(()),
         });
         farm.persist_failures();
         let finishing = farm.state().finishing_jobs();
@@ -151,7 +158,16 @@ impl<D: Durable> Farm<D> {
     /// Returns its id and unit count.
     pub fn submit(&self, spec: JobSpec, files: Vec<BundleFile>, upload: BundleUpload) -> Result<(String, u32), Reject> {
         upload.finish().map_err(|e| Reject::BadJob(e.to_string()))?;
-        let (id, units) = self.state().submit(spec, files)?;
+        let (id, units) = {
+            let _files = self.files.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            if let Some(f) = files.iter().find(|f| !self.store.has_blob(&f.sha256)) {
+                return Err(Reject::BadJob(format!(
+                    "file {} ({}) is not on the coordinator: submit it again",
+                    f.path, f.sha256
+                )));
+            }
+            self.state().submit(spec, files)?
+        };
         let (seq, spec, files) = {
             let st = self.state();
             let j = st.job(&id).expect("just submitted");
@@ -281,6 +297,38 @@ impl<D: Durable> Farm<D> {
         self.state().status(id)
     }
 
+    /// A page of jobs, newest first, and every worker.
+    pub fn status_of(&self, q: &crate::model::JobQuery) -> Result<Status, Reject> {
+        self.state().status_of(q)
+    }
+
+    /// Forget a job (cancelled first if it still runs): its records, partials, image,
+    /// and the scene files no other job uses.
+    pub fn delete(&self, id: &str) -> Result<(), Reject> {
+        self.cancel(id)?;
+        self.durable.db().delete_job(id).map_err(Reject::Storage)?;
+        self.state().forget_job(id);
+        let _ = std::fs::remove_file(self.store.result_path(id));
+        self.job_ended.notify_waiters();
+        let _files = self.files.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let keep: std::collections::HashSet<String> =
+            self.state().jobs().flat_map(|j| j.files.iter().map(|f| f.sha256.clone())).collect();
+        let removed = self.store.collect_garbage(&keep, std::time::Duration::from_secs(600));
+        tracing::info!(job = id, files_removed = removed, "job deleted");
+        Ok(())
+    }
+
+    /// Delete finished jobs past the retention time.
+    fn apply_retention(&self) {
+        let Some(keep) = self.limits.retain_finished else { return };
+        let old = self.state().ended_before(keep);
+        for id in old {
+            if let Err(e) = self.delete(&id) {
+                tracing::warn!(job = %id, error = %e, "cannot delete a job past its retention");
+            }
+        }
+    }
+
     pub fn job_state(&self, id: &str) -> Result<JobState, Reject> {
         self.state().job(id).map(|j| j.state).ok_or_else(|| Reject::UnknownJob(id.into()))
     }
@@ -306,6 +354,7 @@ impl<D: Durable> Farm<D> {
         for a in advances {
             self.handle_advance(a);
         }
+        self.apply_retention();
     }
 
     /// Carry out what a settled job needs: make its new round durable and open it for
@@ -393,252 +442,4 @@ impl<D: Durable> Farm<D> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::clock::ManualClock;
-    use crate::state::tests::{adaptive_spec, noisy_partial, spec};
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::mpsc;
-    use std::time::Duration;
-
-    /// The real database, with writes that can be held (to look at the farm while
-    /// one is in progress) or made to fail.
-    struct Gated {
-        db: Db,
-        hold: AtomicBool,
-        fail: AtomicBool,
-        entered: Mutex<mpsc::Sender<&'static str>>,
-        release: Mutex<mpsc::Receiver<()>>,
-    }
-
-    impl Gated {
-        fn pass(&self, what: &'static str) -> Result<(), String> {
-            if self.hold.load(Ordering::SeqCst) {
-                self.entered.lock().unwrap().send(what).unwrap();
-                self.release.lock().unwrap().recv().unwrap();
-            }
-            if self.fail.load(Ordering::SeqCst) {
-                return Err(format!("{what}: disk full"));
-            }
-            Ok(())
-        }
-    }
-
-    impl Durable for Gated {
-        fn db(&self) -> &Db {
-            &self.db
-        }
-        fn insert_job(&self, id: &str, seq: u64, spec: &JobSpec, files: &[BundleFile]) -> Result<(), String> {
-            self.pass("insert_job")?;
-            self.db.insert_job(id, seq, spec, files)
-        }
-        fn commit_payload(&self, job: &str, unit: u32, rect: Rect, payload: &[u8]) -> Result<(), String> {
-            self.pass("commit_payload")?;
-            self.db.commit_payload(job, unit, rect, payload)
-        }
-    }
-
-    struct Harness {
-        farm: Arc<Farm<Gated>>,
-        clock: Arc<ManualClock>,
-        entered: mpsc::Receiver<&'static str>,
-        release: mpsc::Sender<()>,
-        dir: tempfile::TempDir,
-    }
-
-    fn harness() -> Harness {
-        let dir = tempfile::tempdir().unwrap();
-        let (entered_tx, entered) = mpsc::channel();
-        let (release, release_rx) = mpsc::channel();
-        let gated = Gated {
-            db: Db::open(dir.path()).unwrap(),
-            hold: AtomicBool::new(false),
-            fail: AtomicBool::new(false),
-            entered: Mutex::new(entered_tx),
-            release: Mutex::new(release_rx),
-        };
-        let clock = Arc::new(ManualClock::default());
-        let config = FarmConfig { lease_seconds: 10.0, ..Default::default() };
-        let farm = Farm::open_with(config, dir.path(), Limits::default(), clock.clone(), gated).unwrap();
-        Harness { farm, clock, entered, release, dir }
-    }
-
-    /// A one-unit job (4 x 4 pixels, 2 spp) with a real scene file in its bundle.
-    fn submit<D: Durable>(farm: &Farm<D>) -> Result<(String, u32), Reject> {
-        let scene = b"<scene version=\"3.0.0\"/>";
-        let files = vec![BundleFile {
-            path: "s.xml".into(),
-            sha256: kestrel_proto::sha256_hex(scene),
-            size: scene.len() as u64,
-        }];
-        let mut upload = farm.begin_upload(&files).unwrap();
-        upload.chunk(&files[0].sha256, scene).unwrap();
-        farm.submit(spec(4, 4, 2, 4, 2), files, upload)
-    }
-
-    fn partial_for(farm: &Farm<Gated>, worker: &str, l: &LeaseGrant) -> (PartialMeta, Vec<u8>) {
-        let (h, b) = noisy_partial(&farm.state(), worker, l, 0.5, 0.0);
-        (h, kestrel_core::film::wire::encode(&b))
-    }
-
-    fn wait_for(farm: &Farm<Gated>, id: &str, state: JobState) {
-        let t = std::time::Instant::now();
-        while farm.job_state(id).unwrap() != state {
-            assert!(t.elapsed() < Duration::from_secs(10), "job {id} never became {}", state.name());
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-
-    #[test]
-    fn a_job_is_durable_before_its_first_lease() {
-        let h = harness();
-        let w = h.farm.register("w", 1);
-        h.farm.durable.hold.store(true, Ordering::SeqCst);
-        let farm = h.farm.clone();
-        let submitting = std::thread::spawn(move || submit(&farm));
-        assert_eq!(h.entered.recv().unwrap(), "insert_job");
-        // Admitted, being recorded: nothing of it may be handed out yet.
-        assert!(h.farm.lease(&w).unwrap().is_none());
-        h.release.send(()).unwrap();
-        let (id, units) = submitting.join().unwrap().unwrap();
-        assert_eq!(units, 1);
-        assert!(Db::open(h.dir.path()).unwrap().load().unwrap().iter().any(|j| j.id == id), "in the database");
-        assert!(h.farm.lease(&w).unwrap().is_some());
-        // A job that cannot be recorded is refused, and nothing of it remains.
-        h.farm.durable.hold.store(false, Ordering::SeqCst);
-        h.farm.durable.fail.store(true, Ordering::SeqCst);
-        let err = submit(&h.farm).unwrap_err();
-        assert!(matches!(&err, Reject::Storage(m) if m.contains("disk full")), "{err}");
-        assert_eq!(h.farm.status("").unwrap().jobs.len(), 1, "only the first job");
-        assert!(h.farm.lease(&w).unwrap().is_none());
-    }
-
-    #[test]
-    fn a_commit_is_durable_before_it_counts() {
-        let h = harness();
-        let w = h.farm.register("w", 1);
-        let (id, _) = submit(&h.farm).unwrap();
-        let l = h.farm.lease(&w).unwrap().unwrap();
-        let (meta, payload) = partial_for(&h.farm, &w, &l);
-        // A partial that cannot be stored does not count, and its unit is rendered again.
-        h.farm.durable.fail.store(true, Ordering::SeqCst);
-        assert!(matches!(h.farm.complete(&meta, &payload), Err(Reject::Storage(_))));
-        assert_eq!(h.farm.status(&id).unwrap().jobs[0].units_done, 0);
-        h.farm.durable.fail.store(false, Ordering::SeqCst);
-        h.clock.advance(Duration::from_secs(11));
-        h.farm.tick();
-        let l = h.farm.lease(&w).unwrap().expect("the unit is leased again after its lease lapsed");
-        let (meta, payload) = partial_for(&h.farm, &w, &l);
-        // While the partial is being recorded it does not count yet.
-        h.farm.durable.hold.store(true, Ordering::SeqCst);
-        let farm = h.farm.clone();
-        let completing = std::thread::spawn(move || farm.complete(&meta, &payload));
-        assert_eq!(h.entered.recv().unwrap(), "commit_payload");
-        assert_eq!(h.farm.status(&id).unwrap().jobs[0].units_done, 0);
-        h.release.send(()).unwrap();
-        completing.join().unwrap().unwrap();
-        assert_eq!(h.farm.status(&id).unwrap().jobs[0].units_done, 1);
-        // The last unit: the image is written, then the job is recorded as done.
-        wait_for(&h.farm, &id, JobState::Done);
-        let stored = Db::open(h.dir.path()).unwrap().load().unwrap();
-        assert_eq!(stored.iter().find(|j| j.id == id).unwrap().state, "done");
-        let image = kestrel_core::imageio::read_exr(&h.farm.result_path(&id).unwrap()).unwrap();
-        assert_eq!((image.width, image.height), (4, 4));
-    }
-
-    #[test]
-    fn job_ids_are_unique_across_data_dirs_and_lifetimes() {
-        let (a, b) = (harness(), harness());
-        let (ja, jb) = (submit(&a.farm).unwrap().0, submit(&b.farm).unwrap().0);
-        assert_ne!(ja, jb, "two fresh data dirs");
-        assert!(ja.starts_with("job-1-"), "{ja}");
-        let dir = a.dir;
-        drop(a.farm);
-        let again = Farm::open(FarmConfig::default(), dir.path(), Limits::default(), Arc::new(ManualClock::default()));
-        let (jc, _) = submit(&again.unwrap()).unwrap();
-        assert!(jc != ja && jc != jb && jc.ends_with(&ja[6..]), "the same data dir, a later job: {jc} after {ja}");
-    }
-
-    #[test]
-    fn settings_that_mean_nothing_are_refused_and_a_panic_poisons_nothing() {
-        let dir = tempfile::tempdir().unwrap();
-        let clock = Arc::new(ManualClock::default());
-        for (bad, why) in [
-            (FarmConfig { lease_seconds: f64::INFINITY, ..Default::default() }, "lease seconds inf"),
-            (FarmConfig { lease_seconds: f64::NAN, ..Default::default() }, "lease seconds NaN"),
-            (FarmConfig { heartbeat_seconds: 100.0, ..Default::default() }, "shorter than the lease"),
-            (FarmConfig { max_attempts: 0, ..Default::default() }, "max attempts 0"),
-            (FarmConfig { default_tile: 0, ..Default::default() }, "default tile 0"),
-        ] {
-            let err = Farm::open(bad, dir.path(), Limits::default(), clock.clone()).err().unwrap();
-            assert!(err.contains(why), "{why}: {err}");
-        }
-        let h = harness();
-        let w = h.farm.register("w", 1);
-        let farm = h.farm.clone();
-        let panicked = std::thread::spawn(move || {
-            let _held = farm.state();
-            panic!("a bug in one request");
-        })
-        .join();
-        assert!(panicked.is_err());
-        submit(&h.farm).unwrap();
-        assert!(h.farm.lease(&w).unwrap().is_some(), "the farm goes on after a panic under its lock");
-    }
-
-    /// Submit an adaptive 64 x 32 job and commit `units` of its first round (noise 1
-    /// per sample, so it needs a second round).
-    fn adaptive_job_with_commits(farm: &Arc<Farm<Gated>>, worker: &str, units: usize, priority: i32) -> String {
-        let scene = b"<scene version=\"3.0.0\"/>";
-        let files = vec![BundleFile {
-            path: "s.xml".into(),
-            sha256: kestrel_proto::sha256_hex(scene),
-            size: scene.len() as u64,
-        }];
-        let mut upload = farm.begin_upload(&files).unwrap();
-        upload.chunk(&files[0].sha256, scene).unwrap();
-        let mut spec = adaptive_spec(64, 32, 4, Some(0.01), None);
-        spec.schedule.priority = priority;
-        let (id, _) = farm.submit(spec, files, upload).unwrap();
-        for _ in 0..units {
-            let l = farm.lease(worker).unwrap().unwrap();
-            let (h, b) = noisy_partial(&farm.state(), worker, &l, 1.0, 1.0);
-            farm.complete(&h, &kestrel_core::film::wire::encode(&b)).unwrap();
-        }
-        id
-    }
-
-    #[test]
-    fn damaged_state_on_disk_costs_a_unit_or_a_job_never_the_coordinator() {
-        let h = harness();
-        let w = h.farm.register("w", 1);
-        // A: two units of its first round committed. B: its first round done (4 units),
-        // so a second round is stored.
-        let b = adaptive_job_with_commits(&h.farm, &w, 4, 0);
-        let a = adaptive_job_with_commits(&h.farm, &w, 2, 1);
-        assert_eq!(h.farm.status(&b).unwrap().jobs[0].rounds, 2);
-        let dir = h.dir;
-        drop(h.farm);
-        // A's first partial is cut short; B's stored round is garbage.
-        let part = dir.path().join("partials").join(&a).join("0.bin");
-        let bytes = std::fs::read(&part).unwrap();
-        std::fs::write(&part, &bytes[..bytes.len() / 2]).unwrap();
-        let conn = rusqlite::Connection::open(dir.path().join("state.sqlite")).unwrap();
-        conn.execute("UPDATE rounds SET units = x'00' WHERE job = ?1", [&b]).unwrap();
-        drop(conn);
-        let farm = Farm::open(FarmConfig::default(), dir.path(), Limits::default(), Arc::new(ManualClock::default()))
-            .expect("the coordinator comes up");
-        let st = farm.status("").unwrap();
-        let find = |id: &str| st.jobs.iter().find(|j| j.job_id == id).unwrap();
-        let (ja, jb) = (find(&a), find(&b));
-        assert_eq!((ja.state, ja.units_done), ("running", 1), "A lost only its damaged unit: {ja:?}");
-        assert_eq!(jb.state, "failed");
-        assert!(jb.error.contains("cannot be restored") && jb.error.contains("whole units"), "{}", jb.error);
-        // The damaged unit is rendered again; the failure is recorded.
-        let w = farm.register("w", 1);
-        let l = farm.lease(&w).unwrap().unwrap();
-        assert_eq!((l.job_id.as_str(), l.unit.index), (a.as_str(), 0));
-        let stored = Db::open(dir.path()).unwrap().load().unwrap();
-        assert_eq!(stored.iter().find(|j| j.id == b).unwrap().state, "failed");
-    }
-}
+mod tests;
