@@ -91,8 +91,12 @@ async fn hostile_submissions_are_refused_and_the_coordinator_goes_on() {
     let pathy = vec![BundleFile { sha256: "../../blobs/x".into(), ..files()[0].clone() }];
     assert!(submit(&mut c, job(), pathy).await.unwrap_err().message().contains("not a sha256"));
     // Other calls with impossible values.
-    let s = c.status(StatusRequest { job_id: String::new(), wait_seconds: f64::NAN }).await.unwrap_err();
+    let s = c.status(StatusRequest { wait_seconds: f64::NAN, ..Default::default() }).await.unwrap_err();
     assert_eq!(s.code(), tonic::Code::InvalidArgument);
+    let s = c.status(StatusRequest { state: "../x".into(), limit: u32::MAX, ..Default::default() }).await.unwrap_err();
+    assert!(s.message().contains("no job state"), "{}", s.message());
+    let d = c.delete(DeleteRequest { job_id: "job-9-nope".into() }).await.unwrap_err();
+    assert_eq!(d.code(), tonic::Code::NotFound);
     let l = c.lease(LeaseRequest { worker_id: "worker-9-9".into() }).await.unwrap_err();
     assert_eq!(l.code(), tonic::Code::NotFound);
     let header =
