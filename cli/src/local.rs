@@ -42,6 +42,7 @@ pub async fn start(workers: usize) -> anyhow::Result<(String, kestrel_proto::aut
             token: token.clone(),
             tls_ca: None,
             max_units: None,
+            cache_max_bytes: u64::MAX,
         };
         let w = Worker::register(opts).await?;
         tasks.push(tokio::spawn(async move {

@@ -3,6 +3,8 @@
 //! kestrel-core function as `kestrel` (on rayon), and returns the exact partial sums.
 //! The async runtime only moves messages.
 
+pub mod cache;
+
 use futures::StreamExt;
 use kestrel_core::film::Rect;
 use kestrel_core::{integrator, loader, render, Scene};
@@ -28,6 +30,9 @@ pub struct WorkerOptions {
     pub tls_ca: Option<Vec<u8>>,
     /// Stop after this many units (tests); None: run until killed.
     pub max_units: Option<u64>,
+    /// Most bytes the cache keeps (files of jobs no longer in hand are evicted, least
+    /// recently used first).
+    pub cache_max_bytes: u64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -48,19 +53,12 @@ struct LoadedJob {
     integ: Arc<dyn integrator::Integrator>,
 }
 
-/// Where a blob is cached: `CACHE/blobs/SHA256`. The hash comes from the coordinator,
-/// so anything but 64 lowercase hex digits (a path, `..`) is refused, never joined.
 fn blob_path(cache: &Path, sha256: &str) -> Result<PathBuf, WorkerError> {
-    if !kestrel_proto::is_hash(sha256) {
-        return Err(WorkerError::Refused(format!("'{sha256}' is not a content hash")));
-    }
-    Ok(cache.join("blobs").join(sha256))
+    cache::blob_path(cache, sha256).map_err(WorkerError::Refused)
 }
 
-/// A bundle path joined under the job folder, refused if it would leave it.
 fn safe_join(root: &Path, rel: &str) -> Result<PathBuf, WorkerError> {
-    kestrel_proto::check_bundle_path(rel).map_err(|e| WorkerError::Refused(e.to_string()))?;
-    Ok(root.join(rel))
+    cache::safe_join(root, rel).map_err(WorkerError::Refused)
 }
 
 pub struct Worker {
@@ -244,10 +242,24 @@ impl Worker {
                 tokio::fs::create_dir_all(dir).await.map_err(|e| WorkerError::Io(e.to_string()))?;
             }
             if tokio::fs::metadata(&dst).await.is_err() {
-                tokio::fs::copy(blob_path(&self.opts.cache_dir, &f.sha256)?, &dst)
+                let src = blob_path(&self.opts.cache_dir, &f.sha256)?;
+                tokio::task::spawn_blocking(move || cache::link_or_copy(&src, &dst))
                     .await
+                    .map_err(|e| WorkerError::Io(e.to_string()))?
                     .map_err(|e| WorkerError::Io(e.to_string()))?;
             }
+        }
+        // Mark it used, then keep the cache under its cap (never evicting this job).
+        let (dir, keep, cap) = (self.opts.cache_dir.clone(), key.to_string(), self.opts.cache_max_bytes);
+        let root2 = root.clone();
+        let removed = tokio::task::spawn_blocking(move || {
+            let _ = cache::touch_job(&root2);
+            cache::evict(&dir, &keep, cap)
+        })
+        .await
+        .map_err(|e| WorkerError::Io(e.to_string()))?;
+        for h in removed {
+            self.have.remove(&h);
         }
         Ok(root)
     }
@@ -388,25 +400,4 @@ fn spawn_heartbeat(
             }
         }
     });
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn coordinator_strings_never_become_paths_outside_the_cache() {
-        let cache = Path::new("/cache");
-        let good = "a".repeat(64);
-        assert_eq!(blob_path(cache, &good).unwrap(), cache.join("blobs").join(&good));
-        for bad in ["../../etc/passwd", "/etc/passwd", "", &"A".repeat(64), &format!("{}/x", "a".repeat(62))] {
-            assert!(blob_path(cache, bad).is_err(), "{bad:?} must be refused");
-        }
-        for bad in ["../x", "/abs", "a/../../b"] {
-            assert!(safe_join(cache, bad).is_err(), "{bad:?} must be refused");
-        }
-        // The job folder is named by a content key, itself a hash.
-        let key = kestrel_proto::job_content_key(&Default::default(), &[]);
-        assert!(kestrel_proto::is_hash(&key));
-    }
 }

@@ -20,6 +20,10 @@ struct Args {
     /// Where fetched scene files are cached.
     #[arg(long)]
     cache_dir: Option<PathBuf>,
+    /// Most bytes the cache keeps; files of jobs not in hand are evicted, least
+    /// recently used first.
+    #[arg(long, default_value_t = 10 << 30)]
+    cache_max_bytes: u64,
     /// File holding the farm's token (default: the KESTREL_TOKEN variable).
     #[arg(long)]
     token_file: Option<PathBuf>,
@@ -50,8 +54,16 @@ async fn run(args: Args) -> Result<()> {
         Some(p) => Some(std::fs::read(p).map_err(|e| anyhow::anyhow!("--tls-ca {}: {e}", p.display()))?),
         None => None,
     };
-    let opts =
-        WorkerOptions { coordinator: args.coordinator, threads, name, cache_dir, token, tls_ca, max_units: None };
+    let opts = WorkerOptions {
+        coordinator: args.coordinator,
+        threads,
+        name,
+        cache_dir,
+        token,
+        tls_ca,
+        max_units: None,
+        cache_max_bytes: args.cache_max_bytes,
+    };
     let worker = Worker::register(opts).await?;
     // SIGTERM (Slurm preemption, scancel, Kubernetes eviction, a spot reclaim) drains:
     // the unit in hand returns the samples it finished and the worker exits. A second
