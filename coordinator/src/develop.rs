@@ -27,6 +27,59 @@ fn band_starts(blocks: &[(u32, Rect, Rect)]) -> Vec<u32> {
     ys
 }
 
+/// A job's image cut into bands of tile rows, each merged (exactly) from the stored
+/// partials that reach into it: the whole image's sums, one band in memory at a time.
+pub struct Bands {
+    width: u32,
+    height: u32,
+    starts: Vec<u32>,
+    /// For each band, the units whose blocks overlap its rows.
+    members: Vec<Vec<(u32, Rect)>>,
+}
+
+impl Bands {
+    /// The bands of a `width x height` job whose committed units are `units` (index,
+    /// tile, block).
+    pub fn new(width: u32, height: u32, units: &[(u32, Rect, Rect)]) -> Bands {
+        let starts = band_starts(units);
+        let mut bands = Bands { width, height, members: vec![Vec::new(); starts.len()], starts };
+        for &(u, _, block) in units {
+            let (first, last) = (bands.band_of(block.y0), bands.band_of(block.y0 + block.h - 1));
+            for m in &mut bands.members[first..=last] {
+                m.push((u, block));
+            }
+        }
+        bands
+    }
+
+    pub fn len(&self) -> usize {
+        self.starts.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.starts.is_empty()
+    }
+
+    fn band_of(&self, y: u32) -> usize {
+        self.starts.partition_point(|&s| s <= y) - 1
+    }
+
+    /// The sums of band `index`, read from the job's stored partials.
+    pub fn block(&self, db: &Db, job: &str, index: usize) -> Result<Block, String> {
+        let y0 = self.starts[index];
+        let y1 = self.starts.get(index + 1).copied().unwrap_or(self.height);
+        let mut block = Block::new(Rect { x0: 0, y0, w: self.width, h: y1 - y0 });
+        for &(u, rect) in &self.members[index] {
+            let partial = db.read_partial(job, u)?;
+            if partial.rect != rect {
+                return Err(format!("partial of unit {u} covers {:?}, expected {rect:?}", partial.rect));
+            }
+            block.merge(&partial);
+        }
+        Ok(block)
+    }
+}
+
 /// Develop and write the image of a `width x height` job whose committed units are
 /// `units` (index, tile, block), with an alpha channel if `alpha`. Memory: one band of
 /// blocks, plus the EXR writer's.
@@ -39,30 +92,13 @@ pub fn write_from_partials(
     alpha: bool,
     path: &Path,
 ) -> Result<(), String> {
-    let starts = band_starts(units);
-    let band_of = |y: u32| starts.partition_point(|&s| s <= y) - 1;
-    // For each band, the units whose blocks overlap its rows.
-    let mut members: Vec<Vec<(u32, Rect)>> = vec![Vec::new(); starts.len()];
-    for &(u, _, block) in units {
-        let (first, last) = (band_of(block.y0), band_of(block.y0 + block.h - 1));
-        for m in &mut members[first..=last] {
-            m.push((u, block));
-        }
-    }
+    let bands = Bands::new(width, height, units);
+    let band_of = |y: u32| bands.band_of(y);
     let error: Mutex<Option<String>> = Mutex::new(None);
     let current: Mutex<Option<Band>> = Mutex::new(None);
     let build = |index: usize| -> Result<Band, String> {
-        let y0 = starts[index];
-        let y1 = starts.get(index + 1).copied().unwrap_or(height);
-        let mut block = Block::new(Rect { x0: 0, y0, w: width, h: y1 - y0 });
-        for &(u, rect) in &members[index] {
-            let partial = db.read_partial(job, u)?;
-            if partial.rect != rect {
-                return Err(format!("partial of unit {u} covers {:?}, expected {rect:?}", partial.rect));
-            }
-            block.merge(&partial);
-        }
-        Ok(Band { index, y0, image: block.develop() })
+        let block = bands.block(db, job, index)?;
+        Ok(Band { index, y0: block.rect.y0, image: block.develop() })
     };
     // A pixel and its coverage, building the band it lies in when the writer reaches it.
     let pixel = |x: usize, y: usize| -> (Spectrum, f32) {
@@ -93,6 +129,35 @@ pub fn write_from_partials(
         return Err(e);
     }
     written.map_err(|e| e.to_string())
+}
+
+/// An adaptive job's estimates from its stored partials, band by band (for jobs too
+/// large to keep their sums in memory): the relative MSE of each of `rects` and of the
+/// image, the same bits as `RoundPlanner` computes from the whole image's sums (the
+/// same additions in the same order).
+pub fn estimate_from_partials(
+    db: &Db,
+    job: &str,
+    bands: &Bands,
+    rects: &[Rect],
+    variance_factor: f64,
+) -> Result<Vec<f64>, String> {
+    use kestrel_core::adaptive::{eps_for_mean, estimated_rel_mse, pixel_luminance};
+    // The image's mean luminance, pixel by pixel in row order as `block_eps` sums it.
+    let mut sum = 0.0;
+    for b in 0..bands.len() {
+        sum = bands.block(db, job, b)?.data.iter().map(pixel_luminance).fold(sum, |a, b| a + b);
+    }
+    let eps = eps_for_mean(sum / (bands.width as f64 * bands.height as f64).max(1.0));
+    let mut tile_mse = vec![f64::INFINITY; rects.len()];
+    for b in 0..bands.len() {
+        let block = bands.block(db, job, b)?;
+        let r = block.rect;
+        for (t, rect) in rects.iter().enumerate().filter(|(_, t)| t.y0 >= r.y0 && t.y0 + t.h <= r.y0 + r.h) {
+            tile_mse[t] = estimated_rel_mse(&block, std::slice::from_ref(rect), variance_factor, eps)[0];
+        }
+    }
+    Ok(tile_mse)
 }
 
 #[cfg(test)]

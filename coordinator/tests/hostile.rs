@@ -62,9 +62,9 @@ async fn hostile_submissions_are_refused_and_the_coordinator_goes_on() {
             "work units",
         ),
         (
-            "400 GB of adaptive sums",
-            JobSpec { width: 60_000, height: 60_000, ..adaptive(0.01, 16) },
-            "coordinator memory",
+            "56 million adaptive units",
+            JobSpec { width: 60_000, height: 60_000, spp_per_unit: 1, ..adaptive(0.01, 16) },
+            "work units",
         ),
         ("a NaN target", adaptive(f64::NAN, 64), "target error"),
         ("an infinite budget", JobSpec { time_budget_seconds: Some(f64::INFINITY), ..job() }, "time budget"),

@@ -81,7 +81,7 @@ impl Controls {
 
 /// Mean luminance of a developed pixel (black where no weight landed).
 #[inline]
-fn pixel_luminance(px: &PixelSums) -> f64 {
+pub fn pixel_luminance(px: &PixelSums) -> f64 {
     if px[W] == 0 {
         return 0.0;
     }
@@ -113,7 +113,8 @@ pub fn eps_for_mean(mean_luminance: f64) -> f64 {
 
 /// `eps` from a block's own developed image.
 pub fn block_eps(block: &Block) -> f64 {
-    let sum: f64 = block.data.iter().map(pixel_luminance).sum();
+    // One running sum in row order (the farm sums band by band in the same order).
+    let sum = block.data.iter().map(pixel_luminance).fold(0.0, |a, b| a + b);
     eps_for_mean(sum / block.data.len().max(1) as f64)
 }
 
@@ -349,11 +350,17 @@ impl RoundPlanner {
     /// The next round from the merged sums of every round so far, within `budget`; or
     /// why the render is done.
     pub fn next_round(&mut self, sums: &Block, budget: Budget) -> Result<Round, StopReason> {
-        assert!(self.rounds > 0, "the first round comes from first_round");
         let tile_mse = estimated_rel_mse(sums, &self.rects, self.variance_factor, block_eps(sums));
-        let image_mse = area_mean(&self.rects, &tile_mse);
+        self.next_round_from(&tile_mse, budget)
+    }
+
+    /// [`Self::next_round`] from each tile's estimated relative MSE (for sums too large
+    /// to hold at once, estimated piece by piece).
+    pub fn next_round_from(&mut self, tile_mse: &[f64], budget: Budget) -> Result<Round, StopReason> {
+        assert!(self.rounds > 0, "the first round comes from first_round");
+        let image_mse = area_mean(&self.rects, tile_mse);
         self.estimated_error = image_mse.sqrt();
-        let Some(next) = next_counts(&self.counts, &self.rects, &tile_mse, image_mse, &self.controls) else {
+        let Some(next) = next_counts(&self.counts, &self.rects, tile_mse, image_mse, &self.controls) else {
             let reached = self.controls.target_error.is_some_and(|e| image_mse <= e * e);
             return Err(if reached { StopReason::TargetReached } else { StopReason::MaxSpp });
         };

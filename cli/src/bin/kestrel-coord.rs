@@ -60,6 +60,10 @@ enum Cmd {
         /// Most coordinator memory one job may take (its units; an adaptive job's sums).
         #[arg(long, default_value_t = 8 << 30)]
         max_job_bytes: u64,
+        /// Adaptive jobs whose sums would take more plan their rounds from their stored
+        /// partials, band by band, instead of keeping the sums in memory.
+        #[arg(long, default_value_t = 1 << 30)]
+        max_adaptive_sums_bytes: u64,
         /// Serve TLS with this PEM certificate (needs --tls-key).
         #[arg(long, requires = "tls_key")]
         tls_cert: Option<PathBuf>,
@@ -196,6 +200,7 @@ async fn run(cli: Cli) -> Result<()> {
             max_samples,
             max_units,
             max_job_bytes,
+            max_adaptive_sums_bytes,
             tls_cert,
             tls_key,
         } => {
@@ -213,6 +218,7 @@ async fn run(cli: Cli) -> Result<()> {
                 max_samples,
                 max_units,
                 max_job_bytes,
+                max_adaptive_sums_bytes,
                 ..Default::default()
             };
             let service =

@@ -364,8 +364,35 @@ impl<D: Durable> Farm<D> {
             Advance::Plan(job) if job.is_empty() => {}
             Advance::Plan(job) => {
                 let Some(mut planning) = self.state().begin_planning(&job) else { return };
-                // The whole-image estimate, with the lock released.
-                let round = planning.plan();
+                // The whole-image estimate, with the lock released: from the sums in
+                // memory, or band by band from the stored partials.
+                let round = match planning.plan() {
+                    Some(round) => round,
+                    None => {
+                        let bands = crate::develop::Bands::new(planning.width, planning.height, &planning.stored);
+                        let db = self.durable.db();
+                        match crate::develop::estimate_from_partials(
+                            db,
+                            &job,
+                            &bands,
+                            planning.rects(),
+                            planning.variance_factor,
+                        ) {
+                            Ok(tile_mse) => planning.plan_from(&tile_mse),
+                            Err(e) => {
+                                let why = format!("cannot read its partials to plan a round: {e}");
+                                let done = self
+                                    .state()
+                                    .finish_planning(planning, Err(kestrel_core::adaptive::StopReason::MaxSpp));
+                                drop(done);
+                                self.state().mark_done(&job, Err(why.clone()));
+                                self.job_ended.notify_waiters();
+                                let _ = self.durable.set_state(&job, "failed", &why);
+                                return;
+                            }
+                        }
+                    }
+                };
                 let next = self.state().finish_planning(planning, round);
                 self.handle_advance(next);
             }

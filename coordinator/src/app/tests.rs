@@ -58,6 +58,10 @@ fn harness() -> Harness {
 }
 
 fn harness_with(limits: Limits) -> Harness {
+    harness_on(limits, FarmConfig { lease_seconds: 10.0, ..Default::default() })
+}
+
+fn harness_on(limits: Limits, config: FarmConfig) -> Harness {
     let dir = tempfile::tempdir().unwrap();
     let (entered_tx, entered) = mpsc::channel();
     let (release, release_rx) = mpsc::channel();
@@ -69,7 +73,6 @@ fn harness_with(limits: Limits) -> Harness {
         release: Mutex::new(release_rx),
     };
     let clock = Arc::new(ManualClock::default());
-    let config = FarmConfig { lease_seconds: 10.0, ..Default::default() };
     let farm = Farm::open_with(config, dir.path(), limits, clock.clone(), gated).unwrap();
     Harness { farm, clock, entered, release, dir }
 }
@@ -290,4 +293,33 @@ fn deleted_and_expired_jobs_leave_nothing_but_what_others_share() {
     farm.delete(&ids[2]).unwrap();
     assert!(!farm.store().has_blob(&scene));
     assert!(farm.lease(&w).unwrap().is_none(), "a deleted running job hands out nothing");
+}
+
+/// An adaptive job too large to keep its sums in memory plans its rounds band by band
+/// from its stored partials: the same rounds and the same image, bit for bit.
+#[test]
+fn an_adaptive_job_planned_from_disk_makes_the_same_rounds_and_image() {
+    let run = |config: FarmConfig| {
+        let h = harness_on(Limits::default(), config);
+        let w = h.farm.register("w", 1);
+        let id = adaptive_job_with_commits(&h.farm, &w, 0, 0);
+        let mut units = Vec::new();
+        while h.farm.job_state(&id).unwrap().is_live() {
+            let Some(l) = h.farm.lease(&w).unwrap() else { continue };
+            // Noise that differs by tile, so the rounds differ by tile.
+            let noise = if l.unit.tile.x0 == 0 { 0.2 } else { 2.0 };
+            let (meta, b) = noisy_partial(&h.farm.state(), &w, &l, 1.0, noise);
+            h.farm.complete(&meta, &kestrel_core::film::wire::encode(&b)).unwrap();
+            units.push((l.unit.tile, l.unit.samples.clone()));
+        }
+        wait_for(&h.farm, &id, JobState::Done);
+        let st = h.farm.status(&id).unwrap().jobs.remove(0);
+        let image = std::fs::read(h.farm.result_path(&id).unwrap()).unwrap();
+        (units, st.rounds, st.estimated_error.to_bits(), image)
+    };
+    let in_memory = run(FarmConfig { lease_seconds: 10.0, ..Default::default() });
+    let from_disk = run(FarmConfig { lease_seconds: 10.0, max_adaptive_sums_bytes: 1, ..Default::default() });
+    assert!(from_disk.1 >= 2, "several rounds: {}", from_disk.1);
+    assert_eq!((&in_memory.0, in_memory.1, in_memory.2), (&from_disk.0, from_disk.1, from_disk.2));
+    assert!(in_memory.3 == from_disk.3, "the images differ");
 }

@@ -67,7 +67,8 @@ impl FarmState {
             Some(a) => (
                 tiles_of(kestrel_core::adaptive::ADAPTIVE_TILE as u64)
                     .and_then(|t| t.checked_mul(a.max_spp.div_ceil(per_unit))),
-                kestrel_core::film::wire::payload_bytes(spec.width as u64 * spec.height as u64, spec.alpha),
+                // The sums if held in memory for planning; else planned from disk.
+                Some(self.adaptive_sums_bytes(spec).unwrap_or(0)),
             ),
         };
         let units = units.filter(|&u| u <= c.max_units).ok_or_else(|| {
@@ -83,11 +84,22 @@ impl FarmState {
                 bytes.map_or("more than 2^64".to_string(), |b| b.to_string()),
                 spec.width,
                 spec.height,
-                if spec.adaptive().is_some() { ", adaptive: its sums are kept for planning" } else { "" },
+                if self.adaptive_sums_bytes(spec).is_some_and(|b| b > 0) && spec.adaptive().is_some() {
+                    ", adaptive: its sums are kept for planning"
+                } else {
+                    ""
+                },
                 c.max_job_bytes
             )));
         }
         Ok(())
+    }
+
+    /// The memory an adaptive job's sums take if it keeps them, None if it plans from
+    /// its stored partials instead (they would take more than the configured bound).
+    pub(super) fn adaptive_sums_bytes(&self, spec: &JobSpec) -> Option<u64> {
+        let bytes = kestrel_core::film::wire::payload_bytes(spec.width as u64 * spec.height as u64, spec.alpha)?;
+        (bytes <= self.config.max_adaptive_sums_bytes).then_some(bytes)
     }
 
     /// A job's units as first planned (all of them, or an adaptive job's first round),
@@ -105,7 +117,8 @@ impl FarmState {
                 None,
             ),
             Some(_) => {
-                let (a, units) = super::Adaptive::start(spec, self.clock.now());
+                let (mut a, units) = super::Adaptive::start(spec, self.clock.now());
+                a.sums_in_memory = self.adaptive_sums_bytes(spec).is_some();
                 (units, Some(a))
             }
         }

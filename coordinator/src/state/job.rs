@@ -97,7 +97,8 @@ pub struct Job {
 
 impl Job {
     /// A job with every unit pending, none leasable yet. Only an adaptive job keeps its
-    /// sums in memory.
+    /// sums in memory, if its `sums_in_memory` says so (else its rounds are planned from
+    /// its stored partials).
     pub(super) fn new(
         id: String,
         seq: u64,
@@ -111,7 +112,10 @@ impl Job {
         Job {
             id,
             seq,
-            accum: adaptive.is_some().then(|| Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height })),
+            accum: adaptive
+                .as_ref()
+                .is_some_and(|a| a.sums_in_memory)
+                .then(|| Block::new(Rect { x0: 0, y0: 0, w: spec.width, h: spec.height })),
             cursor: 0,
             requeued: Default::default(),
             spec: Arc::new(spec),

@@ -53,6 +53,9 @@ pub struct FarmConfig {
     pub max_units: u64,
     /// Most memory one job's state may take (its units, and an adaptive job's sums).
     pub max_job_bytes: u64,
+    /// An adaptive job whose sums would take more keeps none in memory: its rounds are
+    /// planned, band by band, from its stored partials.
+    pub max_adaptive_sums_bytes: u64,
 }
 
 impl FarmConfig {
@@ -102,6 +105,7 @@ impl Default for FarmConfig {
             max_samples: 1 << 40,
             max_units: 1 << 22,
             max_job_bytes: 8 << 30,
+            max_adaptive_sums_bytes: 1 << 30,
         }
     }
 }

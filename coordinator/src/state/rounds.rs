@@ -9,16 +9,35 @@ use std::time::Instant;
 
 /// An adaptive job's round being planned, outside the state's lock.
 pub struct Planning {
-    job: String,
+    pub job: String,
     planner: RoundPlanner,
-    sums: kestrel_core::film::Block,
+    /// The job's sums, or None for a job that keeps none in memory (planned from its
+    /// stored partials: `stored` lists them).
+    sums: Option<kestrel_core::film::Block>,
     budget: Budget,
+    /// Committed units: (index, tile, block), for planning from stored partials.
+    pub stored: Vec<(u32, kestrel_core::film::Rect, kestrel_core::film::Rect)>,
+    pub width: u32,
+    pub height: u32,
+    pub variance_factor: f64,
 }
 
 impl Planning {
-    /// The next round, from the job's sums: the whole-image error estimate.
-    pub fn plan(&mut self) -> Result<Round, StopReason> {
-        self.planner.next_round(&self.sums, self.budget)
+    /// The next round from the sums in memory (None: the job keeps none, use
+    /// [`Self::plan_from`] with estimates from its stored partials).
+    pub fn plan(&mut self) -> Option<Result<Round, StopReason>> {
+        let sums = self.sums.as_ref()?;
+        Some(self.planner.next_round(sums, self.budget))
+    }
+
+    /// The next round from each tile's estimated relative MSE.
+    pub fn plan_from(&mut self, tile_mse: &[f64]) -> Result<Round, StopReason> {
+        self.planner.next_round_from(tile_mse, self.budget)
+    }
+
+    /// The tiles whose estimates [`Self::plan_from`] takes, in order.
+    pub fn rects(&self) -> &[kestrel_core::film::Rect] {
+        self.planner.rects()
     }
 }
 
@@ -26,6 +45,8 @@ pub struct Adaptive {
     pub planner: RoundPlanner,
     /// Its next round is being planned outside the lock (its sums are out).
     pub planning: bool,
+    /// It keeps its sums in memory (else it plans from its stored partials).
+    pub sums_in_memory: bool,
     /// Units of the first round, which always complete, even past the deadline.
     pub first_round_units: usize,
     pub deadline_unix_ms: Option<u64>,
@@ -60,6 +81,7 @@ impl Adaptive {
             samples_at_start: 0,
             expired: false,
             planning: false,
+            sums_in_memory: true,
         };
         (a, units)
     }
@@ -102,9 +124,17 @@ impl FarmState {
             ),
         };
         let planner = a.planner.clone();
-        // Taken, not copied (it can be gigabytes); nothing reads it until it is back.
-        let sums = job.accum.take().expect("adaptive jobs keep their sums");
-        Some(Planning { job: id.to_string(), planner, sums, budget })
+        // Taken, not copied (it can be a gigabyte); nothing reads it until it is back.
+        let sums = job.accum.take();
+        let stored = match sums {
+            Some(_) => Vec::new(),
+            None => (0..job.units.len())
+                .filter(|&u| job.unit_state[u] == UnitState::Done)
+                .map(|u| (u as u32, job.units[u].tile, job.expected_block(u)))
+                .collect(),
+        };
+        let (width, height, variance_factor) = (job.spec.width, job.spec.height, job.spec.variance_factor);
+        Some(Planning { job: id.to_string(), planner, sums, budget, stored, width, height, variance_factor })
     }
 
     /// Put a planned round into its job: its units (not leasable until the round is
@@ -112,7 +142,7 @@ impl FarmState {
     pub fn finish_planning(&mut self, p: Planning, round: Result<Round, StopReason>) -> Advance {
         let max_units = self.config.max_units;
         let Some(job) = self.job_mut(&p.job) else { return Advance::Plan(String::new()) };
-        job.accum = Some(p.sums);
+        job.accum = p.sums;
         let a = job.adaptive.as_mut().expect("adaptive");
         a.planning = false;
         a.planner = p.planner;
@@ -145,7 +175,7 @@ impl FarmState {
     pub fn plan_now(&mut self, advance: Advance) -> Advance {
         let Advance::Plan(id) = advance else { return advance };
         let Some(mut p) = self.begin_planning(&id) else { return Advance::Plan(id) };
-        let round = p.plan();
+        let round = p.plan().expect("the rules' tests keep sums in memory");
         self.finish_planning(p, round)
     }
 
