@@ -24,6 +24,10 @@ struct Args {
     /// recently used first.
     #[arg(long, default_value_t = 10 << 30)]
     cache_max_bytes: u64,
+    /// After SIGTERM, exit at the latest this many seconds later, even if the unit in
+    /// hand could not be returned (it is then rendered again elsewhere).
+    #[arg(long, default_value_t = 30.0)]
+    drain_seconds: f64,
     /// File holding the farm's token (default: the KESTREL_TOKEN variable).
     #[arg(long)]
     token_file: Option<PathBuf>,
@@ -68,14 +72,20 @@ async fn run(args: Args) -> Result<()> {
     // SIGTERM (Slurm preemption, scancel, Kubernetes eviction, a spot reclaim) drains:
     // the unit in hand returns the samples it finished and the worker exits. A second
     // SIGTERM exits at once.
+    if !(args.drain_seconds.is_finite() && args.drain_seconds > 0.0) {
+        anyhow::bail!("--drain-seconds {} is not a positive number of seconds", args.drain_seconds);
+    }
     let drain = worker.drain_handle();
+    let grace = std::time::Duration::from_secs_f64(args.drain_seconds);
     let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
     tokio::spawn(async move {
         term.recv().await;
         tracing::info!("SIGTERM: draining (send it again to stop at once)");
         drain.store(true, std::sync::atomic::Ordering::Relaxed);
-        term.recv().await;
-        tracing::warn!("second SIGTERM: stopping now");
+        tokio::select! {
+            _ = term.recv() => tracing::warn!("second SIGTERM: stopping now"),
+            _ = tokio::time::sleep(grace) => tracing::warn!("drain deadline passed: stopping now"),
+        }
         std::process::exit(143);
     });
     worker.run().await?;
