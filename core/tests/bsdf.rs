@@ -38,6 +38,8 @@ fn catalogue() -> Vec<(String, bool)> {
         (r#"<bsdf type="diffuse"/>"#.into(), false),
         (r#"<bsdf type="plastic"><rgb name="diffuse_reflectance" value="0.8"/></bsdf>"#.into(), false),
         (r#"<bsdf type="plastic"><boolean name="nonlinear" value="true"/><float name="int_ior" value="1.9"/></bsdf>"#.into(), false),
+        (r#"<bsdf type="blendbsdf"><float name="weight" value="0.3"/><bsdf type="diffuse"/><bsdf type="roughconductor"><float name="alpha" value="0.2"/></bsdf></bsdf>"#.into(), false),
+        (r#"<bsdf type="blendbsdf"><float name="weight" value="0.6"/><bsdf type="diffuse"/><bsdf type="roughdielectric"><float name="alpha" value="0.3"/></bsdf></bsdf>"#.into(), true),
     ];
     for dist in ["beckmann", "ggx"] {
         for alpha in ["0.05", "0.3", "1.0"] {
@@ -314,6 +316,28 @@ fn known_albedos() {
     let a1 = albedo(r#"<bsdf type="roughconductor"><float name="alpha" value="0.2"/></bsdf>"#, 0.5);
     let a2 = albedo(r#"<bsdf type="roughconductor"><float name="alpha" value="1.0"/></bsdf>"#, 0.5);
     assert!(a1 < 1.0 && a2 < a1 && a2 > 0.5, "{a1} {a2}");
+    // A blend's albedo is the blend of its parts' (the same samples would not tell:
+    // each sample is one part's, picked with the blend's weight).
+    let blend = albedo(
+        r#"<bsdf type="blendbsdf"><float name="weight" value="0.3"/><bsdf type="diffuse"><rgb name="reflectance" value="1"/></bsdf><bsdf type="roughconductor"><float name="alpha" value="0.2"/></bsdf></bsdf>"#,
+        0.5,
+    );
+    assert!((blend - (0.7 + 0.3 * a1)).abs() < 5e-3, "{blend} vs {}", 0.7 + 0.3 * a1);
+}
+
+#[test]
+fn blends_with_delta_lobes_are_refused_with_a_reason() {
+    for delta in [
+        r#"<bsdf type="dielectric"/>"#,
+        r#"<bsdf type="conductor"/>"#,
+        r#"<bsdf type="twosided"><bsdf type="plastic"/></bsdf>"#,
+    ] {
+        let scene = format!(
+            r#"<scene version="3.0.0"><shape type="sphere"><bsdf type="blendbsdf"><bsdf type="diffuse"/>{delta}</bsdf></shape></scene>"#
+        );
+        let err = load_str(&scene, Path::new("b.xml"), &LoadOptions::default()).unwrap_err().to_string();
+        assert!(err.contains("b.xml:1:") && err.contains("delta lobe"), "{err}");
+    }
 }
 
 /// Chi-square for lobes far narrower than any sphere grid (alpha = 1e-4): directions are

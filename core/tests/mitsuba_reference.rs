@@ -69,3 +69,11 @@ fn own_veach_mi_matches_mitsuba() {
     let scene = workspace().join("data/scenes/veach_mi/mi.xml");
     assert_matches_reference(&scene, &[("resx", "192"), ("resy", "108")], 64, "veach_mi_192x108.exr");
 }
+
+/// `blendbsdf`: float and textured weights, blends of smooth and delta lobes, and a
+/// blend nested in `twosided`.
+#[test]
+fn blend_scene_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/materials/blend.xml");
+    assert_matches_reference(&scene, &[], 64, "blend.exr");
+}

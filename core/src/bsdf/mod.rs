@@ -15,6 +15,7 @@
 //!   and `eta` the relative index of refraction crossed (1 for reflection).
 //! - No method ever returns NaN or a negative value for finite inputs.
 
+pub mod blendbsdf;
 pub mod conductor;
 pub mod dielectric;
 pub mod diffuse;
@@ -28,6 +29,7 @@ pub mod thindielectric;
 pub mod twosided;
 
 use crate::math::{Spectrum, Vec2, Vec3};
+pub use blendbsdf::BlendBsdf;
 pub use conductor::Conductor;
 pub use dielectric::Dielectric;
 pub use diffuse::Diffuse;
@@ -64,6 +66,7 @@ pub enum Bsdf {
     RoughDielectric(RoughDielectric),
     Plastic(Plastic),
     RoughPlastic(Box<RoughPlastic>),
+    Blend(BlendBsdf),
 }
 
 /// Forward a method call to whichever variant this is (static dispatch, no vtable).
@@ -79,6 +82,7 @@ macro_rules! forward {
             Bsdf::RoughDielectric($b) => $e,
             Bsdf::Plastic($b) => $e,
             Bsdf::RoughPlastic($b) => $e,
+            Bsdf::Blend($b) => $e,
         }
     };
 }

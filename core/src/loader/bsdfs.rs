@@ -21,5 +21,6 @@ pub static BSDFS: Registry<BsdfCtor> = Registry {
         ("roughdielectric", roughdielectric::load),
         ("plastic", plastic::load),
         ("roughplastic", roughplastic::load),
+        ("blendbsdf", blendbsdf::load),
     ],
 };

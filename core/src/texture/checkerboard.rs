@@ -21,13 +21,28 @@ pub struct Checkerboard {
 
 impl Checkerboard {
     pub fn eval(&self, uv: Vec2) -> Spectrum {
-        let p = self.to_uv.transform_point2(uv);
-        let f = p - p.floor();
-        if (f.x > 0.5) == (f.y > 0.5) {
+        if self.first_color(uv) {
             self.color0.eval(uv)
         } else {
             self.color1.eval(uv)
         }
+    }
+
+    /// A scalar lookup (a blend weight, a roughness). Mitsuba 3.9.1's checkerboard
+    /// `eval_1` gives `color1` where `eval` gives `color0` and the other way round
+    /// (checked with its Python API); kestrel does the same, so such scenes render alike.
+    pub fn eval_1(&self, uv: Vec2) -> f32 {
+        if self.first_color(uv) {
+            self.color1.eval_1(uv)
+        } else {
+            self.color0.eval_1(uv)
+        }
+    }
+
+    fn first_color(&self, uv: Vec2) -> bool {
+        let p = self.to_uv.transform_point2(uv);
+        let f = p - p.floor();
+        (f.x > 0.5) == (f.y > 0.5)
     }
 }
 

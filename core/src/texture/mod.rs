@@ -28,6 +28,9 @@ impl Texture {
     /// for monochrome data; for colour data it takes the channel mean.
     #[inline]
     pub fn eval_1(&self, uv: Vec2) -> f32 {
+        if let Texture::Checkerboard(c) = self {
+            return c.eval_1(uv);
+        }
         let c = self.eval(uv);
         (c.x + c.y + c.z) / 3.0
     }
