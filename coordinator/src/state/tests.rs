@@ -91,6 +91,27 @@ fn header(s: &FarmState, worker: &str, l: &LeaseGrant) -> (PartialMeta, Block) {
     noisy_partial(s, worker, l, 0.5, 0.0)
 }
 
+/// A running job as the durable store would give it back after a restart.
+fn stored_running(
+    s: &FarmState,
+    job: &str,
+    committed: Vec<u32>,
+    rounds: Vec<Vec<UnitSpec>>,
+    splits: Vec<(u32, u64, u32)>,
+) -> StoredJob {
+    StoredJob {
+        id: job.to_string(),
+        seq: 1,
+        spec: s.job(job).unwrap().spec.as_ref().clone(),
+        files: files(),
+        state: "running".into(),
+        error: String::new(),
+        committed,
+        rounds: Ok(rounds),
+        splits,
+    }
+}
+
 /// Complete a unit as the application layer does, planning a settled adaptive job's
 /// next round at once.
 fn commit(s: &mut FarmState, h: &PartialMeta, b: &Block) -> Result<Committed, Reject> {
@@ -205,17 +226,7 @@ fn restored_adaptive_jobs_keep_their_rounds_and_their_sums() {
     let accum = s.job(&job).unwrap().accum.clone().unwrap();
     let committed: Vec<u32> = partials.keys().copied().collect();
     let mut r = FarmState::new(FarmConfig::default(), Arc::new(ManualClock::default()), 1, "test");
-    let stored = StoredJob {
-        id: job.clone(),
-        seq: 1,
-        spec: s.job(&job).unwrap().spec.as_ref().clone(),
-        files: files(),
-        state: "running".into(),
-        error: String::new(),
-        committed: committed.clone(),
-        rounds: Ok(vec![units.clone()]),
-        splits: Vec::new(),
-    };
+    let stored = stored_running(&s, &job, committed.clone(), vec![units.clone()], Vec::new());
     r.restore_job(stored, |u| partials.get(&u).cloned().ok_or_else(|| format!("no partial for unit {u}")), |_, _| true);
     let restored = r.job(&job).unwrap();
     assert_eq!(restored.units, before);
@@ -421,17 +432,7 @@ fn a_drained_partial_cuts_its_unit_and_the_rest_is_leased_once_recorded() {
     let st = s.status(&job).unwrap().jobs.remove(0);
     assert_eq!((st.samples_done, st.samples_received), (16 * 8, 16 * 8), "no sample rendered twice");
     // A restart replays the cut.
-    let stored = StoredJob {
-        id: job.clone(),
-        seq: 1,
-        spec: s.job(&job).unwrap().spec.as_ref().clone(),
-        files: files(),
-        state: "running".into(),
-        error: String::new(),
-        committed: vec![0],
-        rounds: Ok(Vec::new()),
-        splits: vec![(0, 3, 1)],
-    };
+    let stored = stored_running(&s, &job, vec![0], Vec::new(), vec![(0, 3, 1)]);
     let mut r = FarmState::new(FarmConfig::default(), Arc::new(ManualClock::default()), 1, "test");
     r.restore_job(stored, |_| Err("not read".into()), |_, _| true);
     let restored = r.job(&job).unwrap();
