@@ -157,6 +157,15 @@ fn client_token(file: Option<&std::path::Path>) -> Result<kestrel_proto::auth::T
     })
 }
 
+/// A client of the coordinator at `url`, with the farm's token.
+async fn farm(
+    url: &str,
+    token_file: Option<&std::path::Path>,
+    tls_ca: Option<&[u8]>,
+) -> Result<kestrel_proto::FarmClient> {
+    Ok(client::connect(url, &client_token(token_file)?, tls_ca).await?)
+}
+
 /// The coordinator's token: given, or created once in the data dir (readable by its owner only).
 async fn server_token(
     file: Option<&std::path::Path>,
@@ -246,7 +255,7 @@ async fn run(cli: Cli) -> Result<()> {
         }
         Cmd::Submit(a) => submit(a, token_file, tls_ca).await,
         Cmd::Status { job, state, limit, offset, coordinator } => {
-            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
+            let mut c = farm(&coordinator, token_file.as_deref(), tls_ca.as_deref()).await?;
             let r = c
                 .status(kestrel_proto::v1::StatusRequest {
                     job_id: job.unwrap_or_default(),
@@ -301,13 +310,13 @@ async fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Result { job, output, coordinator } => {
-            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
+            let mut c = farm(&coordinator, token_file.as_deref(), tls_ca.as_deref()).await?;
             client::save_result(&mut c, &job, &output).await?;
             println!("{job} -> {}", output.display());
             Ok(())
         }
         Cmd::Cancel { job, coordinator } => {
-            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
+            let mut c = farm(&coordinator, token_file.as_deref(), tls_ca.as_deref()).await?;
             let r = c
                 .cancel(kestrel_proto::v1::CancelRequest { job_id: job.clone() })
                 .await
@@ -317,7 +326,7 @@ async fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Delete { job, coordinator } => {
-            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
+            let mut c = farm(&coordinator, token_file.as_deref(), tls_ca.as_deref()).await?;
             c.delete(kestrel_proto::v1::DeleteRequest { job_id: job.clone() })
                 .await
                 .map_err(|s| anyhow::anyhow!("{}", s.message()))?;
@@ -325,7 +334,7 @@ async fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Drain { worker, coordinator } => {
-            let mut c = client::connect(&coordinator, &client_token(token_file.as_deref())?, tls_ca.as_deref()).await?;
+            let mut c = farm(&coordinator, token_file.as_deref(), tls_ca.as_deref()).await?;
             c.drain(kestrel_proto::v1::DrainRequest { worker_id: worker.clone() })
                 .await
                 .map_err(|s| anyhow::anyhow!("{}", s.message()))?;

@@ -16,7 +16,7 @@ use crate::clock::Clock;
 use crate::db::Db;
 use crate::model::{BundleFile, LeaseGrant, PartialMeta, Status};
 use crate::plan::UnitSpec;
-use crate::state::{Advance, Committed, FarmConfig, FarmState, JobState, Reject, UnitState};
+use crate::state::{Advance, Committed, FarmConfig, FarmState, JobState, Reject};
 use crate::store::Store;
 use kestrel_core::film::Rect;
 use kestrel_core::job::JobSpec;
@@ -381,11 +381,11 @@ impl<D: Durable> Farm<D> {
                             Ok(tile_mse) => planning.plan_from(&tile_mse),
                             Err(e) => {
                                 let why = format!("cannot read its partials to plan a round: {e}");
-                                let done = self
-                                    .state()
-                                    .finish_planning(planning, Err(kestrel_core::adaptive::StopReason::MaxSpp));
-                                drop(done);
-                                self.state().mark_done(&job, Err(why.clone()));
+                                // Its sums go back, then the job fails (no image, no round).
+                                let mut st = self.state();
+                                st.finish_planning(planning, Err(kestrel_core::adaptive::StopReason::MaxSpp));
+                                st.mark_done(&job, Err(why.clone()));
+                                drop(st);
                                 self.job_ended.notify_waiters();
                                 let _ = self.durable.set_state(&job, "failed", &why);
                                 return;
@@ -434,10 +434,7 @@ impl<D: Durable> Farm<D> {
         let source = {
             let mut st = self.state();
             st.job_mut(&job_id).map(|j| {
-                let units: Vec<(u32, Rect, Rect)> = (0..j.units.len())
-                    .filter(|&u| j.unit_state[u] == UnitState::Done)
-                    .map(|u| (u as u32, j.units[u].tile, j.expected_block(u)))
-                    .collect();
+                let units = j.committed_blocks();
                 // Taken, not copied: nothing reads a finishing job's sums again, and an
                 // adaptive job's can be gigabytes.
                 (j.accum.take(), units, j.spec.width, j.spec.height, j.spec.alpha)

@@ -148,6 +148,23 @@ impl Job {
         u.tile.area() * (u.samples.end - u.samples.start)
     }
 
+    /// The bounds a partial of `unit` covering its samples up to `end` stays within.
+    pub fn partial_bounds(&self, unit: usize, end: u64) -> kestrel_core::film::wire::PartialBounds {
+        kestrel_core::film::wire::PartialBounds {
+            samples: end - self.units[unit].samples.start,
+            filter_margin: self.spec.filter_margin,
+            alpha: self.spec.alpha,
+        }
+    }
+
+    /// Every committed unit: (index, tile, the block its partial covers).
+    pub fn committed_blocks(&self) -> Vec<(u32, Rect, Rect)> {
+        (0..self.units.len())
+            .filter(|&u| self.unit_state[u] == UnitState::Done)
+            .map(|u| (u as u32, self.units[u].tile, self.expected_block(u)))
+            .collect()
+    }
+
     /// The block a unit's partial must cover.
     pub fn expected_block(&self, unit: usize) -> Rect {
         self.units[unit].tile.expand_clip(self.spec.filter_margin, self.spec.width, self.spec.height)

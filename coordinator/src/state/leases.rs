@@ -4,7 +4,6 @@
 use super::{Committed, FarmState, JobState, Reject, UnitRef, UnitState};
 use crate::model::{LeaseGrant, PartialMeta};
 use crate::plan::UnitSpec;
-use kestrel_core::film::wire::PartialBounds;
 use kestrel_core::film::{Block, Rect};
 use std::time::Duration;
 
@@ -94,12 +93,7 @@ impl FarmState {
         let checked = self.check_header(h).and_then(|_| {
             let r = self.leases[&h.lease_id];
             let job = &self.jobs[&r.job];
-            let u = &job.units[r.unit];
-            let bounds = PartialBounds {
-                samples: h.sample_end.unwrap_or(u.samples.end) - u.samples.start,
-                filter_margin: job.spec.filter_margin,
-                alpha: job.spec.alpha,
-            };
+            let bounds = job.partial_bounds(r.unit, h.sample_end.unwrap_or(job.units[r.unit].samples.end));
             block.check_plausible(&bounds).map_err(|e| Reject::Invalid(e.to_string()))
         });
         match &checked {

@@ -3,7 +3,6 @@
 use super::{FarmState, Job, JobState, UnitState};
 use crate::db::StoredJob;
 use crate::plan::UnitSpec;
-use kestrel_core::film::wire::PartialBounds;
 use kestrel_core::film::{Block, Rect};
 
 impl FarmState {
@@ -92,11 +91,7 @@ impl FarmState {
                     // Merged now, so it must be the unit's block with sums it can hold.
                     true => partial(u as u32)
                         .and_then(|b| {
-                            let bounds = PartialBounds {
-                                samples: job.units[u].samples.end - job.units[u].samples.start,
-                                filter_margin: job.spec.filter_margin,
-                                alpha: job.spec.alpha,
-                            };
+                            let bounds = job.partial_bounds(u, job.units[u].samples.end);
                             (b.rect == expect).then_some(()).ok_or("wrong block")?;
                             b.check_plausible(&bounds).map_err(|e| e.to_string())?;
                             Ok(b)

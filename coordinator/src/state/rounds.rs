@@ -126,13 +126,7 @@ impl FarmState {
         let planner = a.planner.clone();
         // Taken, not copied (it can be a gigabyte); nothing reads it until it is back.
         let sums = job.accum.take();
-        let stored = match sums {
-            Some(_) => Vec::new(),
-            None => (0..job.units.len())
-                .filter(|&u| job.unit_state[u] == UnitState::Done)
-                .map(|u| (u as u32, job.units[u].tile, job.expected_block(u)))
-                .collect(),
-        };
+        let stored = if sums.is_some() { Vec::new() } else { job.committed_blocks() };
         let (width, height, variance_factor) = (job.spec.width, job.spec.height, job.spec.variance_factor);
         Some(Planning { job: id.to_string(), planner, sums, budget, stored, width, height, variance_factor })
     }
