@@ -72,13 +72,13 @@ pub fn render_tile(
                 let pos = Vec2::new(x as f32, y as f32) + s.next_2d();
                 let aperture = s.next_2d();
                 let ray = scene.camera.sample_ray(scene.film_position(pos), aperture);
-                c.first_hit = false;
+                c.valid = false;
                 let l = integ.li(scene, ray, &mut s, &mut c);
                 if inside {
                     stats.samples += 1;
                 }
                 if l.is_finite() {
-                    let alpha = if env_visible || c.first_hit { 1.0 } else { 0.0 };
+                    let alpha = if env_visible || c.valid { 1.0 } else { 0.0 };
                     block.splat_with_alpha(&filter, pos, l, alpha);
                     if inside {
                         block.add_moment(x as u32, y as u32, l);

@@ -10,7 +10,7 @@
 //! - reciprocity of reflection: f(wi, wo) = f(wo, wi).
 
 use kestrel_core::bsdf::{Bsdf, ShadingCtx};
-use kestrel_core::math::{Vec2, Vec3};
+use kestrel_core::math::{Spectrum, Vec2, Vec3};
 use kestrel_core::sampler::SampleStream;
 use kestrel_core::{load_str, LoadOptions};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
@@ -39,6 +39,7 @@ fn catalogue() -> Vec<(String, bool)> {
         (r#"<bsdf type="plastic"><rgb name="diffuse_reflectance" value="0.8"/></bsdf>"#.into(), false),
         (r#"<bsdf type="plastic"><boolean name="nonlinear" value="true"/><float name="int_ior" value="1.9"/></bsdf>"#.into(), false),
         (r#"<bsdf type="blendbsdf"><float name="weight" value="0.3"/><bsdf type="diffuse"/><bsdf type="roughconductor"><float name="alpha" value="0.2"/></bsdf></bsdf>"#.into(), false),
+        (r#"<bsdf type="mask"><float name="opacity" value="0.35"/><bsdf type="roughconductor"><float name="alpha" value="0.3"/></bsdf></bsdf>"#.into(), false),
         (r#"<bsdf type="blendbsdf"><float name="weight" value="0.6"/><bsdf type="diffuse"/><bsdf type="roughdielectric"><float name="alpha" value="0.3"/></bsdf></bsdf>"#.into(), true),
     ];
     for dist in ["beckmann", "ggx"] {
@@ -338,6 +339,41 @@ fn blends_with_delta_lobes_are_refused_with_a_reason() {
         let err = load_str(&scene, Path::new("b.xml"), &LoadOptions::default()).unwrap_err().to_string();
         assert!(err.contains("b.xml:1:") && err.contains("delta lobe"), "{err}");
     }
+}
+
+#[test]
+fn twosided_refuses_transmitting_bsdfs_as_mitsuba_does() {
+    for inner in ["dielectric", "thindielectric", "roughdielectric", "null"] {
+        let scene = format!(
+            r#"<scene version="3.0.0"><shape type="sphere"><bsdf type="twosided"><bsdf type="{inner}"/></bsdf></shape></scene>"#
+        );
+        let err = load_str(&scene, Path::new("t.xml"), &LoadOptions::default()).unwrap_err().to_string();
+        assert!(err.contains("t.xml:1:") && err.contains("without transmission") && err.contains(inner), "{err}");
+    }
+}
+
+/// A mask crosses with probability 1 - opacity, unchanged and as a null lobe; `null`
+/// always does.
+#[test]
+fn null_lobes_cross_unchanged() {
+    let m = bsdf(r#"<bsdf type="mask"><float name="opacity" value="0.25"/><bsdf type="diffuse"/></bsdf>"#);
+    let wi = dir(0.6, 1.1);
+    let (mut crossed, n) = (0, 10_000);
+    for i in 0..n {
+        let mut s = SampleStream::new(99, 0, i);
+        let (u1, u2) = (s.next_1d(), s.next_2d());
+        let bs = m.sample(&CTX, wi, u1, u2).expect("a mask always samples from the front");
+        if bs.null {
+            crossed += 1;
+            assert!(bs.delta && bs.wo == -wi && bs.weight == Spectrum::ONE && (bs.pdf - 0.75).abs() < 1e-6);
+        } else {
+            assert!(bs.wo.z > 0.0 && !bs.delta);
+        }
+    }
+    assert!((crossed as f64 / n as f64 - 0.75).abs() < 0.02, "{crossed}");
+    let null = bsdf(r#"<bsdf type="null"/>"#);
+    let bs = null.sample(&CTX, wi, 0.5, Vec2::splat(0.5)).unwrap();
+    assert!(bs.null && bs.wo == -wi && !null.has_smooth() && null.eval(&CTX, wi, -wi) == Spectrum::ZERO);
 }
 
 /// Chi-square for lobes far narrower than any sphere grid (alpha = 1e-4): directions are

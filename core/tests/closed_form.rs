@@ -52,8 +52,9 @@ fn white_furnace_every_integrator() {
 /// L(x) = rho / pi * I * h / r^3. The camera looks straight down; each pixel of a box
 /// filter is the average of L over its footprint, integrated here by a 24 x 24
 /// midpoint rule (error below 1e-5 relative, far under the noise).
-#[test]
-fn point_light_irradiance_on_a_plane() {
+/// The scene of [`point_light_irradiance_on_a_plane`] with the plane's BSDF given, and
+/// the closed form for a diffuse plane of albedo 0.6.
+fn plane_under_point_light(bsdf: &str) -> (String, RgbImage) {
     let (rho, intensity, h) = (0.6f64, 5.0f64, 1.5f64);
     let res = 24usize;
     let fov = 60.0f64;
@@ -65,7 +66,7 @@ fn point_light_irradiance_on_a_plane() {
           <film type="hdrfilm"><integer name="width" value="{res}"/><integer name="height" value="{res}"/><rfilter type="box"/></film></sensor>
         <emitter type="point"><point name="position" x="0.3" y="-0.2" z="{h}"/><rgb name="intensity" value="{intensity}"/></emitter>
         <shape type="rectangle"><transform name="to_world"><scale value="10"/></transform>
-          <bsdf type="diffuse"><rgb name="reflectance" value="{rho}"/></bsdf></shape>
+          {bsdf}</shape>
         </scene>"#
     );
     let tan = (fov.to_radians() / 2.0).tan();
@@ -89,6 +90,14 @@ fn point_light_irradiance_on_a_plane() {
             reference.data[py * res + px] = Spectrum::splat((acc / (n * n) as f64) as f32);
         }
     }
+    (xml, reference)
+}
+
+#[test]
+fn point_light_irradiance_on_a_plane() {
+    let (xml, reference) =
+        plane_under_point_light(r#"<bsdf type="diffuse"><rgb name="reflectance" value="0.6"/></bsdf>"#);
+    let res = reference.width;
     let zero = constant_image(res, res, Spectrum::ZERO);
     for integ in ["path", "direct"] {
         let (m, v) = render_runs_str(&xml, Some(integ), 32, 8);
@@ -96,4 +105,52 @@ fn point_light_irradiance_on_a_plane() {
         println!("point light {integ}: {cmp}");
         assert!(cmp.passed(), "{integ}: {cmp}");
     }
+}
+
+/// A mask of opacity a over that plane, with nothing behind it: `direct` sees a times
+/// the diffuse plane; `path`, as Mitsuba 3.9.1, a squared (a sample that crossed the
+/// mask and met nothing is not valid, so its light sample at the mask is dropped).
+/// And inside a uniform environment (every sample valid), `path` sees a times the plane.
+#[test]
+fn mask_over_the_void_shows_its_opacity_squared_in_path() {
+    let a = 0.6f32;
+    let mask = format!(
+        r#"<bsdf type="mask"><float name="opacity" value="{a}"/><bsdf type="diffuse"><rgb name="reflectance" value="0.6"/></bsdf></bsdf>"#
+    );
+    let (xml, plane) = plane_under_point_light(&mask);
+    let res = plane.width;
+    let zero = constant_image(res, res, Spectrum::ZERO);
+    for (integ, factor, wrong) in [("path", a * a, a), ("direct", a, a * a)] {
+        let (m, v) = render_runs_str(&xml, Some(integ), 32, 8);
+        let cmp = compare((&m, &v, 8), (&scaled(&plane, factor as f64), &zero, 1_000_000), 0.01, 1.0);
+        println!("mask {integ}: {cmp}");
+        assert!(cmp.passed(), "{integ}: {cmp}");
+        assert!(!compare((&m, &v, 8), (&scaled(&plane, wrong as f64), &zero, 1_000_000), 0.01, 1.0).passed());
+    }
+    // A black environment makes every sample valid: a times the plane.
+    let lit = xml.replace("</scene>", r#"<emitter type="constant"><rgb name="radiance" value="0"/></emitter></scene>"#);
+    let (m, v) = render_runs_str(&lit, Some("path"), 32, 8);
+    let cmp = compare((&m, &v, 8), (&scaled(&plane, a as f64), &zero, 1_000_000), 0.01, 1.0);
+    assert!(cmp.passed(), "mask under a black environment: {cmp}");
+}
+
+/// A mask (of a twosided albedo-1 diffuse) and a null sphere in a uniform environment
+/// conserve energy: the furnace holds for `path`, the null crossings counting as bounces.
+#[test]
+fn masks_and_nulls_pass_the_white_furnace() {
+    let env = Spectrum::new(0.8, 1.0, 1.3);
+    let reference = constant_image(32, 32, env);
+    let zero = constant_image(32, 32, Spectrum::ZERO);
+    let masked = r#"<shape type="sphere"><bsdf type="mask"><float name="opacity" value="0.4"/>
+                    <bsdf type="twosided"><bsdf type="diffuse"><rgb name="reflectance" value="1"/></bsdf></bsdf></bsdf></shape>"#;
+    let null = r#"<shape type="sphere"><bsdf type="null"/></shape>"#;
+    for shape in [masked, null] {
+        let (m, v) = render_runs_str(&furnace_scene("path", shape), None, 16, 8);
+        let cmp = compare((&m, &v, 8), (&reference, &zero, 1_000_000), 0.01, 1.0);
+        assert!(cmp.passed(), "furnace {shape}: {cmp}");
+    }
+    // The test can fail: a mask of an albedo-0.8 diffuse is not a furnace.
+    let grey = masked.replace("value=\"1\"", "value=\"0.8\"");
+    let (m, v) = render_runs_str(&furnace_scene("path", &grey), None, 16, 8);
+    assert!(!compare((&m, &v, 8), (&reference, &zero, 1_000_000), 0.01, 1.0).passed());
 }

@@ -77,3 +77,11 @@ fn blend_scene_matches_mitsuba() {
     let scene = workspace().join("data/scenes/materials/blend.xml");
     assert_matches_reference(&scene, &[], 64, "blend.exr");
 }
+
+/// `mask` (bitmap opacity as luminance, float opacity over the void, checkerboard
+/// opacity casting a shadow) and `null` (blocks shadow rays, crossing counts as a bounce).
+#[test]
+fn mask_scene_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/materials/mask.xml");
+    assert_matches_reference(&scene, &[], 64, "mask.exr");
+}

@@ -67,7 +67,12 @@ impl BlendBsdf {
 /// Whether a BSDF has a delta lobe (a perfectly specular reflection or refraction).
 fn has_delta_lobe(b: &Bsdf) -> bool {
     match b {
-        Bsdf::Conductor(_) | Bsdf::Dielectric(_) | Bsdf::ThinDielectric(_) | Bsdf::Plastic(_) => true,
+        Bsdf::Conductor(_)
+        | Bsdf::Dielectric(_)
+        | Bsdf::ThinDielectric(_)
+        | Bsdf::Plastic(_)
+        | Bsdf::Mask(_)
+        | Bsdf::Null(_) => true,
         Bsdf::TwoSided(t) => t.sides.iter().any(has_delta_lobe),
         Bsdf::Blend(bl) => bl.nested.iter().any(has_delta_lobe),
         Bsdf::Diffuse(_) | Bsdf::RoughConductor(_) | Bsdf::RoughDielectric(_) | Bsdf::RoughPlastic(_) => false,
@@ -85,7 +90,7 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
     let nested = [first, second].map(|i| b.bsdfs[i as usize].clone());
     if nested.iter().any(has_delta_lobe) {
         return Err(p.err(
-            "a blendbsdf of a BSDF with a delta lobe (conductor, dielectric, thindielectric, plastic) \
+            "a blendbsdf of a BSDF with a delta lobe (conductor, dielectric, thindielectric, plastic, mask, null) \
              is not supported yet; blends of diffuse and rough BSDFs are",
         ));
     }

@@ -40,11 +40,12 @@ impl Dielectric {
                 pdf: r,
                 eta: 1.0,
                 delta: true,
+                null: false,
             })
         } else {
             let wo = Vec3::new(-eta_ti * wi.x, -eta_ti * wi.y, cos_t);
             let weight = self.specular_transmittance.eval(ctx.uv) * (eta_ti * eta_ti);
-            Some(BsdfSample { wo, weight, pdf: 1.0 - r, eta: eta_it, delta: true })
+            Some(BsdfSample { wo, weight, pdf: 1.0 - r, eta: eta_it, delta: true, null: false })
         }
     }
     pub fn has_smooth(&self) -> bool {

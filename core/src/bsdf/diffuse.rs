@@ -38,7 +38,7 @@ impl Diffuse {
         if pdf <= 0.0 {
             return None;
         }
-        Some(BsdfSample { wo, weight: self.reflectance.eval(ctx.uv), pdf, eta: 1.0, delta: false })
+        Some(BsdfSample { wo, weight: self.reflectance.eval(ctx.uv), pdf, eta: 1.0, delta: false, null: false })
     }
     pub fn has_smooth(&self) -> bool {
         true

@@ -12,7 +12,9 @@
 //!   on a side the BSDF does not handle). Otherwise `weight` = f * |cos theta_o| / pdf
 //!   (for a delta lobe: the lobe's throughput, e.g. the Fresnel term), `pdf` the density
 //!   of the sampled lobe(s) (1 by convention for a delta lobe, where `delta` is set),
-//!   and `eta` the relative index of refraction crossed (1 for reflection).
+//!   and `eta` the relative index of refraction crossed (1 for reflection). `null` marks
+//!   a crossing of the surface unchanged (`wo = -wi`, a delta lobe) that Mitsuba does
+//!   not count as scattering (see the path integrator).
 //! - No method ever returns NaN or a negative value for finite inputs.
 
 pub mod blendbsdf;
@@ -20,7 +22,9 @@ pub mod conductor;
 pub mod dielectric;
 pub mod diffuse;
 pub mod fresnel;
+pub mod mask;
 pub mod microfacet;
+pub mod null;
 pub mod plastic;
 pub mod roughconductor;
 pub mod roughdielectric;
@@ -33,6 +37,8 @@ pub use blendbsdf::BlendBsdf;
 pub use conductor::Conductor;
 pub use dielectric::Dielectric;
 pub use diffuse::Diffuse;
+pub use mask::Mask;
+pub use null::Null;
 pub use plastic::Plastic;
 pub use roughconductor::RoughConductor;
 pub use roughdielectric::RoughDielectric;
@@ -53,6 +59,8 @@ pub struct BsdfSample {
     pub pdf: f32,
     pub eta: f32,
     pub delta: bool,
+    /// The surface was crossed unchanged (a null lobe: `mask`, `null`); `delta` is set too.
+    pub null: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -67,6 +75,8 @@ pub enum Bsdf {
     Plastic(Plastic),
     RoughPlastic(Box<RoughPlastic>),
     Blend(BlendBsdf),
+    Mask(Mask),
+    Null(Null),
 }
 
 /// Forward a method call to whichever variant this is (static dispatch, no vtable).
@@ -83,6 +93,8 @@ macro_rules! forward {
             Bsdf::Plastic($b) => $e,
             Bsdf::RoughPlastic($b) => $e,
             Bsdf::Blend($b) => $e,
+            Bsdf::Mask($b) => $e,
+            Bsdf::Null($b) => $e,
         }
     };
 }

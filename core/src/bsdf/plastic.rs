@@ -85,7 +85,7 @@ impl Plastic {
         let (ps, pd) = self.probs(t_i);
         if u1 < ps {
             let weight = self.specular_reflectance.eval(ctx.uv) * ((1.0 - t_i) / ps);
-            Some(BsdfSample { wo: reflect(wi), weight, pdf: ps, eta: 1.0, delta: true })
+            Some(BsdfSample { wo: reflect(wi), weight, pdf: ps, eta: 1.0, delta: true, null: false })
         } else {
             let wo = warp::square_to_cosine_hemisphere(u2);
             if wo.z <= 0.0 {
@@ -93,7 +93,14 @@ impl Plastic {
             }
             let t_o = 1.0 - fresnel_dielectric(wo.z, self.eta).0;
             let weight = self.diffuse(ctx) * (t_i * t_o / (self.eta * self.eta) / pd);
-            Some(BsdfSample { wo, weight, pdf: pd * warp::cosine_hemisphere_pdf(wo), eta: 1.0, delta: false })
+            Some(BsdfSample {
+                wo,
+                weight,
+                pdf: pd * warp::cosine_hemisphere_pdf(wo),
+                eta: 1.0,
+                delta: false,
+                null: false,
+            })
         }
     }
     pub fn has_smooth(&self) -> bool {

@@ -73,7 +73,7 @@ impl RoughConductor {
         if !(pdf > 0.0) || !pdf.is_finite() {
             return None;
         }
-        Some(BsdfSample { wo, weight, pdf, eta: 1.0, delta: false })
+        Some(BsdfSample { wo, weight, pdf, eta: 1.0, delta: false, null: false })
     }
     pub fn has_smooth(&self) -> bool {
         true

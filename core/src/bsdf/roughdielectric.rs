@@ -154,7 +154,7 @@ impl RoughDielectric {
         if !(pdf > 0.0) || !pdf.is_finite() || !weight.is_finite() {
             return None;
         }
-        Some(BsdfSample { wo, weight, pdf, eta, delta: false })
+        Some(BsdfSample { wo, weight, pdf, eta, delta: false, null: false })
     }
     pub fn has_smooth(&self) -> bool {
         true

@@ -213,7 +213,7 @@ impl RoughPlastic {
         if !(pdf > 0.0) || !pdf.is_finite() {
             return None;
         }
-        Some(BsdfSample { wo, weight: self.eval(ctx, wi, wo) / pdf, pdf, eta: 1.0, delta: false })
+        Some(BsdfSample { wo, weight: self.eval(ctx, wi, wo) / pdf, pdf, eta: 1.0, delta: false, null: false })
     }
     pub fn has_smooth(&self) -> bool {
         true

@@ -47,6 +47,7 @@ impl ThinDielectric {
                 pdf: r,
                 eta: 1.0,
                 delta: true,
+                null: false,
             })
         } else {
             Some(BsdfSample {
@@ -55,6 +56,7 @@ impl ThinDielectric {
                 pdf: 1.0 - r,
                 eta: 1.0,
                 delta: true,
+                null: false,
             })
         }
     }

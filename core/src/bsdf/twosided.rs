@@ -50,6 +50,24 @@ impl TwoSided {
     }
 }
 
+/// The name of a BSDF family that lets light through the surface, if `b` is one.
+fn transmitting(b: &Bsdf) -> Option<&'static str> {
+    match b {
+        Bsdf::Dielectric(_) => Some("dielectric"),
+        Bsdf::ThinDielectric(_) => Some("thindielectric"),
+        Bsdf::RoughDielectric(_) => Some("roughdielectric"),
+        Bsdf::Mask(_) => Some("mask"),
+        Bsdf::Null(_) => Some("null"),
+        Bsdf::Blend(bl) => bl.nested.iter().find_map(transmitting),
+        Bsdf::Diffuse(_)
+        | Bsdf::TwoSided(_)
+        | Bsdf::Conductor(_)
+        | Bsdf::RoughConductor(_)
+        | Bsdf::Plastic(_)
+        | Bsdf::RoughPlastic(_) => None,
+    }
+}
+
 /// `type="twosided"`: one nested BSDF for both sides, or two (front, back).
 pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<Bsdf> {
     let kids = p.objects("bsdf")?;
@@ -64,6 +82,12 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
     let sides = built.map(|i| b.bsdfs[i as usize].clone());
     if sides.iter().any(|s| matches!(s, Bsdf::TwoSided(_))) {
         return Err(p.err("a twosided BSDF cannot nest another twosided BSDF"));
+    }
+    if let Some(t) = sides.iter().find_map(transmitting) {
+        return Err(p.err(format!(
+            "a twosided BSDF can only nest BSDFs without transmission, as in Mitsuba 3 ({t} transmits; \
+             put the twosided inside it, e.g. a mask of a twosided diffuse)"
+        )));
     }
     Ok(Bsdf::TwoSided(TwoSided { sides: Box::new(sides) }))
 }

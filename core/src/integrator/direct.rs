@@ -37,7 +37,7 @@ impl Integrator for DirectIntegrator {
         let mut radiance = Spectrum::ZERO;
         c.rays += 1;
         let hit = scene.intersect(&ray);
-        c.first_hit = hit.is_some();
+        c.valid = hit.is_some();
         let Some(hit) = hit else {
             if !self.hide_emitters {
                 if let Some(env) = scene.environment {

@@ -16,9 +16,10 @@ use crate::shape::{Hit, Ray};
 pub struct Counters {
     pub rays: u64,
     pub shadow_rays: u64,
-    /// Set by `li` for the sample it just traced: did the camera ray meet a surface?
-    /// (The film's alpha channel is this coverage.)
-    pub first_hit: bool,
+    /// Set by `li` for the sample it just traced: is it a valid sample in Mitsuba's
+    /// sense (for `direct`: the camera ray met a surface; for `path`, see there)? The
+    /// film's alpha channel is this coverage.
+    pub valid: bool,
 }
 
 pub trait Integrator: Send + Sync {

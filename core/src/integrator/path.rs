@@ -9,6 +9,13 @@
 //! skip light sampling and take weight 1. Russian roulette from `rr_depth` on with
 //! survival min(0.95, max channel of the throughput).
 //!
+//! Null crossings (`mask`, `null`) are delta bounces that count towards `max_depth`,
+//! and shadow rays stop at them. As Mitsuba 3.9.1 does, a sample is valid (alpha 1, and
+//! its radiance kept) only if the environment is visible, or its path scattered at some
+//! surface other than by a null crossing, or it ended at `max_depth` on an emitter; an
+//! invalid sample counts as zero. (So a half-transparent mask in front of nothing shows
+//! its opacity squared: its light sample is kept only when the path did not cross it.)
+//!
 //! ```xml
 //! <integrator type="path">
 //!     <integer name="max_depth" value="-1"/>      <!-- -1: unlimited (capped at 64) -->
@@ -39,12 +46,10 @@ impl Integrator for PathIntegrator {
         let mut prev_pdf = 0.0f32;
         let mut prev_delta = true;
         let n_area = scene.area_lights.len();
+        let mut valid = scene.environment.is_some() && !self.hide_emitters;
         loop {
             c.rays += 1;
             let hit = scene.intersect(&ray);
-            if depth == 0 {
-                c.first_hit = hit.is_some();
-            }
             let Some(hit) = hit else {
                 if let Some(env) = scene.environment.map(|e| &scene.emitters[e as usize]) {
                     if !(self.hide_emitters && depth == 0) {
@@ -70,6 +75,7 @@ impl Integrator for PathIntegrator {
                 }
             }
             if depth + 1 >= self.max_depth {
+                valid |= !self.hide_emitters && scene.emitter_of(&hit).is_some();
                 break;
             }
             let sp = ShadingPoint::new(scene, hit, ray.d);
@@ -104,7 +110,9 @@ impl Integrator for PathIntegrator {
 
             let u1 = s.next_1d();
             let u2 = s.next_2d();
-            let Some(bs) = sp.bsdf.sample(&sp.ctx, sp.wi, u1, u2) else { break };
+            let bs = sp.bsdf.sample(&sp.ctx, sp.wi, u1, u2);
+            valid |= !bs.is_some_and(|b| b.null);
+            let Some(bs) = bs else { break };
             if is_black(bs.weight) || !(bs.pdf > 0.0) {
                 break;
             }
@@ -124,7 +132,12 @@ impl Integrator for PathIntegrator {
                 beta /= q;
             }
         }
-        radiance
+        c.valid = valid;
+        if valid {
+            radiance
+        } else {
+            Spectrum::ZERO
+        }
     }
 }
 

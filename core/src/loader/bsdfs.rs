@@ -22,5 +22,7 @@ pub static BSDFS: Registry<BsdfCtor> = Registry {
         ("plastic", plastic::load),
         ("roughplastic", roughplastic::load),
         ("blendbsdf", blendbsdf::load),
+        ("mask", mask::load),
+        ("null", null::load),
     ],
 };

@@ -24,15 +24,16 @@ impl Texture {
             Texture::Checkerboard(c) => c.eval(uv),
         }
     }
-    /// Scalar parameters (roughness, ...) read the first channel, as Mitsuba's `eval_1` does
-    /// for monochrome data; for colour data it takes the channel mean.
+    /// A scalar parameter (roughness, opacity, ...) from this texture, as Mitsuba 3's
+    /// `eval_1`: a constant colour gives its channel mean, a bitmap its luminance (Rec.
+    /// 709 weights; a grey image its value), a checkerboard see there.
     #[inline]
     pub fn eval_1(&self, uv: Vec2) -> f32 {
-        if let Texture::Checkerboard(c) = self {
-            return c.eval_1(uv);
+        match self {
+            Texture::Constant(c) => (c.x + c.y + c.z) / 3.0,
+            Texture::Bitmap(b) => crate::math::luminance(b.eval(uv)),
+            Texture::Checkerboard(c) => c.eval_1(uv),
         }
-        let c = self.eval(uv);
-        (c.x + c.y + c.z) / 3.0
     }
     /// Average over the texture and the channels (Mitsuba's `mean()`), for sampling weights.
     pub fn mean(&self) -> f32 {
