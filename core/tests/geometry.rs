@@ -65,7 +65,7 @@ fn committed_serialized_files_hold_the_generated_meshes() {
 
 type V3 = [f32; 3];
 
-/// uv, dp/du and normals of every shape kind at the same points as Mitsuba 3.9.1's
+/// uv, dp/du, dp/dv and normals of every shape kind at the same points as Mitsuba 3.9.1's
 /// `scene.ray_intersect` (values printed by Mitsuba, an independent expectation):
 /// textures and, later, bump and normal maps depend on them.
 #[test]
@@ -79,24 +79,25 @@ fn surface_parameterization_of_every_shape_matches_mitsuba() {
       <shape type="disk"><transform name="to_world"><translate z="-8"/></transform></shape>
     </scene>"#;
     let s = kestrel_core::load_str(xml, Path::new("t.xml"), &Default::default()).unwrap();
-    // (origin, direction) -> (uv, dp/du, n), from Mitsuba.
+    // (origin, direction) -> (uv, dp/du, n, dp/dv), from Mitsuba.
     #[rustfmt::skip]
-    let cases: [(V3, V3, [f32; 2], V3, V3); 7] = [
-        ([0.2, 0.3, -10.0], [0.0, 0.0, -1.0], [0.65, 0.6], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0]),
-        ([-1.5, 0.3, -11.5], [1.0, 0.0, 0.0], [0.65, 0.75], [0.0, 2.0, 0.0], [-1.0, 0.0, 0.0]),
-        ([0.2, -1.7, -11.6], [0.0, 1.0, 0.0], [0.7, 0.6], [0.0, 0.0, 2.0], [0.0, -1.0, 0.0]),
-        ([0.3, 0.2, -15.0], [0.0, 0.0, -1.0], [0.0983807, 0.466658], [-5.29857, 0.644694, 1.77128], [0.333333, 0.222222, 0.916246]),
-        ([0.05, 0.6, -25.0], [0.0, 0.0, -1.0], [0.609255, 0.367454], [2.70976, -0.61692, 0.520553], [-0.182691, 0.0268298, 0.982804]),
-        ([0.2, 0.3, -4.0], [0.0, 0.0, -1.0], [0.6, 0.65], [2.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
-        ([0.5, 0.3, -7.0], [0.0, 0.0, -1.0], [0.583095, 0.0860105], [0.857493, 0.514496, 0.0], [0.0, 0.0, 1.0]),
+    let cases: [(V3, V3, [f32; 2], V3, V3, V3); 7] = [
+        ([0.2, 0.3, -10.0], [0.0, 0.0, -1.0], [0.65, 0.6], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0], [2.0, 0.0, 0.0]),
+        ([-1.5, 0.3, -11.5], [1.0, 0.0, 0.0], [0.65, 0.75], [0.0, 2.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 2.0]),
+        ([0.2, -1.7, -11.6], [0.0, 1.0, 0.0], [0.7, 0.6], [0.0, 0.0, 2.0], [0.0, -1.0, 0.0], [2.0, 0.0, 0.0]),
+        ([0.3, 0.2, -15.0], [0.0, 0.0, -1.0], [0.0983807, 0.466658], [-5.29857, 0.644694, 1.77128], [0.333333, 0.222222, 0.916246], [0.0990831, 2.73761, -0.700014]),
+        ([0.05, 0.6, -25.0], [0.0, 0.0, -1.0], [0.609255, 0.367454], [2.70976, -0.61692, 0.520553], [-0.182691, 0.0268298, 0.982804], [0.359808, 1.6, 0.0232051]),
+        ([0.2, 0.3, -4.0], [0.0, 0.0, -1.0], [0.6, 0.65], [2.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 2.0, 0.0]),
+        ([0.5, 0.3, -7.0], [0.0, 0.0, -1.0], [0.583095, 0.0860105], [0.857493, 0.514496, 0.0], [0.0, 0.0, 1.0], [-1.88496, std::f32::consts::PI, 0.0]),
     ];
-    for (o, d, uv, dpdu, n) in cases {
+    for (o, d, uv, dpdu, n, dpdv) in cases {
         let ray = kestrel_core::shape::Ray::new(Vec3::from(o), Vec3::from(d));
         let h = s.intersect(&ray).expect("a hit");
-        let what = format!("ray {o:?} {d:?}: uv {:?} dpdu {:?} n {:?}", h.uv, h.dpdu, h.ns);
+        let what = format!("ray {o:?} {d:?}: uv {:?} dpdu {:?} n {:?} dpdv {:?}", h.uv, h.dpdu, h.ns, h.dpdv);
         assert!((h.uv - Vec2::from(uv)).abs().max_element() < 1e-4, "uv: {what}");
         assert!((h.ns - Vec3::from(n)).abs().max_element() < 1e-4, "normal: {what}");
         assert!((h.dpdu - Vec3::from(dpdu)).abs().max_element() < 1e-3 * Vec3::from(dpdu).length(), "dp/du: {what}");
+        assert!((h.dpdv - Vec3::from(dpdv)).abs().max_element() < 1e-3 * Vec3::from(dpdv).length(), "dp/dv: {what}");
     }
 }
 

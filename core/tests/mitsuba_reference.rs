@@ -85,3 +85,12 @@ fn mask_scene_matches_mitsuba() {
     let scene = workspace().join("data/scenes/materials/mask.xml");
     assert_matches_reference(&scene, &[], 64, "mask.exr");
 }
+
+/// `bumpmap` (bitmap height fields on spheres, with and without the shadowing term) and
+/// `normalmap` (an 8-bit raw normal map on a rough-plastic floor and under an anisotropic
+/// rough metal in `twosided`).
+#[test]
+fn bumps_scene_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/materials/bumps.xml");
+    assert_matches_reference(&scene, &[], 64, "bumps.exr");
+}

@@ -74,6 +74,8 @@ fn has_delta_lobe(b: &Bsdf) -> bool {
         | Bsdf::Mask(_)
         | Bsdf::Null(_) => true,
         Bsdf::TwoSided(t) => t.sides.iter().any(has_delta_lobe),
+        Bsdf::BumpMap(m) => has_delta_lobe(&m.nested),
+        Bsdf::NormalMap(m) => has_delta_lobe(&m.nested),
         Bsdf::Blend(bl) => bl.nested.iter().any(has_delta_lobe),
         Bsdf::Diffuse(_) | Bsdf::RoughConductor(_) | Bsdf::RoughDielectric(_) | Bsdf::RoughPlastic(_) => false,
     }

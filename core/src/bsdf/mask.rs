@@ -57,11 +57,6 @@ impl Mask {
 /// `type="mask"`: `opacity` (float or texture, default 0.5) and one nested BSDF.
 pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<Bsdf> {
     let opacity = b.texture_param(p, "opacity", 0.5, true)?;
-    let kids = p.objects("bsdf")?;
-    let [nested] = kids.as_slice() else {
-        return Err(p.err(format!("needs exactly one nested <bsdf>, found {}", kids.len())));
-    };
-    let nested = b.bsdf(nested)?;
-    let nested = Box::new(b.bsdfs[nested as usize].clone());
+    let nested = super::perturbed::nested_bsdf(b, p)?;
     Ok(Bsdf::Mask(Mask { opacity, nested }))
 }

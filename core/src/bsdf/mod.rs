@@ -18,13 +18,16 @@
 //! - No method ever returns NaN or a negative value for finite inputs.
 
 pub mod blendbsdf;
+pub mod bumpmap;
 pub mod conductor;
 pub mod dielectric;
 pub mod diffuse;
 pub mod fresnel;
 pub mod mask;
 pub mod microfacet;
+pub mod normalmap;
 pub mod null;
+pub mod perturbed;
 pub mod plastic;
 pub mod roughconductor;
 pub mod roughdielectric;
@@ -34,10 +37,12 @@ pub mod twosided;
 
 use crate::math::{Spectrum, Vec2, Vec3};
 pub use blendbsdf::BlendBsdf;
+pub use bumpmap::BumpMap;
 pub use conductor::Conductor;
 pub use dielectric::Dielectric;
 pub use diffuse::Diffuse;
 pub use mask::Mask;
+pub use normalmap::NormalMap;
 pub use null::Null;
 pub use plastic::Plastic;
 pub use roughconductor::RoughConductor;
@@ -46,10 +51,25 @@ pub use roughplastic::RoughPlastic;
 pub use thindielectric::ThinDielectric;
 pub use twosided::TwoSided;
 
-/// What a BSDF may look up: the hit's uv for textures.
+/// What a BSDF may look up: the hit's uv for textures, and for the adapters that
+/// perturb the shading frame (`bumpmap`, `normalmap`) the surface's derivatives and
+/// geometric normal in the local shading frame.
 #[derive(Debug, Clone, Copy)]
 pub struct ShadingCtx {
     pub uv: Vec2,
+    pub dpdu: Vec3,
+    pub dpdv: Vec3,
+    pub ng: Vec3,
+    /// dp/du in world coordinates: Mitsuba 3.9.1's `bumpmap` builds its tangent from
+    /// it as if it were local (see there).
+    pub dpdu_world: Vec3,
+}
+
+impl ShadingCtx {
+    /// A flat surface whose local frame is its uv frame (for tests and tools).
+    pub const fn at_uv(uv: Vec2) -> Self {
+        ShadingCtx { uv, dpdu: Vec3::X, dpdv: Vec3::Y, ng: Vec3::Z, dpdu_world: Vec3::X }
+    }
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -77,6 +97,8 @@ pub enum Bsdf {
     Blend(BlendBsdf),
     Mask(Mask),
     Null(Null),
+    BumpMap(BumpMap),
+    NormalMap(NormalMap),
 }
 
 /// Forward a method call to whichever variant this is (static dispatch, no vtable).
@@ -95,6 +117,8 @@ macro_rules! forward {
             Bsdf::Blend($b) => $e,
             Bsdf::Mask($b) => $e,
             Bsdf::Null($b) => $e,
+            Bsdf::BumpMap($b) => $e,
+            Bsdf::NormalMap($b) => $e,
         }
     };
 }

@@ -59,6 +59,8 @@ fn transmitting(b: &Bsdf) -> Option<&'static str> {
         Bsdf::Mask(_) => Some("mask"),
         Bsdf::Null(_) => Some("null"),
         Bsdf::Blend(bl) => bl.nested.iter().find_map(transmitting),
+        Bsdf::BumpMap(m) => transmitting(&m.nested),
+        Bsdf::NormalMap(m) => transmitting(&m.nested),
         Bsdf::Diffuse(_)
         | Bsdf::TwoSided(_)
         | Bsdf::Conductor(_)

@@ -56,6 +56,13 @@ impl<'a> ShadingPoint<'a> {
     pub fn new(scene: &'a Scene, hit: Hit, ray_d: Vec3) -> Self {
         let frame = Frame::from_normal_tangent(hit.ns, hit.dpdu);
         let wi = frame.to_local(-ray_d);
-        ShadingPoint { hit, frame, wi, ctx: ShadingCtx { uv: hit.uv }, bsdf: scene.bsdf_of(&hit) }
+        let ctx = ShadingCtx {
+            uv: hit.uv,
+            dpdu: frame.to_local(hit.dpdu),
+            dpdv: frame.to_local(hit.dpdv),
+            ng: frame.to_local(hit.ng),
+            dpdu_world: hit.dpdu,
+        };
+        ShadingPoint { hit, frame, wi, ctx, bsdf: scene.bsdf_of(&hit) }
     }
 }

@@ -24,5 +24,7 @@ pub static BSDFS: Registry<BsdfCtor> = Registry {
         ("blendbsdf", blendbsdf::load),
         ("mask", mask::load),
         ("null", null::load),
+        ("bumpmap", bumpmap::load),
+        ("normalmap", normalmap::load),
     ],
 };

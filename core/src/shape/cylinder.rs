@@ -54,8 +54,8 @@ impl Cylinder {
     }
 
     /// The point on the surface nearest `p` (cancels the error of o + t d), its normal,
-    /// uv and dp/du.
-    pub fn surface_at(&self, p: Vec3) -> (Vec3, Vec3, Vec2, Vec3) {
+    /// uv, dp/du and dp/dv.
+    pub fn surface_at(&self, p: Vec3) -> (Vec3, Vec3, Vec2, Vec3, Vec3) {
         let l = self.to_local.transform_point3(p);
         let radial = Vec2::new(l.x, l.y).normalize_or(Vec2::X);
         let local = Vec3::new(radial.x, radial.y, l.z.clamp(0.0, 1.0));
@@ -66,7 +66,8 @@ impl Cylinder {
             phi += 2.0 * PI;
         }
         let dpdu = self.to_world.transform_vector3(Vec3::new(-radial.y, radial.x, 0.0)) * (2.0 * PI);
-        (p, n, Vec2::new(phi / (2.0 * PI), local.z), dpdu)
+        let dpdv = self.to_world.transform_vector3(Vec3::Z);
+        (p, n, Vec2::new(phi / (2.0 * PI), local.z), dpdu, dpdv)
     }
 
     fn normal_local(&self, radial: Vec2) -> Vec3 {
@@ -170,7 +171,7 @@ mod tests {
             let t = c.intersect(Vec3::new(x, 2.0, 5.0), Vec3::new(0.0, 0.0, -1.0), 0.0, f32::INFINITY);
             let want = 5.0 - (0.25 - x * x).sqrt();
             assert!((t - want).abs() < 1e-5, "x {x}: t {t} vs {want}");
-            let (p, n, uv, _) = c.surface_at(Vec3::new(x, 2.0, 5.0 - t));
+            let (p, n, uv, _, _) = c.surface_at(Vec3::new(x, 2.0, 5.0 - t));
             assert!((Vec2::new(p.x, p.z).length() - 0.5).abs() < 1e-6 && (n.y).abs() < 1e-6 && n.z > 0.0);
             assert!((uv.y - 0.5).abs() < 1e-6, "v runs along the axis");
         }

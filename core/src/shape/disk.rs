@@ -44,16 +44,18 @@ impl Disk {
         }
     }
 
-    /// Mitsuba's disk uv: (r, phi / 2pi).
-    pub fn uv_at(&self, p: Vec3) -> (Vec2, Vec3) {
+    /// Mitsuba's disk uv: (r, phi / 2pi), with dp/du and dp/dv.
+    pub fn uv_at(&self, p: Vec3) -> (Vec2, Vec3, Vec3) {
         let l = self.to_local.transform_point3(p);
         let r = (l.x * l.x + l.y * l.y).sqrt();
         let mut phi = l.y.atan2(l.x);
         if phi < 0.0 {
             phi += 2.0 * PI;
         }
-        let dpdu = self.to_world.transform_vector3(Vec3::new(l.x, l.y, 0.0).normalize_or(Vec3::X));
-        (Vec2::new(r, phi / (2.0 * PI)), dpdu)
+        let radial = Vec3::new(l.x, l.y, 0.0).normalize_or(Vec3::X);
+        let dpdu = self.to_world.transform_vector3(radial);
+        let dpdv = self.to_world.transform_vector3(Vec3::new(-radial.y, radial.x, 0.0) * (2.0 * PI * r));
+        (Vec2::new(r, phi / (2.0 * PI)), dpdu, dpdv)
     }
 
     pub fn sample_position(&self, u: Vec2) -> Vec3 {

@@ -72,6 +72,7 @@ impl Instance {
             ns: n(h.ns),
             uv: h.uv,
             dpdu: self.to_world.transform_vector3(h.dpdu),
+            dpdv: self.to_world.transform_vector3(h.dpdv),
             shape: h.shape,
             bsdf: h.bsdf,
         }

@@ -156,7 +156,10 @@ pub struct Hit {
     /// Shading normal.
     pub ns: Vec3,
     pub uv: Vec2,
+    /// Surface derivatives by u and v, as Mitsuba's shapes define them (bump maps
+    /// read their lengths, normal maps the direction of dp/du).
     pub dpdu: Vec3,
+    pub dpdv: Vec3,
     /// Index of the scene's shape that was hit (for an instance: the instance).
     pub shape: u32,
     /// The BSDF at the hit (for an instance: that of the group's shape that was hit).
@@ -400,17 +403,20 @@ impl Geometry {
                 let e2 = c - a;
                 let ng = e1.cross(e2).normalize_or(Vec3::Z);
                 let [ia, ib, ic] = m.indices[pr.index as usize].map(|i| i as usize);
-                let (uv, dpdu) = match &m.uvs {
+                let (uv, dpdu, dpdv) = match &m.uvs {
                     Some(uv) => {
                         let (ua, ub, uc) = (uv[ia], uv[ib], uv[ic]);
                         let uvp = ua * b0 + ub * b1 + uc * b2;
                         let du1 = ub - ua;
                         let du2 = uc - ua;
                         let det = du1.x * du2.y - du1.y * du2.x;
-                        let dpdu = if det.abs() > 1e-20 { (e1 * du2.y - e2 * du1.y) / det } else { e1 };
-                        (uvp, dpdu)
+                        if det.abs() > 1e-20 {
+                            (uvp, (e1 * du2.y - e2 * du1.y) / det, (e2 * du1.x - e1 * du2.x) / det)
+                        } else {
+                            (uvp, e1, e2)
+                        }
                     }
-                    None => (Vec2::new(b1, b2), e1),
+                    None => (Vec2::new(b1, b2), e1, e2),
                 };
                 let ns = match &m.normals {
                     Some(ns) => (ns[ia] * b0 + ns[ib] * b1 + ns[ic] * b2).normalize_or(ng),
@@ -418,7 +424,7 @@ impl Geometry {
                 };
                 // Mitsuba orients the geometric normal like the shading normal.
                 let ng = if ns.dot(ng) < 0.0 { -ng } else { ng };
-                Hit { t, p, ng, ns, uv, dpdu, shape: pr.shape, bsdf }
+                Hit { t, p, ng, ns, uv, dpdu, dpdv, shape: pr.shape, bsdf }
             }
             ShapeGeom::Sphere(sp) => {
                 let p0 = ray.at(t);
@@ -426,20 +432,20 @@ impl Geometry {
                 let n = (p0 - sp.center).normalize_or(Vec3::Z);
                 let p = sp.center + n * sp.radius;
                 let ng = sp.normal_at(p);
-                let (uv, dpdu) = sp.uv_at(p);
-                Hit { t, p, ng, ns: ng, uv, dpdu, shape: pr.shape, bsdf }
+                let (uv, dpdu, dpdv) = sp.uv_at(p);
+                Hit { t, p, ng, ns: ng, uv, dpdu, dpdv, shape: pr.shape, bsdf }
             }
             ShapeGeom::Disk(dk) => {
                 let p0 = ray.at(t);
                 let mut l = dk.to_local.transform_point3(p0);
                 l.z = 0.0;
                 let p = dk.to_world.transform_point3(l);
-                let (uv, dpdu) = dk.uv_at(p);
-                Hit { t, p, ng: dk.normal, ns: dk.normal, uv, dpdu, shape: pr.shape, bsdf }
+                let (uv, dpdu, dpdv) = dk.uv_at(p);
+                Hit { t, p, ng: dk.normal, ns: dk.normal, uv, dpdu, dpdv, shape: pr.shape, bsdf }
             }
             ShapeGeom::Cylinder(c) => {
-                let (p, n, uv, dpdu) = c.surface_at(ray.at(t));
-                Hit { t, p, ng: n, ns: n, uv, dpdu, shape: pr.shape, bsdf }
+                let (p, n, uv, dpdu, dpdv) = c.surface_at(ray.at(t));
+                Hit { t, p, ng: n, ns: n, uv, dpdu, dpdv, shape: pr.shape, bsdf }
             }
             ShapeGeom::Instance(inst) => {
                 let mut h = inst.hit(ray, t);

@@ -57,8 +57,9 @@ impl Sphere {
         }
     }
 
-    /// Mitsuba's sphere uv: (phi / 2pi, theta / pi) in the local frame.
-    pub fn uv_at(&self, p: Vec3) -> (Vec2, Vec3) {
+    /// Mitsuba's sphere uv: (phi / 2pi, theta / pi) in the local frame, with dp/du and
+    /// dp/dv (at the poles dp/dv is Mitsuba's stand-in, the frame's x axis).
+    pub fn uv_at(&self, p: Vec3) -> (Vec2, Vec3, Vec3) {
         let l = self.frame.transpose() * ((p - self.center) / self.radius);
         let mut phi = l.y.atan2(l.x);
         if phi < 0.0 {
@@ -66,7 +67,10 @@ impl Sphere {
         }
         let theta = l.z.clamp(-1.0, 1.0).acos();
         let dpdu = self.frame * Vec3::new(-l.y, l.x, 0.0) * (2.0 * PI * self.radius);
-        (Vec2::new(phi / (2.0 * PI), theta / PI), dpdu)
+        let rd = (l.x * l.x + l.y * l.y).sqrt();
+        let dpdv_local = if rd > 0.0 { Vec3::new(l.z * l.x / rd, l.z * l.y / rd, -rd) } else { Vec3::X };
+        let dpdv = self.frame * dpdv_local * (PI * self.radius);
+        (Vec2::new(phi / (2.0 * PI), theta / PI), dpdu, dpdv)
     }
 
     pub fn area(&self) -> f32 {

@@ -70,6 +70,31 @@ impl Bitmap {
         a * (1.0 - fy) + b * fy
     }
 
+    /// The gradient of the luminance by (u, v), as Mitsuba 3's `eval_1_grad`: that of the
+    /// bilinear patch the lookup falls in (zero for nearest filtering), mapped back
+    /// through `to_uv` by its transpose and scaled by the resolution per axis, as Mitsuba
+    /// does (exact for scale-and-translate maps, which is what scenes use).
+    pub fn eval_1_grad(&self, uv: Vec2) -> Vec2 {
+        let p = self.to_uv.transform_point2(uv);
+        if !self.bilinear || !p.is_finite() {
+            return Vec2::ZERO;
+        }
+        let (w, h) = (self.image.width as f32, self.image.height as f32);
+        let (x, y) = (p.x * w - 0.5, p.y * h - 0.5);
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let (x0, y0) = (x0 as i64, y0 as i64);
+        let f = |dx, dy| crate::math::luminance(self.texel(x0 + dx, y0 + dy));
+        let (f00, f10, f01, f11) = (f(0, 0), f(1, 0), f(0, 1), f(1, 1));
+        let dfx = (1.0 - fy) * (f10 - f00) + fy * (f11 - f01);
+        let dfy = (1.0 - fx) * (f01 - f00) + fx * (f11 - f10);
+        let m = self.to_uv;
+        // m.col(c)[r] is row r, column c.
+        let du = m.col(0)[0] * dfx + m.col(0)[1] * dfy;
+        let dv = m.col(1)[0] * dfx + m.col(1)[1] * dfy;
+        Vec2::new(w * du, h * dv)
+    }
+
     pub fn max_value(&self) -> f32 {
         self.image.data.iter().fold(0.0f32, |m, v| m.max(v.max_element()))
     }
