@@ -2,6 +2,29 @@
 //! list is integrated against the CIE 1931 colour matching functions (5 nm table,
 //! linear interpolation) and turned into linear sRGB. Reflectance-like spectra are
 //! weighted by D65 and clamped to [0, 1]; emission spectra are neither.
+//!
+//! The forms, as in Mitsuba 3:
+//! ```xml
+//! <spectrum name="reflectance" value="0.5"/>                       <!-- uniform -->
+//! <spectrum name="reflectance" value="400:0.1, 500:0.5, 700:0.3"/> <!-- wavelength:value -->
+//! <spectrum name="eta" filename="gold.spd"/>        <!-- lines "wavelength value", # comments -->
+//! <spectrum name="radiance" type="uniform"><float name="value" value="2"/></spectrum>
+//! <spectrum name="radiance" type="d65"><float name="scale" value="3"/></spectrum>
+//! <spectrum name="radiance" type="blackbody"><float name="temperature" value="3200"/></spectrum>
+//! <spectrum name="radiance" type="regular">
+//!     <float name="wavelength_min" value="400"/><float name="wavelength_max" value="700"/>
+//!     <string name="values" value="0.1, 0.5, 0.9, 0.3"/>
+//! </spectrum>
+//! <spectrum name="radiance" type="irregular">
+//!     <string name="wavelengths" value="400, 500, 700"/><string name="values" value="0.1, 0.5, 0.3"/>
+//! </spectrum>
+//! ```
+//! Mitsuba's RGB variants turn `d65` into white times `scale` and refuse `blackbody`,
+//! `regular` and `irregular`, which only its spectral variants render; kestrel converts
+//! those as its spectral film would see them: a blackbody is Planck's law in W m^-2
+//! sr^-1 nm^-1 over 360-830 nm (Mitsuba's units), and regular and irregular spectra are
+//! wavelength lists like any other (measured against Mitsuba's `scalar_spectral`, see
+//! `core/tests/parser.rs`).
 
 use crate::error::{Error, Loc, Result};
 use crate::math::Spectrum;
@@ -52,6 +75,144 @@ pub fn parse_spectrum_in(value: &str, loc: &Loc, emission: bool) -> Result<Spect
     Ok(spectrum_list_to_srgb(&wl, &vals, !emission, !emission))
 }
 
+/// Mitsuba's spectrum file: one "wavelength value" pair per line, blank lines and
+/// lines starting with `#` skipped; returned as a `wavelength:value, ...` list.
+pub fn parse_spd(bytes: &[u8], path: &std::path::Path) -> Result<String> {
+    let text = std::str::from_utf8(bytes).map_err(|_| Error::file(path, "not valid UTF-8"))?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let mut it = line.split_whitespace();
+        let (Some(w), Some(v), None) = (it.next(), it.next(), it.next()) else {
+            return Err(Error::file(path, format!("line {}: expected 'wavelength value', found '{line}'", i + 1)));
+        };
+        for x in [w, v] {
+            if !x.parse::<f32>().is_ok_and(f32::is_finite) {
+                return Err(Error::file(path, format!("line {}: '{x}' is not a finite number", i + 1)));
+            }
+        }
+        out.push(format!("{w}:{v}"));
+    }
+    if out.len() < 2 {
+        return Err(Error::file(path, "a spectrum file needs at least two wavelength value lines"));
+    }
+    Ok(out.join(", "))
+}
+
+/// `<spectrum type="...">`: the plugin forms (see the module header).
+pub fn spectrum_plugin(n: &crate::xml::Node, emission: bool) -> Result<Spectrum> {
+    let ty = n.req_attr("type")?;
+    let mut floats: Vec<(&str, f32, &Loc)> = Vec::new();
+    let mut strings: Vec<(&str, &str, &Loc)> = Vec::new();
+    for c in &n.children {
+        let name = c.req_attr("name")?;
+        match c.tag.as_str() {
+            "float" | "integer" => {
+                let v = crate::xml::props::parse_floats(c.req_attr("value")?, &c.loc, name)?;
+                let [v] = v.as_slice() else { return Err(Error::at(&c.loc, format!("'{name}' needs one number"))) };
+                if !v.is_finite() {
+                    return Err(Error::at(&c.loc, format!("'{name}' must be finite")));
+                }
+                floats.push((name, *v as f32, &c.loc));
+            }
+            "string" => strings.push((name, c.req_attr("value")?, &c.loc)),
+            other => {
+                return Err(Error::at(
+                    &c.loc,
+                    format!("<{other} name=\"{name}\"> is not a parameter of a {ty} spectrum"),
+                ))
+            }
+        }
+    }
+    let allowed: &[&str] = match ty {
+        "uniform" => &["value"],
+        "d65" => &["scale"],
+        "blackbody" => &["temperature"],
+        "regular" => &["wavelength_min", "wavelength_max", "values"],
+        "irregular" => &["wavelengths", "values"],
+        other => {
+            return Err(Error::at(
+                &n.loc,
+                format!("unknown spectrum type '{other}' (kestrel has: uniform, d65, blackbody, regular, irregular)"),
+            ))
+        }
+    };
+    let names = floats.iter().map(|f| (f.0, f.2)).chain(strings.iter().map(|s| (s.0, s.2)));
+    for (name, loc) in names {
+        if !allowed.contains(&name) {
+            return Err(Error::at(
+                loc,
+                format!("'{name}' is not a parameter of a {ty} spectrum (it takes {})", allowed.join(", ")),
+            ));
+        }
+    }
+    let float = |k: &str| floats.iter().find(|f| f.0 == k).map(|f| f.1);
+    let need_float =
+        |k: &str| float(k).ok_or_else(|| Error::at(&n.loc, format!("a {ty} spectrum needs <float name=\"{k}\">")));
+    let list = |k: &str| -> Result<Vec<f32>> {
+        let (_, v, loc) = strings
+            .iter()
+            .find(|s| s.0 == k)
+            .ok_or_else(|| Error::at(&n.loc, format!("a {ty} spectrum needs <string name=\"{k}\">")))?;
+        let v = crate::xml::props::parse_floats(v, loc, k)?;
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(Error::at(loc, format!("'{k}' must be finite")));
+        }
+        Ok(v.into_iter().map(|x| x as f32).collect())
+    };
+    let bounded = !emission;
+    match ty {
+        "uniform" => Ok(Spectrum::splat(float("value").unwrap_or(1.0))),
+        "d65" => Ok(Spectrum::splat(float("scale").unwrap_or(1.0))),
+        "blackbody" => {
+            let t = need_float("temperature")?;
+            if !(t > 0.0) {
+                return Err(Error::at(&n.loc, "a blackbody's temperature must be positive (kelvin)"));
+            }
+            Ok(blackbody_to_srgb(t as f64, bounded, bounded))
+        }
+        "regular" => {
+            let (lo, hi, values) = (need_float("wavelength_min")?, need_float("wavelength_max")?, list("values")?);
+            if values.len() < 2 || !(hi > lo) {
+                return Err(Error::at(
+                    &n.loc,
+                    "a regular spectrum needs at least two values and wavelength_max > wavelength_min",
+                ));
+            }
+            let step = (hi - lo) / (values.len() - 1) as f32;
+            let wl: Vec<f32> = (0..values.len()).map(|i| lo + step * i as f32).collect();
+            Ok(spectrum_list_to_srgb(&wl, &values, bounded, bounded))
+        }
+        _ => {
+            let (wl, values) = (list("wavelengths")?, list("values")?);
+            if wl.len() != values.len() || wl.len() < 2 || wl.windows(2).any(|w| w[1] <= w[0]) {
+                return Err(Error::at(
+                    &n.loc,
+                    "an irregular spectrum needs as many values as wavelengths, at least two, wavelengths increasing",
+                ));
+            }
+            Ok(spectrum_list_to_srgb(&wl, &values, bounded, bounded))
+        }
+    }
+}
+
+/// Planck's law in Mitsuba's units (W m^-2 sr^-1 nm^-1) at wavelength `nm`.
+pub fn planck(nm: f64, kelvin: f64) -> f64 {
+    const C: f64 = 2.99792458e8;
+    const H: f64 = 6.62607004e-34;
+    const K: f64 = 1.38064852e-23;
+    let l = nm * 1e-9;
+    let v = 1e-9 * 2.0 * H * C * C / (l.powi(5) * ((H * C / (K * l * kelvin)).exp() - 1.0));
+    if v.is_finite() {
+        v
+    } else {
+        0.0
+    }
+}
+
 fn table_lookup<const N: usize>(table: &[[f32; N]; 95], w: f32) -> [f32; N] {
     let t = (w - CIE_MIN) / 5.0;
     let i = (t.floor() as isize).clamp(0, 93) as usize;
@@ -85,18 +246,31 @@ pub fn xyz_to_srgb(xyz: [f64; 3]) -> Spectrum {
 
 /// Mitsuba's `spectrum_list_to_srgb`: a 1000-step Riemann sum over the CIE range.
 pub fn spectrum_list_to_srgb(wavelengths: &[f32], values: &[f32], bounded: bool, with_d65: bool) -> Spectrum {
-    let steps = 1000;
-    let mut acc = [0.0f64; 3];
     let (lo, hi) = (wavelengths[0], *wavelengths.last().unwrap());
-    for i in 0..steps {
-        let x = CIE_MIN + (i as f32 / (steps - 1) as f32) * (CIE_MAX - CIE_MIN);
+    let value = |x: f32| {
         if x < lo || x > hi {
-            continue;
+            return None;
         }
         let k = wavelengths.partition_point(|&w| w <= x).clamp(1, wavelengths.len() - 1) - 1;
         let (w0, w1) = (wavelengths[k], wavelengths[k + 1]);
         let t = ((x - w0) / (w1 - w0)).clamp(0.0, 1.0);
-        let v = values[k] * (1.0 - t) + values[k + 1] * t;
+        Some(values[k] * (1.0 - t) + values[k + 1] * t)
+    };
+    spectrum_fn_to_srgb(value, bounded, with_d65)
+}
+
+/// A blackbody's colour, integrated as [`spectrum_list_to_srgb`] integrates lists.
+pub fn blackbody_to_srgb(kelvin: f64, bounded: bool, with_d65: bool) -> Spectrum {
+    spectrum_fn_to_srgb(|x| Some(planck(x as f64, kelvin) as f32), bounded, with_d65)
+}
+
+/// The sRGB of a spectrum given as a function of wavelength (None: zero there).
+fn spectrum_fn_to_srgb(value: impl Fn(f32) -> Option<f32>, bounded: bool, with_d65: bool) -> Spectrum {
+    let steps = 1000;
+    let mut acc = [0.0f64; 3];
+    for i in 0..steps {
+        let x = CIE_MIN + (i as f32 / (steps - 1) as f32) * (CIE_MAX - CIE_MIN);
+        let Some(v) = value(x) else { continue };
         let mut xyz = cie1931_xyz(x);
         if with_d65 {
             let d = d65(x);

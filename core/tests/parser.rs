@@ -493,3 +493,97 @@ fn film_options_mitsuba_has() {
     let s = load(&xml("")).unwrap();
     assert!(!s.film.sample_border && !s.film.alpha, "Mitsuba's default rgba is written as RGB unless asked");
 }
+
+/// The colour a `<spectrum>` gives as a diffuse reflectance and as an area light's
+/// radiance.
+fn spectrum_as_reflectance_and_radiance(spectrum: &str, dir: &Path) -> (glam::Vec3, glam::Vec3) {
+    let refl = spectrum.replace("NAME", "reflectance");
+    let rad = spectrum.replace("NAME", "radiance");
+    let xml = scene(&format!(
+        r#"<shape type="sphere"><bsdf type="diffuse">{refl}</bsdf></shape>
+           <shape type="rectangle"><emitter type="area">{rad}</emitter></shape>"#
+    ));
+    std::fs::write(dir.join("s.xml"), xml).unwrap();
+    let s = load_file(&dir.join("s.xml"), &LoadOptions::default()).unwrap_or_else(|e| panic!("{spectrum}: {e}"));
+    let kestrel_core::bsdf::Bsdf::Diffuse(d) = &s.bsdfs[s.geometry.shapes[0].bsdf as usize] else { panic!() };
+    let kestrel_core::texture::Texture::Constant(r) = d.reflectance else { panic!() };
+    let kestrel_core::emitter::Emitter::Area(a) = &s.emitters[0] else { panic!() };
+    (r, a.radiance)
+}
+
+/// Every `<spectrum>` form. Expected values from Mitsuba 3.9.1: `scalar_rgb` for the
+/// forms it converts (lists, files, uniform, d65), `scalar_spectral` renders of a
+/// directly seen area light for those its RGB variants refuse (blackbody, regular,
+/// irregular; 4096 spp, so 1% agreement).
+#[test]
+fn spectrum_plugins_and_files_convert_as_mitsuba() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("t.spd"), "# a comment\n400 0.1\n500 0.5\n\n600 0.9\n700 0.3\n").unwrap();
+    let near = |a: glam::Vec3, b: [f32; 3], rel: f32| {
+        (a - glam::Vec3::from(b)).abs().max_element() <= rel * glam::Vec3::from(b).max_element()
+    };
+    let list = r#"<spectrum name="NAME" value="400:0.1, 500:0.5, 600:0.9, 700:0.3"/>"#;
+    let (lr, le) = spectrum_as_reflectance_and_radiance(list, dir.path());
+    assert!(
+        near(lr, [0.85479736, 0.6875398, 0.2650152], 1e-4) && near(le, [0.999234, 0.6596998, 0.22944438], 1e-4),
+        "{lr} {le}"
+    );
+    let same_as_list = [
+        r#"<spectrum name="NAME" filename="t.spd"/>"#,
+        r#"<spectrum type="regular" name="NAME"><float name="wavelength_min" value="400"/><float name="wavelength_max" value="700"/><string name="values" value="0.1, 0.5, 0.9, 0.3"/></spectrum>"#,
+        r#"<spectrum type="irregular" name="NAME"><string name="wavelengths" value="400, 500, 600, 700"/><string name="values" value="0.1, 0.5, 0.9, 0.3"/></spectrum>"#,
+    ];
+    for form in same_as_list {
+        assert_eq!(spectrum_as_reflectance_and_radiance(form, dir.path()), (lr, le), "{form}");
+    }
+    // Mitsuba's scalar_spectral render of the list as radiance: within 1% of the RGB form.
+    assert!(near(le, [1.0007148, 0.6604338, 0.23047635], 0.01));
+    let (ur, ue) = spectrum_as_reflectance_and_radiance(
+        r#"<spectrum type="uniform" name="NAME"><float name="value" value="0.6"/></spectrum>"#,
+        dir.path(),
+    );
+    assert!(ur == glam::Vec3::splat(0.6) && ue == glam::Vec3::splat(0.6));
+    let (dr, de) = spectrum_as_reflectance_and_radiance(
+        r#"<spectrum type="d65" name="NAME"><float name="scale" value="2"/></spectrum>"#,
+        dir.path(),
+    );
+    assert!(dr == glam::Vec3::splat(2.0) && de == glam::Vec3::splat(2.0));
+    for (t, want) in [(3000, [733.517, 350.01105, 113.213585]), (6500, [43965.7, 41447.008, 43738.773])] {
+        let bb =
+            format!(r#"<spectrum type="blackbody" name="NAME"><float name="temperature" value="{t}"/></spectrum>"#);
+        let (_, e) = spectrum_as_reflectance_and_radiance(&bb, dir.path());
+        assert!(near(e, want, 0.01), "{t} K: {e} vs {want:?}");
+    }
+    // The spectrum file is one of the scene's files, so the farm ships it.
+    let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap();
+    assert!(s.files.iter().all(|f| !f.ends_with("t.spd")));
+    spectrum_as_reflectance_and_radiance(same_as_list[0], dir.path());
+    let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap();
+    assert!(s.files.iter().any(|f| f.ends_with("t.spd")), "{:?}", s.files);
+}
+
+#[test]
+fn bad_spectra_are_errors_naming_where() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("bad.spd"), "400 0.1\n500 oops\n").unwrap();
+    std::fs::write(dir.path().join("s.xml"), scene(r#"<shape type="sphere"><bsdf type="diffuse"><spectrum name="reflectance" filename="bad.spd"/></bsdf></shape>"#)).unwrap();
+    let e = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("bad.spd") && e.contains("line 2") && e.contains("s.xml:4:"), "{e}");
+    for (body, what) in [
+        (r#"<spectrum type="blackbody" name="radiance"/>"#, "needs <float name=\"temperature\">"),
+        (r#"<spectrum type="blackbody" name="radiance"><float name="temperature" value="-5"/></spectrum>"#, "positive"),
+        (r#"<spectrum type="rainbow" name="radiance"/>"#, "unknown spectrum type 'rainbow'"),
+        (
+            r#"<spectrum type="d65" name="radiance"><float name="temperature" value="3"/></spectrum>"#,
+            "not a parameter of a d65",
+        ),
+        (
+            r#"<spectrum type="irregular" name="radiance"><string name="wavelengths" value="500, 400"/><string name="values" value="1, 2"/></spectrum>"#,
+            "increasing",
+        ),
+        (r#"<spectrum name="radiance" filename="missing.spd"/>"#, "missing.spd"),
+    ] {
+        let e = err(&scene(&format!(r#"<shape type="sphere"><emitter type="area">{body}</emitter></shape>"#)));
+        assert!(e.contains("t.xml:4:") && e.contains(what), "{body}: {e}");
+    }
+}

@@ -181,6 +181,19 @@ impl ParseState {
                 out.extend(included.children);
                 Ok(())
             }
+            "spectrum" if node.attr("filename").is_some() => {
+                // Read here, as includes are, so the file is on the scene's search path
+                // and in its list of files (farm bundles ship it).
+                self.substitute(&mut node)?;
+                let name = node.req_attr("filename")?.to_string();
+                let path = resolver.resolve(&name).map_err(|e| e.within(&node.loc))?;
+                let bytes = resolver.read(&path).map_err(|e| e.within(&node.loc))?;
+                let list = crate::spectrum::parse_spd(&bytes, &path).map_err(|e| e.within(&node.loc))?;
+                node.attrs.retain(|(k, _)| k != "filename");
+                node.attrs.push(("value".into(), list));
+                out.push(node);
+                Ok(())
+            }
             "path" => {
                 self.substitute(&mut node)?;
                 node.check_attrs(&["value"])?;

@@ -262,12 +262,8 @@ fn color_of(n: &Node, name: &str, emission: bool) -> Result<Spectrum> {
             }
             Ok(Spectrum::splat(f[0] as f32))
         }
-        "spectrum" => {
-            if n.attr("filename").is_some() {
-                return Err(Error::at(&n.loc, "<spectrum filename=...> is not supported; give wavelength:value pairs"));
-            }
-            crate::spectrum::parse_spectrum_in(n.req_attr("value")?, &n.loc, emission)
-        }
+        "spectrum" if n.attr("type").is_some() => crate::spectrum::spectrum_plugin(n, emission),
+        "spectrum" => crate::spectrum::parse_spectrum_in(n.req_attr("value")?, &n.loc, emission),
         other => {
             Err(Error::at(&n.loc, format!("'{name}' must be a colour (<rgb>, <spectrum> or <float>), not <{other}>")))
         }
