@@ -94,3 +94,12 @@ fn bumps_scene_matches_mitsuba() {
     let scene = workspace().join("data/scenes/materials/bumps.xml");
     assert_matches_reference(&scene, &[], 64, "bumps.exr");
 }
+
+/// Textured roughness: bitmap `alpha_u`/`alpha_v` on roughconductor (one a colour image,
+/// read as its luminance: reading it as the channel mean, as kestrel once did, fails this
+/// test by 1-1.5%) and a bitmap `alpha` on roughdielectric and roughconductor.
+#[test]
+fn textured_roughness_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/materials/rough_textured.xml");
+    assert_matches_reference(&scene, &[], 64, "rough_textured.exr");
+}
