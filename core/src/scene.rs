@@ -30,6 +30,16 @@ pub enum IntegratorKind {
     Direct,
 }
 
+/// How `path` picks the one area light it samples at a vertex.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LightSelection {
+    /// By estimated power (area x mean radiance), a tenth of the probability spread
+    /// evenly so that no light is starved (a dim lamp next to a surface): the default.
+    Power,
+    /// Every area light alike, as Mitsuba picks them.
+    Uniform,
+}
+
 #[derive(Debug, Clone)]
 pub struct IntegratorSpec {
     pub kind: IntegratorKind,
@@ -42,6 +52,9 @@ pub struct IntegratorSpec {
     pub bsdf_samples: u32,
     /// The name the user asked for (path, direct, direct_bsdf).
     pub name: String,
+    /// `path`: `<string name="light_selection" value="power|uniform"/>` (a kestrel
+    /// parameter; default power).
+    pub light_selection: LightSelection,
 }
 
 pub struct Scene {
@@ -50,6 +63,10 @@ pub struct Scene {
     pub emitters: Vec<Emitter>,
     /// Indices into `emitters`.
     pub area_lights: Vec<u32>,
+    /// Cumulative selection probabilities of `area_lights` (one more entry, from 0 to 1).
+    pub area_light_cdf: Vec<f32>,
+    /// Selection probability of each emitter (0 for those that are not area lights).
+    pub selection_prob: Vec<f32>,
     pub delta_lights: Vec<u32>,
     pub environment: Option<u32>,
     pub camera: Camera,
@@ -80,8 +97,63 @@ impl Scene {
         !self.geometry.occluded(&ray)
     }
 
+    /// The area light for `u` in [0, 1): its index into `emitters` and its probability.
+    #[inline]
+    pub fn pick_area_light(&self, u: f32) -> Option<(u32, f32)> {
+        let n = self.area_lights.len();
+        if n == 0 {
+            return None;
+        }
+        let k = (self.area_light_cdf.partition_point(|&c| c <= u).max(1) - 1).min(n - 1);
+        let e = self.area_lights[k];
+        Some((e, self.selection_prob[e as usize]))
+    }
+
     pub fn emitter_of(&self, hit: &Hit) -> Option<&Emitter> {
         self.geometry.shapes[hit.shape as usize].emitter.map(|e| &self.emitters[e as usize])
+    }
+
+    /// The probability that `pick_area_light` picks the emitter of the shape hit.
+    pub fn selection_prob_of(&self, hit: &Hit) -> f32 {
+        self.geometry.shapes[hit.shape as usize].emitter.map_or(0.0, |e| self.selection_prob[e as usize])
+    }
+
+    /// Selection probabilities of `area_lights` (their cdf) and by emitter, for `rule`.
+    pub fn light_selection(
+        emitters: &[Emitter],
+        area_lights: &[u32],
+        area: impl Fn(u32) -> f32,
+        rule: LightSelection,
+    ) -> (Vec<f32>, Vec<f32>) {
+        let n = area_lights.len();
+        let power: Vec<f64> = area_lights
+            .iter()
+            .map(|&e| match &emitters[e as usize] {
+                Emitter::Area(a) => {
+                    let r = a.radiance;
+                    area(a.shape) as f64 * (r.x + r.y + r.z) as f64 / 3.0
+                }
+                _ => 0.0,
+            })
+            .collect();
+        let total: f64 = power.iter().sum();
+        let by_power = rule == LightSelection::Power && total.is_finite() && total > 0.0;
+        let mut cdf = Vec::with_capacity(n + 1);
+        let mut acc = 0.0f64;
+        cdf.push(0.0f32);
+        for p in &power {
+            acc += if by_power { 0.9 * p / total + 0.1 / n as f64 } else { 1.0 / n as f64 };
+            cdf.push(acc as f32);
+        }
+        if let Some(last) = cdf.last_mut() {
+            *last = 1.0;
+        }
+        // Each probability is its step of the cdf, exactly what picking by the cdf gives.
+        let mut by_emitter = vec![0.0f32; emitters.len()];
+        for (k, &e) in area_lights.iter().enumerate() {
+            by_emitter[e as usize] = cdf[k + 1] - cdf[k];
+        }
+        (cdf, by_emitter)
     }
 
     pub fn bsdf_of(&self, hit: &Hit) -> &Bsdf {

@@ -135,3 +135,35 @@ fn sobol_sampler_is_unbiased_and_converges_faster() {
     println!("mean per-pixel variance at 64 spp: independent {var_i:.3e}, sobol {var_s:.3e} ({:.2}x)", var_i / var_s);
     assert!(var_s < var_i, "sobol {var_s} vs independent {var_i}");
 }
+
+/// Picking area lights by power (the default) and uniformly (as Mitsuba) are both
+/// unbiased: their renders agree. On one bright light among eighteen dim ones the
+/// power rule's variance is far lower at the same samples (its error against time is
+/// in the README, from `scripts/light_selection.sh`).
+#[test]
+fn light_selection_by_power_is_unbiased_and_less_noisy() {
+    let path = workspace().join("data/scenes/lights/one_bright_many_dim.xml");
+    let xml = std::fs::read_to_string(&path).unwrap().replace("$res", "48").replace("$spp", "16");
+    let uniform_xml = xml.replace(
+        r#"<integer name="max_depth" value="5"/>"#,
+        r#"<integer name="max_depth" value="5"/><string name="light_selection" value="uniform"/>"#,
+    );
+    assert_ne!(xml, uniform_xml);
+    let power = runs_str(&xml, None, 32, 8, 40);
+    let uniform = runs_str(&uniform_xml, None, 32, 8, 41);
+    let cmp = compare_runs(&power, &uniform, 0.01, 1.0);
+    println!("power vs uniform selection: {cmp}");
+    assert!(cmp.passed(), "{cmp}");
+    // Relative variance (as relMSE weighs error), against the better-converged mean.
+    let rel = |r: &Runs| -> f64 {
+        r.var
+            .data
+            .iter()
+            .zip(&power.mean.data)
+            .map(|(v, m)| ((v.x + v.y + v.z) / (m.x + m.y + m.z + 0.03).powi(2)) as f64)
+            .sum()
+    };
+    let ratio = rel(&uniform) / rel(&power);
+    println!("relative variance, uniform / power selection: {ratio:.1}");
+    assert!(ratio > 3.0, "power selection should cut the variance several times here: {ratio}");
+}

@@ -103,3 +103,11 @@ fn textured_roughness_matches_mitsuba() {
     let scene = workspace().join("data/scenes/materials/rough_textured.xml");
     assert_matches_reference(&scene, &[], 64, "rough_textured.exr");
 }
+
+/// One bright light and eighteen dim ones: kestrel picks area lights by power, Mitsuba
+/// uniformly; the expected image is the same.
+#[test]
+fn many_lights_by_power_match_mitsuba() {
+    let scene = workspace().join("data/scenes/lights/one_bright_many_dim.xml");
+    assert_matches_reference(&scene, &[], 32, "one_bright_many_dim.exr");
+}

@@ -2,8 +2,9 @@
 //! sampling by deterministic multi-sample MIS (power heuristic, beta = 2).
 //!
 //! At every vertex whose BSDF has a non-delta lobe: one shadow ray to each point
-//! light (weight 1), one to a point on ONE area light picked uniformly (its selection
-//! probability is part of the light pdf in both weights), one to an importance-sampled
+//! light (weight 1), one to a point on ONE area light picked at random, by estimated
+//! power unless `light_selection` is `uniform` (its selection probability is part of
+//! the light pdf in both weights), one to an importance-sampled
 //! direction of the environment. The BSDF continuation that reaches an area light or
 //! escapes to the environment is weighted against that same light pdf. Delta lobes
 //! skip light sampling and take weight 1. Russian roulette from `rr_depth` on with
@@ -21,6 +22,7 @@
 //!     <integer name="max_depth" value="-1"/>      <!-- -1: unlimited (capped at 64) -->
 //!     <integer name="rr_depth" value="3"/>
 //!     <boolean name="hide_emitters" value="false"/>
+//!     <string name="light_selection" value="power"/>  <!-- kestrel's; or "uniform" -->
 //! </integrator>
 //! ```
 
@@ -45,7 +47,6 @@ impl Integrator for PathIntegrator {
         let mut prev_p = ray.o;
         let mut prev_pdf = 0.0f32;
         let mut prev_delta = true;
-        let n_area = scene.area_lights.len();
         let mut valid = scene.environment.is_some() && !self.hide_emitters;
         loop {
             c.rays += 1;
@@ -67,7 +68,7 @@ impl Integrator for PathIntegrator {
                         let w = if prev_delta {
                             1.0
                         } else {
-                            let pdf_light = em.pdf_hit(&scene.geometry, prev_p, &hit) / n_area as f32;
+                            let pdf_light = em.pdf_hit(&scene.geometry, prev_p, &hit) * scene.selection_prob_of(&hit);
                             power_heuristic(prev_pdf, pdf_light)
                         };
                         radiance += beta * le * w;
@@ -89,14 +90,12 @@ impl Integrator for PathIntegrator {
                         radiance += beta * self.shade_light(scene, &sp, &ls, 1.0, c);
                     }
                 }
-                // One area light, chosen uniformly.
+                // One area light, picked by the scene's light selection.
                 let u_sel = s.next_1d();
                 let u = s.next_2d();
-                if n_area > 0 {
-                    let k = ((u_sel * n_area as f32) as usize).min(n_area - 1);
-                    let em = &scene.emitters[scene.area_lights[k] as usize];
-                    if let Some(ls) = em.sample(&scene.geometry, p, u) {
-                        radiance += beta * self.shade_light(scene, &sp, &ls, 1.0 / n_area as f32, c);
+                if let Some((e, prob)) = scene.pick_area_light(u_sel) {
+                    if let Some(ls) = scene.emitters[e as usize].sample(&scene.geometry, p, u) {
+                        radiance += beta * self.shade_light(scene, &sp, &ls, prob, c);
                     }
                 }
                 // The environment.

@@ -2,7 +2,7 @@
 //! `-i NAME` replacing the file's choice.
 
 use crate::error::{Error, Loc, Result};
-use crate::scene::{IntegratorKind, IntegratorSpec};
+use crate::scene::{IntegratorKind, IntegratorSpec, LightSelection};
 use crate::xml::props::{Ids, Plugin};
 use crate::xml::Node;
 
@@ -35,6 +35,7 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
         emitter_samples: 1,
         bsdf_samples: 0,
         name: name.clone(),
+        light_selection: LightSelection::Power,
     };
     match name.as_str() {
         "path" => {
@@ -48,6 +49,11 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
                 return Err(p.err(format!("rr_depth must be >= 1, got {rr}")));
             }
             spec.rr_depth = rr as u32;
+            spec.light_selection = match p.string_or("light_selection", "power")? {
+                "power" => LightSelection::Power,
+                "uniform" => LightSelection::Uniform,
+                o => return Err(p.err(format!("light_selection '{o}' (use power or uniform)"))),
+            };
         }
         _ => {
             spec.kind = IntegratorKind::Direct;
@@ -84,7 +90,7 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
             for c in &node.children {
                 if let Some(n) = c.attr("name") {
                     let known = match name.as_str() {
-                        "path" => ["max_depth", "rr_depth", "hide_emitters"].contains(&n),
+                        "path" => ["max_depth", "rr_depth", "hide_emitters", "light_selection"].contains(&n),
                         _ => ["emitter_samples", "bsdf_samples", "shading_samples", "hide_emitters"].contains(&n),
                     };
                     if !known {

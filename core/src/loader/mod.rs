@@ -237,6 +237,8 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
             _ => {}
         }
     }
+    let (area_light_cdf, selection_prob) =
+        Scene::light_selection(&b.emitters, &area_lights, |s| b.shapes[s as usize].area, integrator.light_selection);
     let t = std::time::Instant::now();
     let geometry = Geometry::build(std::mem::take(&mut b.shapes));
     let bvh_seconds = t.elapsed().as_secs_f64();
@@ -245,6 +247,8 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
         bsdfs: b.bsdfs,
         emitters: b.emitters,
         area_lights,
+        area_light_cdf,
+        selection_prob,
         delta_lights,
         environment: b.environment,
         camera,
