@@ -551,6 +551,7 @@ fn bump_and_normal_maps_match_mitsuba() {
             dpdv: frame.to_local(Vec3::from(dpdv)),
             ng: frame.to_local(Vec3::from(ng)),
             dpdu_world: Vec3::from(dpdu),
+            ..ShadingCtx::at_uv(Vec2::from(uv))
         };
         let (wi, wo) = (Vec3::from(wi), Vec3::from(wo));
         let (ke, kp) = (b.eval(&ctx, wi, wo).x, b.pdf(&ctx, wi, wo));

@@ -144,3 +144,118 @@ fn sample_border_matches_mitsuba() {
     let cmp = against_reference(&mean, &var, 8, &workspace().join("data/references/sample_border.exr"));
     assert!(!cmp.passed(), "without sample_border the edges must differ: {cmp}");
 }
+
+/// `mesh_attribute`: PLY vertex colours interpolated, face weights and face colours,
+/// 8-bit colours used as stored (0-255) as Mitsuba does, against Mitsuba 3.9.1.
+#[test]
+fn mesh_attributes_match_mitsuba() {
+    check_reference("geometry/attributes.xml", "attributes.exr", 64);
+}
+
+fn attrs(ply: &str) -> Vec<(String, bool, usize, Vec<f32>)> {
+    let m = kestrel_core::shape::ply::decode(ply.as_bytes(), Path::new("a.ply")).unwrap();
+    let mut v: Vec<_> = m.attributes.into_iter().map(|a| (a.name, a.per_face, a.channels, a.data)).collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+/// PLY properties become attributes by Mitsuba 3.9.1's rules; the expected names and
+/// values are what Mitsuba's `attribute_buffer` returned for the same files.
+#[test]
+fn ply_attributes_are_named_as_mitsuba_names_them() {
+    let a = attrs(
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+         property uchar red\nproperty uchar green\nproperty uchar blue\nproperty float quality\nproperty float u\nproperty float v\n\
+         element face 1\nproperty list uchar int vertex_indices\nproperty float temperature\nproperty uchar r\nproperty uchar g\nproperty uchar b\n\
+         end_header\n0 0 0 255 128 0 0.25 0 0\n1 0 0 64 32 16 0.5 1 0\n0 1 0 0 0 255 0.75 0 1\n3 0 1 2 7.5 10 20 30\n",
+    );
+    assert_eq!(
+        a,
+        vec![
+            ("face_color".into(), true, 3, vec![10.0, 20.0, 30.0]),
+            ("vertex_color".into(), false, 3, vec![255.0, 128.0, 0.0, 64.0, 32.0, 16.0, 0.0, 0.0, 255.0]),
+        ]
+    );
+    let props = ["a_x", "b_x", "b_y", "b_z", "c_r", "c_g", "c_b", "d_0", "e_u", "e_v", "f_1", "f_2", "f_3", "s_w"];
+    let mut ply =
+        String::from("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n");
+    props.iter().for_each(|p| ply += &format!("property float {p}\n"));
+    ply += "element face 1\nproperty list uchar int vertex_indices\nproperty float q_x\nend_header\n";
+    for (i, xyz) in ["0 0 0", "1 0 0", "0 1 0"].iter().enumerate() {
+        let vals: Vec<String> = (0..props.len()).map(|k| (i * 100 + k).to_string()).collect();
+        ply += &format!("{xyz} {}\n", vals.join(" "));
+    }
+    ply += "3 0 1 2 7.5\n";
+    let names: Vec<(String, usize)> = attrs(&ply).into_iter().map(|a| (a.0, a.2)).collect();
+    let want =
+        [("face_q", 1), ("vertex_a", 1), ("vertex_b", 3), ("vertex_c_color", 3), ("vertex_d", 1), ("vertex_f", 3)];
+    assert_eq!(names, want.map(|(n, c)| (n.to_string(), c)).to_vec());
+    let vb = attrs(&ply).into_iter().find(|a| a.0 == "vertex_b").unwrap().3;
+    assert_eq!(vb, vec![1.0, 2.0, 3.0, 101.0, 102.0, 103.0, 201.0, 202.0, 203.0]);
+    // A quad face's value goes to both its triangles.
+    let q = attrs(
+        "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n\
+         property list uchar int vertex_indices\nproperty float k_x\nend_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 0.5\n",
+    );
+    assert_eq!(q, vec![("face_k".into(), true, 1, vec![0.5, 0.5])]);
+}
+
+/// Values at a point, as Mitsuba 3.9.1's `mesh_attribute` (scale 2) gave them at
+/// barycentrics (0.25, 0.25) of this triangle.
+#[test]
+fn mesh_attribute_values_match_mitsuba() {
+    let m = kestrel_core::shape::ply::decode(
+        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+          property float r\nproperty float g\nproperty float b\nproperty float w_x\nelement face 1\n\
+          property list uchar int vertex_indices\nproperty float f_x\nproperty float c_x\nproperty float c_y\nproperty float c_z\n\
+          end_header\n0 0 0 0.9 0.1 0.1 0.2\n1 0 0 0.1 0.9 0.1 0.5\n0 1 0 0.1 0.1 0.9 0.8\n3 0 1 2 0.3 0.6 0.2 0.1\n",
+        Path::new("a.ply"),
+    )
+    .unwrap();
+    let at = |name: &str| {
+        m.attributes.iter().find(|a| a.name == name).unwrap().at(0, m.indices[0], Vec2::new(0.25, 0.25)) * 2.0
+    };
+    for (name, want) in
+        [("vertex_color", [1.0, 0.6, 0.6]), ("vertex_w", [0.85; 3]), ("face_f", [0.6; 3]), ("face_c", [1.2, 0.4, 0.2])]
+    {
+        assert!((at(name) - Vec3::from(want)).abs().max_element() < 1e-5, "{name}: {}", at(name));
+    }
+}
+
+#[test]
+fn mesh_attribute_errors_name_the_shape() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("t.ply"),
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nproperty float w_x\n\
+         element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0 1\n1 0 0 1\n0 1 0 1\n3 0 1 2\n",
+    )
+    .unwrap();
+    let scene = |bsdf: &str| {
+        format!(
+            r#"<scene version="3.0.0"><shape type="ply"><string name="filename" value="t.ply"/>{bsdf}</shape>
+            <shape type="sphere">{bsdf}</shape></scene>"#
+        )
+    };
+    let load = |xml: String| {
+        std::fs::write(dir.path().join("s.xml"), xml).unwrap();
+        kestrel_core::load_file(&dir.path().join("s.xml"), &Default::default())
+    };
+    let tex = |n: &str| {
+        format!(r#"<texture name="reflectance" type="mesh_attribute"><string name="name" value="{n}"/></texture>"#)
+    };
+    // The PLY has vertex_w; the sphere has no attributes at all.
+    let e = load(scene(&format!(r#"<bsdf type="diffuse">{}</bsdf>"#, tex("vertex_w")))).unwrap_err().to_string();
+    assert!(e.contains("s.xml:2:") && e.contains("'vertex_w'") && e.contains("has: none"), "{e}");
+    let e = load(scene(&format!(r#"<bsdf type="diffuse">{}</bsdf>"#, tex("vertex_color")))).unwrap_err().to_string();
+    assert!(e.contains("s.xml:1:") && e.contains("has: vertex_w"), "{e}");
+    let e = load(scene(&format!(r#"<bsdf type="diffuse">{}</bsdf>"#, tex("color")))).unwrap_err().to_string();
+    assert!(e.contains("must start with vertex_ or face_"), "{e}");
+    let e = load(scene(&format!(
+        r#"<bsdf type="plastic">{}</bsdf>"#,
+        tex("vertex_w").replace("reflectance", "diffuse_reflectance")
+    )))
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("needs the texture's mean"), "{e}");
+}

@@ -30,7 +30,7 @@ pub struct BlendBsdf {
 impl BlendBsdf {
     #[inline]
     fn weight(&self, ctx: &ShadingCtx) -> f32 {
-        let w = self.weight.eval_1(ctx.uv);
+        let w = self.weight.eval_1(ctx);
         if w.is_nan() {
             0.0
         } else {

@@ -32,7 +32,7 @@ impl Conductor {
         if wi.z <= 0.0 {
             return None;
         }
-        let weight = self.specular_reflectance.eval(ctx.uv) * fresnel_conductor(wi.z, self.eta, self.k);
+        let weight = self.specular_reflectance.eval(ctx) * fresnel_conductor(wi.z, self.eta, self.k);
         Some(BsdfSample { wo: reflect(wi), weight, pdf: 1.0, eta: 1.0, delta: true, null: false })
     }
     pub fn has_smooth(&self) -> bool {

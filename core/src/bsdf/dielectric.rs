@@ -36,7 +36,7 @@ impl Dielectric {
         if u1 <= r {
             Some(BsdfSample {
                 wo: reflect(wi),
-                weight: self.specular_reflectance.eval(ctx.uv),
+                weight: self.specular_reflectance.eval(ctx),
                 pdf: r,
                 eta: 1.0,
                 delta: true,
@@ -44,7 +44,7 @@ impl Dielectric {
             })
         } else {
             let wo = Vec3::new(-eta_ti * wi.x, -eta_ti * wi.y, cos_t);
-            let weight = self.specular_transmittance.eval(ctx.uv) * (eta_ti * eta_ti);
+            let weight = self.specular_transmittance.eval(ctx) * (eta_ti * eta_ti);
             Some(BsdfSample { wo, weight, pdf: 1.0 - r, eta: eta_it, delta: true, null: false })
         }
     }

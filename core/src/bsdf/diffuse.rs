@@ -21,7 +21,7 @@ impl Diffuse {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return Spectrum::ZERO;
         }
-        self.reflectance.eval(ctx.uv) * (INV_PI * wo.z)
+        self.reflectance.eval(ctx) * (INV_PI * wo.z)
     }
     pub fn pdf(&self, _ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> f32 {
         if wi.z <= 0.0 {
@@ -38,7 +38,7 @@ impl Diffuse {
         if pdf <= 0.0 {
             return None;
         }
-        Some(BsdfSample { wo, weight: self.reflectance.eval(ctx.uv), pdf, eta: 1.0, delta: false, null: false })
+        Some(BsdfSample { wo, weight: self.reflectance.eval(ctx), pdf, eta: 1.0, delta: false, null: false })
     }
     pub fn has_smooth(&self) -> bool {
         true

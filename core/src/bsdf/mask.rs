@@ -26,7 +26,7 @@ pub struct Mask {
 impl Mask {
     #[inline]
     fn opacity(&self, ctx: &ShadingCtx) -> f32 {
-        let a = self.opacity.eval_1(ctx.uv);
+        let a = self.opacity.eval_1(ctx);
         if a.is_nan() {
             0.0
         } else {

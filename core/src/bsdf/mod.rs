@@ -36,6 +36,7 @@ pub mod thindielectric;
 pub mod twosided;
 
 use crate::math::{Spectrum, Vec2, Vec3};
+use crate::texture::Texture;
 pub use blendbsdf::BlendBsdf;
 pub use bumpmap::BumpMap;
 pub use conductor::Conductor;
@@ -55,7 +56,7 @@ pub use twosided::TwoSided;
 /// perturb the shading frame (`bumpmap`, `normalmap`) the surface's derivatives and
 /// geometric normal in the local shading frame.
 #[derive(Debug, Clone, Copy)]
-pub struct ShadingCtx {
+pub struct ShadingCtx<'a> {
     pub uv: Vec2,
     pub dpdu: Vec3,
     pub dpdv: Vec3,
@@ -63,12 +64,25 @@ pub struct ShadingCtx {
     /// dp/du in world coordinates: Mitsuba 3.9.1's `bumpmap` builds its tangent from
     /// it as if it were local (see there).
     pub dpdu_world: Vec3,
+    /// The mesh hit, its triangle and barycentrics (b1, b2): for `mesh_attribute`.
+    pub mesh: Option<&'a crate::shape::mesh::Mesh>,
+    pub prim: u32,
+    pub bary: Vec2,
 }
 
-impl ShadingCtx {
-    /// A flat surface whose local frame is its uv frame (for tests and tools).
+impl ShadingCtx<'static> {
+    /// A flat surface whose local frame is its uv frame, on no mesh (for tests and tools).
     pub const fn at_uv(uv: Vec2) -> Self {
-        ShadingCtx { uv, dpdu: Vec3::X, dpdv: Vec3::Y, ng: Vec3::Z, dpdu_world: Vec3::X }
+        ShadingCtx {
+            uv,
+            dpdu: Vec3::X,
+            dpdv: Vec3::Y,
+            ng: Vec3::Z,
+            dpdu_world: Vec3::X,
+            mesh: None,
+            prim: 0,
+            bary: Vec2::ZERO,
+        }
     }
 }
 
@@ -139,5 +153,41 @@ impl Bsdf {
     /// True if some lobe is not a delta (so light sampling can contribute).
     pub fn has_smooth(&self) -> bool {
         forward!(self, b => b.has_smooth())
+    }
+
+    /// Every texture this BSDF reads, nested BSDFs' included (for checks at load).
+    pub fn textures(&self) -> Vec<&Texture> {
+        let mut out = Vec::new();
+        self.collect_textures(&mut out);
+        out
+    }
+    fn collect_textures<'s>(&'s self, out: &mut Vec<&'s Texture>) {
+        match self {
+            Bsdf::Diffuse(b) => out.push(&b.reflectance),
+            Bsdf::Conductor(b) => out.push(&b.specular_reflectance),
+            Bsdf::RoughConductor(b) => out.extend([&b.alpha_u, &b.alpha_v, &b.specular_reflectance]),
+            Bsdf::Dielectric(b) => out.extend([&b.specular_reflectance, &b.specular_transmittance]),
+            Bsdf::ThinDielectric(b) => out.extend([&b.specular_reflectance, &b.specular_transmittance]),
+            Bsdf::RoughDielectric(b) => {
+                out.extend([&b.alpha_u, &b.alpha_v, &b.specular_reflectance, &b.specular_transmittance])
+            }
+            Bsdf::Plastic(b) => out.extend([&b.diffuse_reflectance, &b.specular_reflectance]),
+            Bsdf::RoughPlastic(b) => out.extend([&b.diffuse_reflectance, &b.specular_reflectance]),
+            Bsdf::TwoSided(b) => b.sides.iter().for_each(|s| s.collect_textures(out)),
+            Bsdf::Blend(b) => {
+                out.push(&b.weight);
+                b.nested.iter().for_each(|s| s.collect_textures(out));
+            }
+            Bsdf::Mask(b) => {
+                out.push(&b.opacity);
+                b.nested.collect_textures(out);
+            }
+            Bsdf::Null(_) => {}
+            Bsdf::BumpMap(b) => b.nested.collect_textures(out),
+            Bsdf::NormalMap(b) => {
+                out.push(&b.normals);
+                b.nested.collect_textures(out);
+            }
+        }
     }
 }

@@ -32,7 +32,7 @@ pub struct NormalMap {
 
 impl NormalMap {
     fn perturbed(&self, ctx: &ShadingCtx, wi: Vec3) -> Perturbed<'_> {
-        let mut m = self.normals.eval(ctx.uv) * 2.0 - Vec3::ONE;
+        let mut m = self.normals.eval(ctx) * 2.0 - Vec3::ONE;
         if self.flip_invalid {
             m = flip_invalid(m, wi);
         }

@@ -47,7 +47,7 @@ pub struct Perturbed<'a> {
 
 impl Perturbed<'_> {
     /// The context seen by the nested BSDF: the same surface, in the perturbed frame.
-    fn ctx(&self, ctx: &ShadingCtx) -> ShadingCtx {
+    fn ctx<'c>(&self, ctx: &ShadingCtx<'c>) -> ShadingCtx<'c> {
         let f = &self.frame;
         ShadingCtx { dpdu: f.to_local(ctx.dpdu), dpdv: f.to_local(ctx.dpdv), ng: f.to_local(ctx.ng), ..*ctx }
     }

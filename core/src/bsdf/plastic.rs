@@ -52,7 +52,7 @@ impl Plastic {
         }
     }
     fn diffuse(&self, ctx: &ShadingCtx) -> Spectrum {
-        let d = self.diffuse_reflectance.eval(ctx.uv);
+        let d = self.diffuse_reflectance.eval(ctx);
         if self.nonlinear {
             d / (Spectrum::ONE - d * self.fdr_int)
         } else {
@@ -84,7 +84,7 @@ impl Plastic {
         let t_i = 1.0 - fresnel_dielectric(wi.z, self.eta).0;
         let (ps, pd) = self.probs(t_i);
         if u1 < ps {
-            let weight = self.specular_reflectance.eval(ctx.uv) * ((1.0 - t_i) / ps);
+            let weight = self.specular_reflectance.eval(ctx) * ((1.0 - t_i) / ps);
             Some(BsdfSample { wo: reflect(wi), weight, pdf: ps, eta: 1.0, delta: true, null: false })
         } else {
             let wo = warp::square_to_cosine_hemisphere(u2);
@@ -123,5 +123,7 @@ pub fn load_common<'a>(
 /// `type="plastic"`.
 pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<super::Bsdf> {
     let (eta, diffuse, specular, nonlinear) = load_common(b, p)?;
+    diffuse.require_mean(p, "diffuse_reflectance")?;
+    specular.require_mean(p, "specular_reflectance")?;
     Ok(super::Bsdf::Plastic(Plastic::new(eta, diffuse, specular, nonlinear)))
 }

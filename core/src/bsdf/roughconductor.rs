@@ -30,7 +30,7 @@ pub struct RoughConductor {
 
 impl RoughConductor {
     fn distr(&self, ctx: &ShadingCtx) -> Microfacet {
-        Microfacet::new(self.kind, self.alpha_u.eval_1(ctx.uv), self.alpha_v.eval_1(ctx.uv), self.sample_visible)
+        Microfacet::new(self.kind, self.alpha_u.eval_1(ctx), self.alpha_v.eval_1(ctx), self.sample_visible)
     }
     pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
         if wi.z <= 0.0 || wo.z <= 0.0 {
@@ -43,7 +43,7 @@ impl RoughConductor {
             return Spectrum::ZERO;
         }
         let value = dv * d.g(wi, wo, h) / (4.0 * wi.z);
-        fresnel_conductor(wi.dot(h), self.eta, self.k) * self.specular_reflectance.eval(ctx.uv) * value
+        fresnel_conductor(wi.dot(h), self.eta, self.k) * self.specular_reflectance.eval(ctx) * value
     }
     pub fn pdf(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> f32 {
         if wi.z <= 0.0 || wo.z <= 0.0 {
@@ -69,7 +69,7 @@ impl RoughConductor {
         }
         let pdf = pdf_m / (4.0 * wo.dot(m));
         let g = if d.sample_visible { d.smith_g1(wo, m) } else { d.g(wi, wo, m) * wi.dot(m) / (wi.z * m.z) };
-        let weight = fresnel_conductor(wi.dot(m), self.eta, self.k) * self.specular_reflectance.eval(ctx.uv) * g;
+        let weight = fresnel_conductor(wi.dot(m), self.eta, self.k) * self.specular_reflectance.eval(ctx) * g;
         if !(pdf > 0.0) || !pdf.is_finite() {
             return None;
         }

@@ -40,7 +40,7 @@ fn mulsign(v: Vec3, s: f32) -> Vec3 {
 
 impl RoughDielectric {
     fn distr(&self, ctx: &ShadingCtx) -> Microfacet {
-        Microfacet::new(self.kind, self.alpha_u.eval_1(ctx.uv), self.alpha_v.eval_1(ctx.uv), self.sample_visible)
+        Microfacet::new(self.kind, self.alpha_u.eval_1(ctx), self.alpha_v.eval_1(ctx), self.sample_visible)
     }
     /// Walter et al.'s widening of the lobe for sampling, only without visible normals.
     fn sample_distr(&self, d: &Microfacet, cos_i: f32) -> Microfacet {
@@ -80,13 +80,13 @@ impl RoughDielectric {
         let f = fresnel_dielectric(wi.dot(m), self.eta).0;
         let g = d.g(wi, wo, m);
         if reflect {
-            self.specular_reflectance.eval(ctx.uv) * (f * dv * g / (4.0 * wi.z.abs()))
+            self.specular_reflectance.eval(ctx) * (f * dv * g / (4.0 * wi.z.abs()))
         } else {
             let scale = 1.0 / (eta * eta);
             let (dim, dom) = (wi.dot(m), wo.dot(m));
             let denom = dim + eta * dom;
             let v = (scale * (1.0 - f) * dv * g * eta * eta * dim * dom / (wi.z * denom * denom)).abs();
-            self.specular_transmittance.eval(ctx.uv) * v
+            self.specular_transmittance.eval(ctx) * v
         }
     }
     pub fn pdf(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> f32 {
@@ -127,7 +127,7 @@ impl RoughDielectric {
             if ci * wo.z <= 0.0 {
                 return None;
             }
-            (wo, 1.0, 1.0 / (4.0 * wo.dot(m)), self.specular_reflectance.eval(ctx.uv))
+            (wo, 1.0, 1.0 / (4.0 * wo.dot(m)), self.specular_reflectance.eval(ctx))
         } else {
             let wo = refract_about(wi, m, cos_t, eta_ti);
             if ci * wo.z >= 0.0 {
@@ -138,7 +138,7 @@ impl RoughDielectric {
                 wo,
                 eta_it,
                 eta_it * eta_it * wo.dot(m) / (denom * denom),
-                self.specular_transmittance.eval(ctx.uv) * (eta_ti * eta_ti),
+                self.specular_transmittance.eval(ctx) * (eta_ti * eta_ti),
             )
         };
         if wo.dot(m) * wo.z <= 0.0 {

@@ -173,8 +173,8 @@ impl RoughPlastic {
         let h = (wi + wo).normalize();
         let dv = self.distr.eval(h);
         let f = fresnel_dielectric(wi.dot(h), self.eta).0;
-        let spec = self.specular_reflectance.eval(ctx.uv) * (f * dv * self.distr.g(wi, wo, h) / (4.0 * wi.z));
-        let d = self.diffuse_reflectance.eval(ctx.uv);
+        let spec = self.specular_reflectance.eval(ctx) * (f * dv * self.distr.g(wi, wo, h) / (4.0 * wi.z));
+        let d = self.diffuse_reflectance.eval(ctx);
         let d = if self.nonlinear {
             d / (Spectrum::ONE - d * self.internal_reflectance)
         } else {
@@ -231,6 +231,8 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
         return Err(p.err("roughplastic is isotropic: give 'alpha', not alpha_u / alpha_v"));
     }
     let distr = Microfacet::new(m.kind, au.x, av.x, m.sample_visible);
+    diffuse.require_mean(p, "diffuse_reflectance")?;
+    specular.require_mean(p, "specular_reflectance")?;
     Ok(super::Bsdf::RoughPlastic(Box::new(RoughPlastic::new(distr, eta, diffuse, specular, nonlinear))))
 }
 

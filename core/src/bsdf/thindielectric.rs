@@ -43,7 +43,7 @@ impl ThinDielectric {
         if u1 <= r {
             Some(BsdfSample {
                 wo: reflect(wi),
-                weight: self.specular_reflectance.eval(ctx.uv),
+                weight: self.specular_reflectance.eval(ctx),
                 pdf: r,
                 eta: 1.0,
                 delta: true,
@@ -52,7 +52,7 @@ impl ThinDielectric {
         } else {
             Some(BsdfSample {
                 wo: -wi,
-                weight: self.specular_transmittance.eval(ctx.uv),
+                weight: self.specular_transmittance.eval(ctx),
                 pdf: 1.0 - r,
                 eta: 1.0,
                 delta: true,

@@ -48,7 +48,7 @@ pub struct ShadingPoint<'a> {
     pub hit: Hit,
     pub frame: Frame,
     pub wi: Vec3,
-    pub ctx: ShadingCtx,
+    pub ctx: ShadingCtx<'a>,
     pub bsdf: &'a Bsdf,
 }
 
@@ -62,6 +62,9 @@ impl<'a> ShadingPoint<'a> {
             dpdv: frame.to_local(hit.dpdv),
             ng: frame.to_local(hit.ng),
             dpdu_world: hit.dpdu,
+            mesh: scene.geometry.mesh_of(&hit),
+            prim: hit.prim,
+            bary: hit.bary,
         };
         ShadingPoint { hit, frame, wi, ctx, bsdf: scene.bsdf_of(&hit) }
     }

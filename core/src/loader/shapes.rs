@@ -126,6 +126,29 @@ impl<'a> Builder<'a> {
             None => self.default_bsdf(if emitter_node.is_some() { 0.0 } else { 0.5 }),
         };
         p.finish()?;
+        // A mesh attribute the BSDF reads must be on the shape (Mitsuba would stop
+        // mid-render; here it is an error naming the shape and the attribute).
+        for name in self.bsdfs[bsdf as usize].textures().iter().flat_map(|t| t.mesh_attributes()) {
+            let has = match &geom {
+                shape::ShapeGeom::Mesh(m) => m.attributes.iter().any(|a| a.name == name),
+                _ => false,
+            };
+            if !has {
+                let found = match &geom {
+                    shape::ShapeGeom::Mesh(m) if !m.attributes.is_empty() => {
+                        m.attributes.iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(", ")
+                    }
+                    _ => "none".into(),
+                };
+                return Err(crate::Error::at(
+                    &n.loc,
+                    format!(
+                        "{}: its BSDF reads the mesh attribute '{name}', which this shape lacks (it has: {found})",
+                        n.describe()
+                    ),
+                ));
+            }
+        }
         let emitter = match (emitter_node, scene_index) {
             (Some(en), Some(i)) => Some(self.emitter(en, Some(i))?),
             (Some(en), None) => {

@@ -10,5 +10,11 @@ use crate::xml::props::Plugin;
 /// reflectance-like (constants outside [0, 1] are warned about).
 pub type TextureCtor = for<'a, 'b, 'c> fn(&'b mut Builder<'a>, &'c Plugin<'a>, bool) -> Result<Texture>;
 
-pub static TEXTURES: Registry<TextureCtor> =
-    Registry { family: "texture", entries: &[("bitmap", bitmap::load), ("checkerboard", checkerboard::load)] };
+pub static TEXTURES: Registry<TextureCtor> = Registry {
+    family: "texture",
+    entries: &[
+        ("bitmap", bitmap::load),
+        ("checkerboard", checkerboard::load),
+        ("mesh_attribute", mesh_attribute::load),
+    ],
+};

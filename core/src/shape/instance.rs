@@ -75,6 +75,9 @@ impl Instance {
             dpdv: self.to_world.transform_vector3(h.dpdv),
             shape: h.shape,
             bsdf: h.bsdf,
+            prim: h.prim,
+            bary: h.bary,
+            inner: h.inner,
         }
     }
 

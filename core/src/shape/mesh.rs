@@ -9,6 +9,43 @@ pub struct Mesh {
     pub normals: Option<Vec<Vec3>>,
     pub uvs: Option<Vec<Vec2>>,
     pub indices: Vec<[u32; 3]>,
+    /// Named per-vertex or per-face data (PLY colours and custom properties, serialized
+    /// colours), as Mitsuba names them (`vertex_color`, `face_foo`): what the
+    /// `mesh_attribute` texture reads. Empty for most meshes.
+    pub attributes: Vec<MeshAttribute>,
+}
+
+/// One attribute: 1 or 3 channels per vertex, or per triangle (a polygon's value is
+/// repeated on each triangle of its fan).
+#[derive(Debug, Clone)]
+pub struct MeshAttribute {
+    pub name: String,
+    pub per_face: bool,
+    pub channels: usize,
+    pub data: Vec<f32>,
+}
+
+impl MeshAttribute {
+    /// The value at barycentrics (b1, b2) of triangle `tri` (its vertices `v`), as 3
+    /// channels (a 1-channel attribute repeated) and as the 1-channel value (for 3
+    /// channels: their luminance).
+    pub fn at(&self, tri: usize, v: [u32; 3], b: Vec2) -> Vec3 {
+        let c = self.channels;
+        let get = |i: usize| -> Vec3 {
+            let s = &self.data[i * c..i * c + c];
+            if c == 3 {
+                Vec3::new(s[0], s[1], s[2])
+            } else {
+                Vec3::splat(s[0])
+            }
+        };
+        if self.per_face {
+            get(tri)
+        } else {
+            let [a, bb, cc] = v.map(|i| get(i as usize));
+            a * (1.0 - b.x - b.y) + bb * b.x + cc * b.y
+        }
+    }
 }
 
 impl Mesh {
@@ -44,12 +81,28 @@ impl Mesh {
         const LIMIT: f32 = 1e15;
         let before = self.indices.len();
         let pos = &self.positions;
-        self.indices.retain(|&[a, b, c]| {
-            let (a, b, c) = (pos[a as usize], pos[b as usize], pos[c as usize]);
-            let sane = |v: Vec3| v.is_finite() && v.abs().max_element() < LIMIT;
-            let area2 = (b - a).cross(c - a).length_squared();
-            sane(a) && sane(b) && sane(c) && area2 > 0.0 && area2.is_finite()
-        });
+        let keep: Vec<bool> = self
+            .indices
+            .iter()
+            .map(|&[a, b, c]| {
+                let (a, b, c) = (pos[a as usize], pos[b as usize], pos[c as usize]);
+                let sane = |v: Vec3| v.is_finite() && v.abs().max_element() < LIMIT;
+                let area2 = (b - a).cross(c - a).length_squared();
+                sane(a) && sane(b) && sane(c) && area2 > 0.0 && area2.is_finite()
+            })
+            .collect();
+        let mut k = keep.iter();
+        self.indices.retain(|_| *k.next().unwrap());
+        // Face attributes follow their triangles.
+        for at in self.attributes.iter_mut().filter(|a| a.per_face) {
+            let c = at.channels;
+            let mut i = 0;
+            at.data.retain(|_| {
+                let kept = keep[i / c];
+                i += 1;
+                kept
+            });
+        }
         before - self.indices.len()
     }
 

@@ -164,7 +164,15 @@ pub struct Hit {
     pub shape: u32,
     /// The BSDF at the hit (for an instance: that of the group's shape that was hit).
     pub bsdf: u32,
+    /// For meshes: the triangle hit and its barycentrics (b1, b2), for mesh attributes.
+    pub prim: u32,
+    pub bary: Vec2,
+    /// For an instance: the index of the group's shape that was hit (else `NO_SHAPE`).
+    pub inner: u32,
 }
+
+/// `Hit::inner` of a hit that is not inside an instance.
+pub const NO_SHAPE: u32 = u32::MAX;
 
 /// `PrimRef::index` of an analytic primitive (sphere, disk, cylinder, instance).
 const ANALYTIC: u32 = u32::MAX;
@@ -424,7 +432,8 @@ impl Geometry {
                 };
                 // Mitsuba orients the geometric normal like the shading normal.
                 let ng = if ns.dot(ng) < 0.0 { -ng } else { ng };
-                Hit { t, p, ng, ns, uv, dpdu, dpdv, shape: pr.shape, bsdf }
+                let (prim, bary) = (pr.index, Vec2::new(b1, b2));
+                Hit { t, p, ng, ns, uv, dpdu, dpdv, shape: pr.shape, bsdf, prim, bary, inner: NO_SHAPE }
             }
             ShapeGeom::Sphere(sp) => {
                 let p0 = ray.at(t);
@@ -433,7 +442,20 @@ impl Geometry {
                 let p = sp.center + n * sp.radius;
                 let ng = sp.normal_at(p);
                 let (uv, dpdu, dpdv) = sp.uv_at(p);
-                Hit { t, p, ng, ns: ng, uv, dpdu, dpdv, shape: pr.shape, bsdf }
+                Hit {
+                    t,
+                    p,
+                    ng,
+                    ns: ng,
+                    uv,
+                    dpdu,
+                    dpdv,
+                    shape: pr.shape,
+                    bsdf,
+                    prim: 0,
+                    bary: Vec2::ZERO,
+                    inner: NO_SHAPE,
+                }
             }
             ShapeGeom::Disk(dk) => {
                 let p0 = ray.at(t);
@@ -441,17 +463,56 @@ impl Geometry {
                 l.z = 0.0;
                 let p = dk.to_world.transform_point3(l);
                 let (uv, dpdu, dpdv) = dk.uv_at(p);
-                Hit { t, p, ng: dk.normal, ns: dk.normal, uv, dpdu, dpdv, shape: pr.shape, bsdf }
+                Hit {
+                    t,
+                    p,
+                    ng: dk.normal,
+                    ns: dk.normal,
+                    uv,
+                    dpdu,
+                    dpdv,
+                    shape: pr.shape,
+                    bsdf,
+                    prim: 0,
+                    bary: Vec2::ZERO,
+                    inner: NO_SHAPE,
+                }
             }
             ShapeGeom::Cylinder(c) => {
                 let (p, n, uv, dpdu, dpdv) = c.surface_at(ray.at(t));
-                Hit { t, p, ng: n, ns: n, uv, dpdu, dpdv, shape: pr.shape, bsdf }
+                Hit {
+                    t,
+                    p,
+                    ng: n,
+                    ns: n,
+                    uv,
+                    dpdu,
+                    dpdv,
+                    shape: pr.shape,
+                    bsdf,
+                    prim: 0,
+                    bary: Vec2::ZERO,
+                    inner: NO_SHAPE,
+                }
             }
             ShapeGeom::Instance(inst) => {
                 let mut h = inst.hit(ray, t);
+                h.inner = h.shape;
                 h.shape = pr.shape;
                 h
             }
+        }
+    }
+
+    /// The mesh a hit is on (inside an instance: the group's mesh), for its attributes.
+    pub fn mesh_of(&self, hit: &Hit) -> Option<&Mesh> {
+        let mut s = &self.shapes[hit.shape as usize];
+        if let (ShapeGeom::Instance(i), true) = (&s.geom, hit.inner != NO_SHAPE) {
+            s = &i.group.shapes[hit.inner as usize];
+        }
+        match &s.geom {
+            ShapeGeom::Mesh(m) => Some(m),
+            _ => None,
         }
     }
 

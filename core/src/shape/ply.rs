@@ -12,8 +12,19 @@
 //! Reads `vertex` (x y z, optional nx ny nz, u v / s t / texture_u texture_v) and
 //! `face` (a list of vertex indices, polygons fanned into triangles). Texture
 //! coordinates are kept as stored: Mitsuba 3 flips v for OBJ files only.
+//!
+//! Other properties become mesh attributes (for the `mesh_attribute` texture) by
+//! Mitsuba 3.9.1's rules: `r g b` or `red green blue` make `vertex_color` / `face_color`
+//! (values as stored, integers not rescaled, as Mitsuba, which warns); otherwise
+//! consecutive properties `NAME_P` whose one-character postfixes run `x y z`, `r g b`,
+//! `0 1 2` or `1 2 3` make a 1- or 3-channel attribute `vertex_NAME` (`r g b`:
+//! `vertex_NAME_color`); a property without such a postfix is skipped with a warning.
 
-use super::mesh::Mesh;
+use super::mesh::{Mesh, MeshAttribute};
+
+/// Vertex properties read as geometry, never as attributes.
+const GEOMETRY_PROPS: [&str; 14] =
+    ["x", "y", "z", "nx", "ny", "nz", "u", "v", "s", "t", "texture_u", "texture_v", "texture_s", "texture_t"];
 use crate::error::{Error, Result};
 use crate::math::{Vec2, Vec3};
 use std::path::Path;
@@ -106,6 +117,83 @@ impl<'a> Cursor<'a> {
     }
 }
 
+/// Mitsuba's grouping of an element's other properties into attributes: for each, its
+/// name and the indices of its properties (1 or 3). `names` are the element's
+/// properties (None for lists), `reserved` those read as geometry.
+fn group_attributes(kind: &str, names: &[Option<&str>], reserved: &[&str]) -> Vec<(String, Vec<usize>)> {
+    let mut out = Vec::new();
+    let pos = |n: &str| names.iter().position(|m| *m == Some(n));
+    let rgb = match (pos("r"), pos("g"), pos("b")) {
+        (Some(r), Some(g), Some(b)) => Some([r, g, b]),
+        _ => match (pos("red"), pos("green"), pos("blue")) {
+            (Some(r), Some(g), Some(b)) => Some([r, g, b]),
+            _ => None,
+        },
+    };
+    if let Some(c) = rgb {
+        out.push((format!("{kind}color"), c.to_vec()));
+    }
+    const POSTFIXES: [&[u8; 4]; 3] = [b"xr01", b"yg12", b"zb23"];
+    let skip = |n: &str| reserved.contains(&n) || ["r", "g", "b", "a", "red", "green", "blue", "alpha"].contains(&n);
+    let mut seen: Vec<String> = Vec::new();
+    // The attribute being read: its prefix, postfix family and properties so far.
+    let mut current: Option<(String, usize, Vec<usize>)> = None;
+    let mut flush = |cur: &mut Option<(String, usize, Vec<usize>)>, seen: &mut Vec<String>| {
+        if let Some((prefix, family, fields)) = cur.take() {
+            if fields.len() == 1 || fields.len() == 3 {
+                let color = if family == 1 { "_color" } else { "" };
+                out.push((format!("{kind}{prefix}{color}"), fields));
+            } else {
+                tracing::warn!(attribute = %format!("{kind}{prefix}"), fields = fields.len(), "PLY attributes need 1 or 3 fields: ignored");
+            }
+            seen.push(prefix);
+        }
+    };
+    for (i, name) in names.iter().enumerate() {
+        let Some(name) = *name else { continue };
+        if skip(name) {
+            continue;
+        }
+        let Some((prefix, postfix)) = name.rsplit_once('_').filter(|(_, p)| p.len() == 1) else {
+            tracing::warn!(
+                property = name,
+                "PLY property without a one-letter postfix (NAME_x): ignored, as Mitsuba does"
+            );
+            flush(&mut current, &mut seen);
+            continue;
+        };
+        let ch = postfix.as_bytes()[0];
+        if current.as_ref().is_some_and(|c| c.0 != prefix) {
+            flush(&mut current, &mut seen);
+        }
+        match current.as_mut() {
+            None => {
+                if seen.iter().any(|s| s == prefix) {
+                    tracing::warn!(property = name, "PLY attribute prefix seen before: ignored");
+                    continue;
+                }
+                let Some(family) = POSTFIXES[0].iter().position(|&c| c == ch) else {
+                    tracing::warn!(property = name, "PLY attribute cannot start with this postfix: ignored");
+                    continue;
+                };
+                current = Some((prefix.to_string(), family, vec![i]));
+            }
+            Some((_, family, fields)) => {
+                let level = fields.len();
+                if level >= 3 || POSTFIXES[level][*family] != ch {
+                    tracing::warn!(property = name, "PLY attribute postfixes out of sequence: attribute ignored");
+                    seen.push(prefix.to_string());
+                    current = None;
+                } else {
+                    fields.push(i);
+                }
+            }
+        }
+    }
+    flush(&mut current, &mut seen);
+    out
+}
+
 pub fn decode(bytes: &[u8], path: &Path) -> Result<Mesh> {
     parse(bytes).map_err(|msg| Error::file(path, format!("cannot read PLY: {msg}")))
 }
@@ -184,6 +272,29 @@ fn parse(bytes: &[u8]) -> std::result::Result<Mesh, String> {
         let (inx, iny, inz) = (find(&["nx"]), find(&["ny"]), find(&["nz"]));
         let iu = find(&["u", "s", "texture_u", "texture_s"]);
         let iv = find(&["v", "t", "texture_v", "texture_t"]);
+        let scalars: Vec<Option<&str>> = e
+            .props
+            .iter()
+            .map(|p| match p {
+                Prop::Scalar(n, _) => Some(n.as_str()),
+                Prop::List(..) => None,
+            })
+            .collect();
+        let groups = match e.name.as_str() {
+            "vertex" => group_attributes("vertex_", &scalars, &GEOMETRY_PROPS),
+            "face" => group_attributes("face_", &scalars, &[]),
+            _ => Vec::new(),
+        };
+        let first_attr = mesh.attributes.len();
+        for (name, fields) in &groups {
+            let per_face = e.name == "face";
+            mesh.attributes.push(MeshAttribute {
+                name: name.clone(),
+                per_face,
+                channels: fields.len(),
+                data: Vec::new(),
+            });
+        }
         let mut vals = vec![0.0f64; e.props.len()];
         for _ in 0..e.count {
             let mut list: Vec<u32> = Vec::new();
@@ -218,6 +329,14 @@ fn parse(bytes: &[u8]) -> std::result::Result<Mesh, String> {
             } else if e.name == "face" && list.len() >= 3 {
                 for k in 1..list.len() - 1 {
                     mesh.indices.push([list[0], list[k], list[k + 1]]);
+                }
+            }
+            // One value per vertex, or per triangle of this face's fan.
+            let copies = if e.name == "face" { list.len().saturating_sub(2) } else { 1 };
+            for (g, (_, fields)) in groups.iter().enumerate() {
+                let data = &mut mesh.attributes[first_attr + g].data;
+                for _ in 0..copies {
+                    data.extend(fields.iter().map(|&f| vals[f] as f32));
                 }
             }
         }

@@ -19,6 +19,7 @@ pub fn mesh() -> Mesh {
         normals: Some(vec![Vec3::Z; 4]),
         uvs: Some(p.iter().map(|&(x, y)| Vec2::new((x + 1.0) * 0.5, (y + 1.0) * 0.5)).collect()),
         indices: vec![[0, 1, 2], [2, 3, 0]],
+        attributes: Vec::new(),
     }
 }
 

@@ -17,8 +17,8 @@
 //! the triangles (`u32` indices, `u64` past 2^32 vertices). The file ends with the
 //! offset of every mesh (`u64` in version 4, `u32` in version 3) and a `u32` mesh count,
 //! so one mesh is found without decoding the others. Texture coordinates are used as
-//! stored (Mitsuba flips v for OBJ only); vertex colours are read past (no texture
-//! reads them yet).
+//! stored (Mitsuba flips v for OBJ only); vertex colours are read past, as Mitsuba
+//! 3.9.1 does (its serialized meshes have no `vertex_color` attribute).
 
 use super::mesh::Mesh;
 use crate::error::{Error, Result};
@@ -152,6 +152,7 @@ fn parse(b: &[u8], index: u32) -> std::result::Result<Mesh, String> {
     } else {
         None
     };
+    // Mitsuba 3.9.1 reads serialized colours past too (no `vertex_color` attribute).
     if flags & HAS_COLORS != 0 {
         s.reals(nv * 3, double)?;
     }
@@ -168,7 +169,7 @@ fn parse(b: &[u8], index: u32) -> std::result::Result<Mesh, String> {
         return Err("the mesh has no triangles".into());
     }
     let indices = idx.chunks_exact(3).map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect();
-    Ok(Mesh { positions, normals, uvs, indices })
+    Ok(Mesh { positions, normals, uvs, indices, attributes: Vec::new() })
 }
 
 /// One mesh to write: what the format stores.

@@ -10,6 +10,7 @@
 //! color0 where the fractional parts of u and v are both above or both below 1/2.
 
 use super::Texture;
+use crate::bsdf::ShadingCtx;
 use crate::math::{Mat3, Spectrum, Vec2};
 
 #[derive(Debug, Clone)]
@@ -20,22 +21,22 @@ pub struct Checkerboard {
 }
 
 impl Checkerboard {
-    pub fn eval(&self, uv: Vec2) -> Spectrum {
-        if self.first_color(uv) {
-            self.color0.eval(uv)
+    pub fn eval(&self, ctx: &ShadingCtx) -> Spectrum {
+        if self.first_color(ctx.uv) {
+            self.color0.eval(ctx)
         } else {
-            self.color1.eval(uv)
+            self.color1.eval(ctx)
         }
     }
 
     /// A scalar lookup (a blend weight, a roughness). Mitsuba 3.9.1's checkerboard
     /// `eval_1` gives `color1` where `eval` gives `color0` and the other way round
     /// (checked with its Python API); kestrel does the same, so such scenes render alike.
-    pub fn eval_1(&self, uv: Vec2) -> f32 {
-        if self.first_color(uv) {
-            self.color1.eval_1(uv)
+    pub fn eval_1(&self, ctx: &ShadingCtx) -> f32 {
+        if self.first_color(ctx.uv) {
+            self.color1.eval_1(ctx)
         } else {
-            self.color0.eval_1(uv)
+            self.color0.eval_1(ctx)
         }
     }
 

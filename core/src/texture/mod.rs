@@ -3,36 +3,42 @@
 
 pub mod bitmap;
 pub mod checkerboard;
+pub mod mesh_attribute;
 
-use crate::math::{Spectrum, Vec2};
+use crate::bsdf::ShadingCtx;
+use crate::math::Spectrum;
 pub use bitmap::Bitmap;
 pub use checkerboard::Checkerboard;
+pub use mesh_attribute::MeshAttributeTexture;
 
 #[derive(Debug, Clone)]
 pub enum Texture {
     Constant(Spectrum),
     Bitmap(Bitmap),
     Checkerboard(Box<Checkerboard>),
+    MeshAttribute(Box<MeshAttributeTexture>),
 }
 
 impl Texture {
     #[inline]
-    pub fn eval(&self, uv: Vec2) -> Spectrum {
+    pub fn eval(&self, ctx: &ShadingCtx) -> Spectrum {
         match self {
             Texture::Constant(c) => *c,
-            Texture::Bitmap(b) => b.eval(uv),
-            Texture::Checkerboard(c) => c.eval(uv),
+            Texture::Bitmap(b) => b.eval(ctx.uv),
+            Texture::Checkerboard(c) => c.eval(ctx),
+            Texture::MeshAttribute(m) => m.eval(ctx),
         }
     }
     /// A scalar parameter (roughness, opacity, ...) from this texture, as Mitsuba 3's
     /// `eval_1`: a constant colour gives its channel mean, a bitmap its luminance (Rec.
     /// 709 weights; a grey image its value), a checkerboard see there.
     #[inline]
-    pub fn eval_1(&self, uv: Vec2) -> f32 {
+    pub fn eval_1(&self, ctx: &ShadingCtx) -> f32 {
         match self {
             Texture::Constant(c) => (c.x + c.y + c.z) / 3.0,
-            Texture::Bitmap(b) => crate::math::luminance(b.eval(uv)),
-            Texture::Checkerboard(c) => c.eval_1(uv),
+            Texture::Bitmap(b) => crate::math::luminance(b.eval(ctx.uv)),
+            Texture::Checkerboard(c) => c.eval_1(ctx),
+            Texture::MeshAttribute(m) => m.eval_1(ctx),
         }
     }
     /// Average over the texture and the channels (Mitsuba's `mean()`), for sampling weights.
@@ -44,6 +50,30 @@ impl Texture {
                 (s / b.image.data.len().max(1) as f64) as f32
             }
             Texture::Checkerboard(c) => 0.5 * (c.color0.mean() + c.color1.mean()),
+            // Unknown before a hit; `require_mean` keeps it from where the mean matters.
+            Texture::MeshAttribute(_) => 0.5,
+        }
+    }
+    /// The mesh attributes this texture reads (nested textures' included).
+    pub fn mesh_attributes(&self) -> Vec<&str> {
+        match self {
+            Texture::MeshAttribute(m) => vec![m.name.as_str()],
+            Texture::Checkerboard(c) => {
+                let mut v = c.color0.mesh_attributes();
+                v.extend(c.color1.mesh_attributes());
+                v
+            }
+            Texture::Constant(_) | Texture::Bitmap(_) => Vec::new(),
+        }
+    }
+    /// Mitsuba's plastics weigh their sampling by their textures' means, which a mesh
+    /// attribute has none of (Mitsuba 3.9.1 refuses them there; so does kestrel).
+    pub fn require_mean(&self, p: &crate::xml::props::Plugin, name: &str) -> crate::Result<()> {
+        match self {
+            Texture::MeshAttribute(_) => Err(p.err(format!(
+                "'{name}' cannot be a mesh_attribute here: this BSDF needs the texture's mean (Mitsuba 3 refuses it too)"
+            ))),
+            _ => Ok(()),
         }
     }
     pub fn max_value(&self) -> f32 {
@@ -51,6 +81,7 @@ impl Texture {
             Texture::Constant(c) => c.max_element(),
             Texture::Bitmap(b) => b.max_value(),
             Texture::Checkerboard(c) => c.color0.max_value().max(c.color1.max_value()),
+            Texture::MeshAttribute(_) => f32::INFINITY,
         }
     }
 }
