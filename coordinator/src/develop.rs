@@ -86,9 +86,9 @@ impl Bands {
 pub fn write_from_partials(
     db: &Db,
     job: &str,
-    width: u32,
-    height: u32,
+    (width, height): (u32, u32),
     units: &[(u32, Rect, Rect)],
+    channels: kestrel_core::imageio::Channels,
     alpha: bool,
     path: &Path,
 ) -> Result<(), String> {
@@ -119,11 +119,7 @@ pub fn write_from_partials(
         (b.image.data[i], b.image.alpha.as_ref().map_or(1.0, |a| a[i]))
     };
     let (w, h) = (width as usize, height as usize);
-    let written = if alpha {
-        kestrel_core::imageio::write_exr_rgba_with(path, w, h, pixel)
-    } else {
-        kestrel_core::imageio::write_exr_with(path, w, h, |x, y| pixel(x, y).0)
-    };
+    let written = kestrel_core::imageio::write_exr_as(path, w, h, channels, alpha, pixel);
     if let Some(e) = error.into_inner().unwrap() {
         let _ = std::fs::remove_file(path);
         return Err(e);
@@ -164,6 +160,7 @@ pub fn estimate_from_partials(
 mod tests {
     use super::*;
     use kestrel_core::film::Filter;
+    use kestrel_core::imageio::Channels;
     use kestrel_core::math::Vec2;
 
     /// Tiles rendered apart, stored, and developed band by band give the same pixels as
@@ -192,7 +189,7 @@ mod tests {
             units.push((i as u32, tile, b.rect));
         }
         let path = dir.path().join("out.exr");
-        write_from_partials(&db, "job-1", w, h, &units, false, &path).unwrap();
+        write_from_partials(&db, "job-1", (w, h), &units, Channels::Rgb, false, &path).unwrap();
         let got = kestrel_core::imageio::read_exr(&path).unwrap();
         let want = whole.develop();
         assert_eq!(got.data.len(), want.data.len());
@@ -201,7 +198,8 @@ mod tests {
         }
         // A partial that went missing is an error naming it, and leaves no image.
         std::fs::remove_file(dir.path().join("partials/job-1/3.bin")).unwrap();
-        let err = write_from_partials(&db, "job-1", w, h, &units, false, &dir.path().join("bad.exr")).unwrap_err();
+        let err = write_from_partials(&db, "job-1", (w, h), &units, Channels::Rgb, false, &dir.path().join("bad.exr"))
+            .unwrap_err();
         assert!(err.contains("3.bin"), "{err}");
         assert!(!dir.path().join("bad.exr").exists());
     }

@@ -98,6 +98,10 @@ fn read_exr_bytes(bytes: &[u8], path: &Path) -> Result<RgbImage> {
     for h in meta.headers.iter() {
         check_claimed_size(h.layer_size.width() as u64, h.layer_size.height() as u64, bytes.len(), path)?;
     }
+    let has = |name: &str| meta.headers.first().is_some_and(|h| h.channels.list.iter().any(|c| c.name.eq(name)));
+    if !has("R") && has("Y") {
+        return read_exr_y_or_xyz(bytes, path);
+    }
     let image = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -124,6 +128,48 @@ fn read_exr_bytes(bytes: &[u8], path: &Path) -> Result<RgbImage> {
     Ok(image.layer_data.channel_data.pixels)
 }
 
+/// An EXR of Mitsuba's `luminance` (Y, A) or `xyz` (X, Y, Z, A) pixel formats, as
+/// linear sRGB: grey for luminance.
+fn read_exr_y_or_xyz(bytes: &[u8], path: &Path) -> Result<RgbImage> {
+    use exr::prelude::*;
+    let err = |e: exr::error::Error| crate::error::Error::file(path, format!("cannot read EXR: {e}"));
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(err)?;
+    let layer = &image.layer_data;
+    let (w, h) = (layer.size.width(), layer.size.height());
+    let channel = |name: &str| -> Option<Vec<f32>> {
+        let c = layer.channel_data.list.iter().find(|c| c.name.eq(name))?;
+        Some(c.sample_data.values_as_f32().collect())
+    };
+    let y = channel("Y").ok_or_else(|| crate::error::Error::file(path, "EXR without R, G, B or Y channels"))?;
+    let mut img = RgbImage::new(w, h);
+    match (channel("X"), channel("Z")) {
+        (Some(x), Some(z)) => {
+            for i in 0..w * h {
+                img.data[i] = crate::spectrum::xyz_to_srgb([x[i] as f64, y[i] as f64, z[i] as f64]);
+            }
+        }
+        _ => img.data.iter_mut().zip(&y).for_each(|(d, &v)| *d = Spectrum::splat(v)),
+    }
+    img.alpha = channel("A");
+    Ok(img)
+}
+
+/// The channel names of an EXR file's first layer, as stored (sorted by name).
+pub fn exr_channel_names(path: &Path) -> Result<Vec<String>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::file(path, e))?;
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&bytes), false)
+        .map_err(|e| Error::file(path, format!("cannot read EXR: {e}")))?;
+    let h = meta.headers.first().ok_or_else(|| Error::file(path, "EXR without a layer"))?;
+    Ok(h.channels.list.iter().map(|c| c.name.to_string()).collect())
+}
+
 pub fn read_exr(path: &Path) -> Result<RgbImage> {
     let bytes = std::fs::read(path).map_err(|e| Error::file(path, e))?;
     read_exr_bytes(&bytes, path)
@@ -145,6 +191,116 @@ fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> std::result::Resul
         Error::file(path, e)
     })?;
     std::fs::rename(&tmp, path).map_err(|e| Error::file(path, e))
+}
+
+/// The colour channels of an image file, as Mitsuba's `pixel_format` names them: RGB,
+/// luminance (one channel, Y) or CIE XYZ; alpha is separate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Channels {
+    #[default]
+    Rgb,
+    Luminance,
+    Xyz,
+}
+
+impl Channels {
+    pub fn name(self) -> &'static str {
+        match self {
+            Channels::Rgb => "rgb",
+            Channels::Luminance => "luminance",
+            Channels::Xyz => "xyz",
+        }
+    }
+    /// The wire name ("" is RGB, so an older client's jobs keep their meaning).
+    pub fn from_name(s: &str) -> Option<Channels> {
+        Some(match s {
+            "" | "rgb" => Channels::Rgb,
+            "luminance" => Channels::Luminance,
+            "xyz" => Channels::Xyz,
+            _ => return None,
+        })
+    }
+}
+
+/// Linear sRGB to CIE XYZ (D65), Mitsuba's `srgb_to_xyz`.
+pub fn srgb_to_xyz(c: Spectrum) -> Spectrum {
+    Spectrum::new(
+        0.412453 * c.x + 0.357580 * c.y + 0.180423 * c.z,
+        0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z,
+        0.019334 * c.x + 0.119193 * c.y + 0.950227 * c.z,
+    )
+}
+
+/// Write an EXR with `channels` (and alpha, when `alpha`), pixels from `pixel(x, y)`
+/// (linear sRGB and coverage) asked for row by row, as [`write_exr_with`].
+pub fn write_exr_as(
+    path: &Path,
+    width: usize,
+    height: usize,
+    channels: Channels,
+    alpha: bool,
+    pixel: impl Fn(usize, usize) -> (Spectrum, f32) + Sync,
+) -> Result<()> {
+    use exr::prelude::*;
+    let px = |p: Vec2<usize>| pixel(p.x(), p.y());
+    let written = match (channels, alpha) {
+        (Channels::Rgb, false) => return write_exr_with(path, width, height, |x, y| pixel(x, y).0),
+        (Channels::Rgb, true) => return write_exr_rgba_with(path, width, height, pixel),
+        (Channels::Luminance, false) => write_atomically(path, |tmp| {
+            let ch = SpecificChannels::build().with_channel("Y").with_pixel_fn(|p| (crate::math::luminance(px(p).0),));
+            Image::from_channels((width, height), ch).write().to_file(tmp).map_err(|e| e.to_string())
+        }),
+        (Channels::Luminance, true) => write_atomically(path, |tmp| {
+            let ch = SpecificChannels::build().with_channel("Y").with_channel("A").with_pixel_fn(|p| {
+                let (c, a) = px(p);
+                (crate::math::luminance(c), a)
+            });
+            Image::from_channels((width, height), ch).write().to_file(tmp).map_err(|e| e.to_string())
+        }),
+        (Channels::Xyz, false) => write_atomically(path, |tmp| {
+            let ch =
+                SpecificChannels::build().with_channel("X").with_channel("Y").with_channel("Z").with_pixel_fn(|p| {
+                    let c = srgb_to_xyz(px(p).0);
+                    (c.x, c.y, c.z)
+                });
+            Image::from_channels((width, height), ch).write().to_file(tmp).map_err(|e| e.to_string())
+        }),
+        (Channels::Xyz, true) => write_atomically(path, |tmp| {
+            let ch = SpecificChannels::build()
+                .with_channel("X")
+                .with_channel("Y")
+                .with_channel("Z")
+                .with_channel("A")
+                .with_pixel_fn(|p| {
+                    let (c, a) = px(p);
+                    let c = srgb_to_xyz(c);
+                    (c.x, c.y, c.z, a)
+                });
+            Image::from_channels((width, height), ch).write().to_file(tmp).map_err(|e| e.to_string())
+        }),
+    };
+    written
+}
+
+/// Write `img` by the extension of `path` with the film's `channels`: an EXR holds them
+/// (Y, or X Y Z, plus A), a PNG, a display format, holds luminance as grey and
+/// otherwise the RGB image.
+pub fn write_image_as(path: &Path, img: &RgbImage, channels: Channels) -> Result<()> {
+    let is_exr = path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    if is_exr && channels != Channels::Rgb {
+        let w = img.width;
+        return write_exr_as(path, img.width, img.height, channels, img.alpha.is_some(), |x, y| {
+            (img.data[y * w + x], img.alpha.as_ref().map_or(1.0, |a| a[y * w + x]))
+        });
+    }
+    if channels == Channels::Luminance {
+        let grey = RgbImage {
+            data: img.data.iter().map(|&c| Spectrum::splat(crate::math::luminance(c))).collect(),
+            ..img.clone()
+        };
+        return write_image(path, &grey);
+    }
+    write_image(path, img)
 }
 
 pub fn write_exr(path: &Path, img: &RgbImage) -> Result<()> {

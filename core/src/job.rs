@@ -104,6 +104,8 @@ pub struct JobSpec {
     pub variance_factor: f64,
     /// The film writes alpha: partials carry a coverage plane.
     pub alpha: bool,
+    /// The colour channels the image file holds (the scene's pixel_format).
+    pub channels: crate::imageio::Channels,
 }
 
 impl JobSpec {
@@ -122,6 +124,7 @@ impl JobSpec {
             sampler: scene.sampler,
             variance_factor: scene.film.filter.variance_factor(),
             alpha: scene.film.alpha,
+            channels: scene.film.channels,
         }
     }
 
@@ -175,7 +178,7 @@ impl JobSpec {
     /// Whether `scene` (a worker's load of the job's files) is this job, field by field.
     pub fn check_loaded(&self, scene: &Scene) -> Result<(), JobError> {
         let loaded = JobSpec::resolve(scene, self.scene_path.clone(), self.options.clone(), self.schedule.clone());
-        let fields: [(&'static str, String, String); 8] = [
+        let fields: [(&'static str, String, String); 9] = [
             ("width", loaded.width.to_string(), self.width.to_string()),
             ("height", loaded.height.to_string(), self.height.to_string()),
             ("filter margin", loaded.filter_margin.to_string(), self.filter_margin.to_string()),
@@ -185,6 +188,7 @@ impl JobSpec {
             // Bit for bit: the factor is computed, never typed in.
             ("variance factor", format!("{:e}", loaded.variance_factor), format!("{:e}", self.variance_factor)),
             ("alpha", loaded.alpha.to_string(), self.alpha.to_string()),
+            ("channels", loaded.channels.name().into(), self.channels.name().into()),
         ];
         match fields.into_iter().find(|(_, s, j)| s != j) {
             Some((field, scene, job)) => Err(JobError::Mismatch { field, scene, job }),

@@ -18,6 +18,8 @@ pub struct FilmSpec {
     /// Write an alpha channel (coverage, as Mitsuba computes it): the file asked for an
     /// alpha pixel format.
     pub alpha: bool,
+    /// The colour channels written: RGB, or Mitsuba's `luminance` (Y) or `xyz`.
+    pub channels: crate::imageio::Channels,
     /// Also take samples beyond the image's edges, within the filter's margin, so that
     /// edge pixels receive the splats of their outside neighbours (Mitsuba's
     /// `sample_border`).

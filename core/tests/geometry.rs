@@ -259,3 +259,52 @@ fn mesh_attribute_errors_name_the_shape() {
     .to_string();
     assert!(e.contains("needs the texture's mean"), "{e}");
 }
+
+/// `luminance`, `luminance_alpha`, `xyz`, `xyza` films write Mitsuba's channels (Y; Y A;
+/// X Y Z; X Y Z A), with Mitsuba's conversion: its render of a constant (0.2, 0.5, 0.9)
+/// environment gave Y 0.46506628 and XYZ (0.42366132, 0.46506628, 0.9186677).
+#[test]
+fn luminance_and_xyz_films_write_mitsubas_channels() {
+    use kestrel_core::imageio::{exr_channel_names, read_exr, write_image_as, Channels, RgbImage};
+    let dir = tempfile::tempdir().unwrap();
+    for (pf, channels, alpha) in [
+        ("rgb", Channels::Rgb, false),
+        ("luminance", Channels::Luminance, false),
+        ("luminance_alpha", Channels::Luminance, true),
+        ("xyz", Channels::Xyz, false),
+        ("xyza", Channels::Xyz, true),
+    ] {
+        let xml = format!(
+            r#"<scene version="3.0.0"><sensor type="perspective"><film type="hdrfilm"><integer name="width" value="4"/>
+            <integer name="height" value="4"/><string name="pixel_format" value="{pf}"/></film></sensor></scene>"#
+        );
+        let s = kestrel_core::load_str(&xml, Path::new("f.xml"), &Default::default()).unwrap();
+        assert_eq!((s.film.channels, s.film.alpha), (channels, alpha), "{pf}");
+    }
+    let mut img = RgbImage::new(3, 2);
+    img.data.iter_mut().for_each(|p| *p = Vec3::new(0.2, 0.5, 0.9));
+    img.data[4] = Vec3::new(2.0, 0.0, 0.25);
+    img.alpha = Some(vec![1.0, 0.5, 0.25, 0.0, 1.0, 1.0]);
+    let y = dir.path().join("y.exr");
+    write_image_as(&y, &img, Channels::Luminance).unwrap();
+    assert_eq!(exr_channel_names(&y).unwrap(), ["A", "Y"]);
+    let back = read_exr(&y).unwrap();
+    assert!((back.data[0] - Vec3::splat(0.46506628)).abs().max_element() < 1e-6, "{}", back.data[0]);
+    assert_eq!(back.alpha, img.alpha);
+    let xyz = dir.path().join("xyz.exr");
+    let opaque = RgbImage { alpha: None, ..img.clone() };
+    write_image_as(&xyz, &opaque, Channels::Xyz).unwrap();
+    assert_eq!(exr_channel_names(&xyz).unwrap(), ["X", "Y", "Z"]);
+    // Read back as sRGB: the round trip through XYZ returns the colours.
+    let back = read_exr(&xyz).unwrap();
+    for (a, b) in back.data.iter().zip(&opaque.data) {
+        assert!((*a - *b).abs().max_element() < 1e-5, "{a} vs {b}");
+    }
+    let x = kestrel_core::imageio::srgb_to_xyz(Vec3::new(0.2, 0.5, 0.9));
+    assert!((x - Vec3::new(0.42366132, 0.46506628, 0.9186677)).abs().max_element() < 1e-6, "{x}");
+    // A PNG is for display: luminance as grey.
+    let png = dir.path().join("y.png");
+    write_image_as(&png, &opaque, Channels::Luminance).unwrap();
+    let grey = kestrel_core::imageio::decode(&std::fs::read(&png).unwrap(), &png, true).unwrap();
+    assert!(grey.data.iter().all(|p| p.x == p.y && p.y == p.z));
+}

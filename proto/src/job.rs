@@ -38,6 +38,7 @@ impl From<&JobSpec> for v1::JobSpec {
             resolved_sampler: sampler_name(j.sampler).into(),
             variance_factor: j.variance_factor,
             alpha: j.alpha,
+            channels: j.channels.name().into(),
         }
     }
 }
@@ -83,6 +84,10 @@ impl TryFrom<&v1::JobSpec> for JobSpec {
             sampler,
             variance_factor: w.variance_factor,
             alpha: w.alpha,
+            channels: kestrel_core::imageio::Channels::from_name(&w.channels).ok_or_else(|| ProtoError::Invalid {
+                what: "channels",
+                why: format!("'{}' is no image channels", w.channels),
+            })?,
         })
     }
 }
@@ -112,6 +117,7 @@ mod tests {
             sampler: SamplerKind::Sobol,
             variance_factor: 0.37,
             alpha: true,
+            channels: kestrel_core::imageio::Channels::Rgb,
         };
         assert_eq!(JobSpec::try_from(&v1::JobSpec::from(&job)).unwrap(), job);
         let plain = JobSpec { options: JobOptions::default(), schedule: Schedule::default(), ..job.clone() };

@@ -56,8 +56,9 @@ fn coordinator_and_three_workers_render_two_jobs_bit_identically() {
 
 /// Filters with negative lobes (mitchell, lanczos) across tile borders, scenes whose
 /// bundles carry serialized meshes, a PLY, a texture and shape groups, an RGBA film
-/// (its alpha channel bit-identical too), and `sample_border` (edge tiles sample beyond
-/// the image).
+/// (its alpha channel bit-identical too), `sample_border` (edge tiles sample beyond
+/// the image), and mesh attributes with `luminance_alpha` and `xyz` films (files holding
+/// Mitsuba's channels, checked by name).
 #[test]
 fn negative_lobe_filters_and_instanced_serialized_scenes_are_bit_identical_on_the_farm() {
     let dir = tempfile::tempdir().unwrap();
@@ -79,12 +80,25 @@ fn negative_lobe_filters_and_instanced_serialized_scenes_are_bit_identical_on_th
         (ws.join("data/scenes/geometry/instances.xml"), vec!["-s", "4"], vec!["--tile", "32", "--spp-per-unit", "3"]),
         (ws.join("data/scenes/geometry/alpha.xml"), vec!["-s", "5"], vec!["--tile", "24", "--spp-per-unit", "2"]),
         (
+            ws.join("data/scenes/geometry/attributes.xml"),
+            vec!["-s", "4", "-D", "pixel_format=luminance_alpha"],
+            vec!["--tile", "24", "--spp-per-unit", "2"],
+        ),
+        (
+            ws.join("data/scenes/geometry/attributes.xml"),
+            vec!["-s", "3", "-D", "pixel_format=xyz"],
+            vec!["--tile", "32", "--spp-per-unit", "1"],
+        ),
+        (
             ws.join("data/scenes/geometry/sample_border.xml"),
             vec!["-s", "4"],
             vec!["--tile", "16", "--spp-per-unit", "3"],
         ),
     ];
     farm_matches_single(&url, dir.path(), &jobs);
+    let names = |i: usize| kestrel_core::imageio::exr_channel_names(&dir.path().join(format!("farm{i}.exr"))).unwrap();
+    assert_eq!(names(4), ["A", "Y"]);
+    assert_eq!(names(5), ["X", "Y", "Z"]);
 }
 
 #[test]

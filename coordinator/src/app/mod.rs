@@ -437,17 +437,19 @@ impl<D: Durable> Farm<D> {
                 let units = j.committed_blocks();
                 // Taken, not copied: nothing reads a finishing job's sums again, and an
                 // adaptive job's can be gigabytes.
-                (j.accum.take(), units, j.spec.width, j.spec.height, j.spec.alpha)
+                (j.accum.take(), units, (j.spec.width, j.spec.height), j.spec.channels, j.spec.alpha)
             })
         };
-        let Some((accum, units, width, height, alpha)) = source else { return };
+        let Some((accum, units, size, channels, alpha)) = source else { return };
         let path = self.store.result_path(&job_id);
         let farm = self.clone();
         rayon::spawn(move || {
             let db = farm.durable.db();
             let res = match accum {
-                Some(block) => kestrel_core::imageio::write_exr(&path, &block.develop()).map_err(|e| e.to_string()),
-                None => crate::develop::write_from_partials(db, &job_id, width, height, &units, alpha, &path),
+                Some(block) => {
+                    kestrel_core::imageio::write_image_as(&path, &block.develop(), channels).map_err(|e| e.to_string())
+                }
+                None => crate::develop::write_from_partials(db, &job_id, size, &units, channels, alpha, &path),
             };
             // The image is durable before the job is recorded as done, then partials go.
             let recorded = match &res {

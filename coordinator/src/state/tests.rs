@@ -27,6 +27,7 @@ pub(crate) fn spec(w: u32, h: u32, spp: u32, tile: u32, per: u32) -> JobSpec {
         sampler: SamplerKind::Independent,
         variance_factor: 1.0,
         alpha: false,
+        channels: kestrel_core::imageio::Channels::Rgb,
     }
 }
 

@@ -68,6 +68,7 @@ fn default_film() -> FilmSpec {
         crop: Rect { x0: 0, y0: 0, w: 768, h: 576 },
         filter: Filter::gaussian(0.5),
         alpha: false,
+        channels: crate::imageio::Channels::Rgb,
         sample_border: false,
     }
 }
@@ -140,17 +141,14 @@ fn hdrfilm<'a>(b: &mut Builder<'a>, p: &Plugin<'a>) -> Result<FilmSpec> {
     // Mitsuba's default is rgba; kestrel writes alpha only when the file names an alpha
     // format, so that other scenes do not pay for the coverage sums (the RGB image is
     // the same either way).
-    let alpha = match p.string("pixel_format")?.map(|(f, _)| f) {
-        None | Some("rgb") => false,
-        Some("rgba") => true,
-        Some(f @ ("luminance" | "xyz")) => {
-            tracing::warn!(at = %p.loc(), pixel_format = f, "kestrel writes RGB images, not this pixel format's channels");
-            false
-        }
-        Some(f @ ("luminance_alpha" | "xyza")) => {
-            tracing::warn!(at = %p.loc(), pixel_format = f, "kestrel writes RGB and alpha, not this pixel format's colour channels");
-            true
-        }
+    use crate::imageio::Channels;
+    let (channels, alpha) = match p.string("pixel_format")?.map(|(f, _)| f) {
+        None | Some("rgb") => (Channels::Rgb, false),
+        Some("rgba") => (Channels::Rgb, true),
+        Some("luminance") => (Channels::Luminance, false),
+        Some("luminance_alpha") => (Channels::Luminance, true),
+        Some("xyz") => (Channels::Xyz, false),
+        Some("xyza") => (Channels::Xyz, true),
         Some(o) => {
             return Err(p.err(format!("unknown pixel_format '{o}' (rgb, rgba, luminance, luminance_alpha, xyz, xyza)")))
         }
@@ -161,6 +159,7 @@ fn hdrfilm<'a>(b: &mut Builder<'a>, p: &Plugin<'a>) -> Result<FilmSpec> {
         crop: Rect { x0: cx as u32, y0: cy as u32, w: cw as u32, h: ch as u32 },
         filter,
         alpha,
+        channels,
         sample_border,
     })
 }

@@ -7,6 +7,7 @@
     <default name="spp" value="64"/>
     <default name="resx" value="128"/>
     <default name="resy" value="64"/>
+    <default name="pixel_format" value="rgb"/>
     <integrator type="path">
         <integer name="max_depth" value="6"/>
     </integrator>
@@ -19,6 +20,7 @@
         <film type="hdrfilm">
             <integer name="width" value="$resx"/>
             <integer name="height" value="$resy"/>
+            <string name="pixel_format" value="$pixel_format"/>
             <rfilter type="box"/>
         </film>
     </sensor>

@@ -90,7 +90,7 @@ fn run() -> Result<()> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    imageio::write_image(&args.output, &block.develop())?;
+    imageio::write_image_as(&args.output, &block.develop(), scene.film.channels)?;
     if stats.nonfinite > 0 {
         eprintln!("warning: {} samples were NaN or infinite and were left out of the image", stats.nonfinite);
     }
