@@ -547,10 +547,10 @@ fn bump_and_normal_maps_match_mitsuba() {
         let frame = kestrel_core::math::Frame::from_normal_tangent(Vec3::from(ns), Vec3::from(dpdu));
         let ctx = ShadingCtx {
             uv: Vec2::from(uv),
-            dpdu: frame.to_local(Vec3::from(dpdu)),
-            dpdv: frame.to_local(Vec3::from(dpdv)),
-            ng: frame.to_local(Vec3::from(ng)),
-            dpdu_world: Vec3::from(dpdu),
+            frame,
+            dpdu: Vec3::from(dpdu),
+            dpdv: Vec3::from(dpdv),
+            ng: Vec3::from(ng),
             ..ShadingCtx::at_uv(Vec2::from(uv))
         };
         let (wi, wo) = (Vec3::from(wi), Vec3::from(wo));

@@ -39,16 +39,17 @@ pub struct BumpMap {
 impl BumpMap {
     fn perturbed(&self, ctx: &ShadingCtx, wi: Vec3) -> Perturbed<'_> {
         let g = self.height.eval_1_grad(ctx.uv) * self.scale;
-        let du = Vec3::new(ctx.dpdu.x, ctx.dpdu.y, g.x);
-        let dv = Vec3::new(ctx.dpdv.x, ctx.dpdv.y, g.y);
+        let (dpdu, dpdv) = (ctx.frame.to_local(ctx.dpdu), ctx.frame.to_local(ctx.dpdv));
+        let du = Vec3::new(dpdu.x, dpdu.y, g.x);
+        let dv = Vec3::new(dpdv.x, dpdv.y, g.y);
         let mut n = du.cross(dv).normalize_or(Vec3::Z);
-        if ctx.ng.dot(n) < 0.0 {
+        if ctx.frame.to_local(ctx.ng).dot(n) < 0.0 {
             n = -n;
         }
         if self.flip_invalid {
             n = flip_invalid(n, wi);
         }
-        let frame = Frame::from_normal_tangent(n, ctx.dpdu_world);
+        let frame = Frame::from_normal_tangent(n, ctx.dpdu);
         Perturbed { frame, shadowing: self.shadowing, nested: &self.nested }
     }
     pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {

@@ -54,16 +54,16 @@ pub use twosided::TwoSided;
 
 /// What a BSDF may look up: the hit's uv for textures, and for the adapters that
 /// perturb the shading frame (`bumpmap`, `normalmap`) the surface's derivatives and
-/// geometric normal in the local shading frame.
+/// geometric normal in world space with the shading frame they are local to (kept as
+/// they are, so that a scene without such adapters pays no transform for them).
 #[derive(Debug, Clone, Copy)]
 pub struct ShadingCtx<'a> {
     pub uv: Vec2,
+    /// The (possibly perturbed) shading frame the BSDF's directions are local to.
+    pub frame: crate::math::Frame,
     pub dpdu: Vec3,
     pub dpdv: Vec3,
     pub ng: Vec3,
-    /// dp/du in world coordinates: Mitsuba 3.9.1's `bumpmap` builds its tangent from
-    /// it as if it were local (see there).
-    pub dpdu_world: Vec3,
     /// The mesh hit, its triangle and barycentrics (b1, b2): for `mesh_attribute`.
     pub mesh: Option<&'a crate::shape::mesh::Mesh>,
     pub prim: u32,
@@ -75,10 +75,10 @@ impl ShadingCtx<'static> {
     pub const fn at_uv(uv: Vec2) -> Self {
         ShadingCtx {
             uv,
+            frame: crate::math::Frame { s: Vec3::X, t: Vec3::Y, n: Vec3::Z },
             dpdu: Vec3::X,
             dpdv: Vec3::Y,
             ng: Vec3::Z,
-            dpdu_world: Vec3::X,
             mesh: None,
             prim: 0,
             bary: Vec2::ZERO,

@@ -46,10 +46,11 @@ pub struct Perturbed<'a> {
 }
 
 impl Perturbed<'_> {
-    /// The context seen by the nested BSDF: the same surface, in the perturbed frame.
+    /// The context seen by the nested BSDF: the same surface, its frame the perturbed one.
     fn ctx<'c>(&self, ctx: &ShadingCtx<'c>) -> ShadingCtx<'c> {
-        let f = &self.frame;
-        ShadingCtx { dpdu: f.to_local(ctx.dpdu), dpdv: f.to_local(ctx.dpdv), ng: f.to_local(ctx.ng), ..*ctx }
+        let (outer, f) = (&ctx.frame, &self.frame);
+        let frame = Frame { s: outer.to_world(f.s), t: outer.to_world(f.t), n: outer.to_world(f.n) };
+        ShadingCtx { frame, ..*ctx }
     }
     fn shadowing(&self, wo: Vec3) -> f32 {
         if self.shadowing {

@@ -58,10 +58,10 @@ impl<'a> ShadingPoint<'a> {
         let wi = frame.to_local(-ray_d);
         let ctx = ShadingCtx {
             uv: hit.uv,
-            dpdu: frame.to_local(hit.dpdu),
-            dpdv: frame.to_local(hit.dpdv),
-            ng: frame.to_local(hit.ng),
-            dpdu_world: hit.dpdu,
+            frame,
+            dpdu: hit.dpdu,
+            dpdv: hit.dpdv,
+            ng: hit.ng,
             mesh: scene.geometry.mesh_of(&hit),
             prim: hit.prim,
             bary: hit.bary,
