@@ -154,3 +154,81 @@ fn masks_and_nulls_pass_the_white_furnace() {
     let (m, v) = render_runs_str(&furnace_scene("path", &grey), None, 16, 8);
     assert!(!compare((&m, &v, 8), (&reference, &zero, 1_000_000), 0.01, 1.0).passed());
 }
+
+/// A spot light's projected `texture`, point by point against Mitsuba 3.9.1: intensity
+/// 2, cutoff 30, beam 20 degrees, a 4 x 3 EXR; the values are Mitsuba's
+/// `sample_direction` times the squared distance, towards each local direction.
+#[test]
+fn textured_spot_matches_mitsuba() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut img = kestrel_core::imageio::RgbImage::new(4, 3);
+    for j in 0..3 {
+        for i in 0..4 {
+            img.data[j * 4 + i] = Spectrum::new(0.1 + 0.25 * i as f32, 0.1 + 0.4 * j as f32, 0.5);
+        }
+    }
+    kestrel_core::imageio::write_exr(&dir.path().join("t.exr"), &img).unwrap();
+    let xml = r#"<scene version="3.0.0"><sensor type="perspective"/><emitter type="spot"><rgb name="intensity" value="2"/>
+        <float name="cutoff_angle" value="30"/><float name="beam_width" value="20"/>
+        <texture name="texture" type="bitmap"><string name="filename" value="t.exr"/></texture></emitter>
+        <shape type="sphere"><point name="center" x="0" y="0" z="-50"/></shape></scene>"#;
+    std::fs::write(dir.path().join("s.xml"), xml).unwrap();
+    let s = kestrel_core::load_file(&dir.path().join("s.xml"), &Default::default()).unwrap();
+    let cases = [
+        ([0.0, 0.0, 1.0], [0.95000005, 1.0, 1.0]),
+        ([0.1, 0.05, 1.0], [1.1232054, 1.1039233, 1.0000002]),
+        ([-0.2, 0.15, 1.0], [0.60358995, 1.3117695, 1.0000002]),
+        ([0.3, -0.2, 1.0], [1.4696157, 0.5843079, 1.0000002]),
+        ([0.05, 0.4, 1.0], [0.83394676, 1.3976028, 0.80450004]),
+    ];
+    for (d, want) in cases {
+        let p = glam::Vec3::from(d).normalize() * 2.0;
+        let ls = s.emitters[0].sample(&s.geometry, p, glam::Vec2::splat(0.5)).expect("inside the cone");
+        let got = ls.value * (ls.dist * ls.dist);
+        assert!((got - glam::Vec3::from(want)).abs().max_element() < 1e-4, "{d:?}: {got} vs {want:?}");
+    }
+}
+
+/// A projector, point by point against Mitsuba 3.9.1's `sample_direction`: a 5 x 3
+/// EXR, scale 3, fov 40, at the origin looking along +z; outside the frame or behind
+/// it nothing arrives.
+#[test]
+fn projector_matches_mitsuba() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut img = kestrel_core::imageio::RgbImage::new(5, 3);
+    for j in 0..3 {
+        for i in 0..5 {
+            img.data[j * 5 + i] = Spectrum::new(0.1 + 0.2 * i as f32, 0.1 + 0.4 * j as f32, 0.7);
+        }
+    }
+    kestrel_core::imageio::write_exr(&dir.path().join("p.exr"), &img).unwrap();
+    let xml = r#"<scene version="3.0.0"><sensor type="perspective"/><emitter type="projector"><float name="scale" value="3"/><float name="fov" value="40"/>
+        <texture name="irradiance" type="bitmap"><string name="filename" value="p.exr"/></texture>
+        <transform name="to_world"><lookat origin="0, 0, 0" target="0, 0, 1" up="0, 1, 0"/></transform></emitter>
+        <shape type="sphere"><point name="center" x="0" y="0" z="-50"/></shape></scene>"#;
+    std::fs::write(dir.path().join("s.xml"), xml).unwrap();
+    let s = kestrel_core::load_file(&dir.path().join("s.xml"), &Default::default()).unwrap();
+    assert!(s.emitters[0].is_delta());
+    let cases = [
+        ([0.0, 0.0, 2.0], Some([1.1780972, 1.1780972, 1.6493361])),
+        ([0.3, 0.1, 2.0], Some([0.70118177, 0.8650321, 1.6698258])),
+        ([-0.4, 0.2, 1.5], Some([3.7867265, 0.5842696, 3.0596974])),
+        ([0.2, -0.25, 3.0], Some([0.43012235, 0.76769596, 0.7372007])),
+        ([0.9, 0.0, 1.0], None),
+        ([0.0, 0.0, -1.0], None),
+    ];
+    for (p, want) in cases {
+        let ls = s.emitters[0].sample(&s.geometry, glam::Vec3::from(p), glam::Vec2::splat(0.5));
+        match (ls, want) {
+            (Some(ls), Some(w)) => {
+                assert!(
+                    (ls.value - glam::Vec3::from(w)).abs().max_element() < 1e-4 * 4.0,
+                    "{p:?}: {} vs {w:?}",
+                    ls.value
+                )
+            }
+            (None, None) => {}
+            (got, w) => panic!("{p:?}: {:?} vs {w:?}", got.map(|l| l.value)),
+        }
+    }
+}

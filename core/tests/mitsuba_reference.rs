@@ -111,3 +111,11 @@ fn many_lights_by_power_match_mitsuba() {
     let scene = workspace().join("data/scenes/lights/one_bright_many_dim.xml");
     assert_matches_reference(&scene, &[], 32, "one_bright_many_dim.exr");
 }
+
+/// A `projector` (bitmap irradiance, scale, fov) and a `spot` with a projected
+/// `texture`, under a dim constant environment.
+#[test]
+fn projector_and_textured_spot_match_mitsuba() {
+    let scene = workspace().join("data/scenes/lights/projector.xml");
+    assert_matches_reference(&scene, &[], 64, "projector.exr");
+}

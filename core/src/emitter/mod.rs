@@ -14,6 +14,7 @@ pub mod constant;
 pub mod directional;
 pub mod envmap;
 pub mod point;
+pub mod projector;
 pub mod spot;
 
 use crate::math::{Spectrum, Vec2, Vec3};
@@ -23,6 +24,7 @@ pub use constant::ConstantLight;
 pub use directional::DirectionalLight;
 pub use envmap::Envmap;
 pub use point::PointLight;
+pub use projector::Projector;
 pub use spot::SpotLight;
 
 #[derive(Debug, Clone, Copy)]
@@ -47,6 +49,7 @@ pub enum Emitter {
     Directional(DirectionalLight),
     Constant(ConstantLight),
     Envmap(Box<Envmap>),
+    Projector(Box<Projector>),
 }
 
 impl Emitter {
@@ -58,6 +61,7 @@ impl Emitter {
             Emitter::Directional(d) => d.sample(),
             Emitter::Constant(c) => c.sample(u),
             Emitter::Envmap(e) => e.sample(u),
+            Emitter::Projector(p) => p.sample(r),
         }
     }
     /// Radiance leaving a hit point of this (area) light towards `toward` (unit, world).
@@ -89,7 +93,7 @@ impl Emitter {
         }
     }
     pub fn is_delta(&self) -> bool {
-        matches!(self, Emitter::Point(_) | Emitter::Spot(_) | Emitter::Directional(_))
+        matches!(self, Emitter::Point(_) | Emitter::Spot(_) | Emitter::Directional(_) | Emitter::Projector(_))
     }
     pub fn is_environment(&self) -> bool {
         matches!(self, Emitter::Constant(_) | Emitter::Envmap(_))

@@ -24,6 +24,7 @@ pub static EMITTERS: Registry<EmitterCtor> = Registry {
         ("directional", EmitterCtor::Standalone(directional::load)),
         ("constant", EmitterCtor::Standalone(constant::load)),
         ("envmap", EmitterCtor::Standalone(envmap::load)),
+        ("projector", EmitterCtor::Standalone(projector::load)),
     ],
 };
 
