@@ -89,6 +89,26 @@ impl Scene {
         self.geometry.intersect(ray)
     }
 
+    /// The first surface a camera ray meets, passing through area emitters when
+    /// `hide_emitters` is set, as Mitsuba 3.9.1 does (a hidden light is not there for
+    /// the camera: what is behind it shows). Counts the rays it traces.
+    pub fn intersect_camera(&self, ray: &Ray, hide_emitters: bool, rays: &mut u64) -> Option<Hit> {
+        *rays += 1;
+        let mut hit = self.intersect(ray)?;
+        if !hide_emitters {
+            return Some(hit);
+        }
+        // Bounded, so that a pathological stack of coplanar lights cannot loop forever.
+        for _ in 0..64 {
+            if self.emitter_of(&hit).is_none() {
+                return Some(hit);
+            }
+            *rays += 1;
+            hit = self.intersect(&self.geometry.spawn_ray(hit.p, hit.ng, ray.d))?;
+        }
+        None
+    }
+
     /// Is the light sample visible from surface point `p` with geometric normal `ng`?
     pub fn visible(&self, p: Vec3, ng: Vec3, ls: &LightSample) -> bool {
         let ray = if ls.dist.is_infinite() {

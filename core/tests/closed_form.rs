@@ -232,3 +232,33 @@ fn projector_matches_mitsuba() {
         }
     }
 }
+
+/// `hide_emitters` passes camera rays through an area light (as Mitsuba 3.9.1): direct
+/// light on the wall behind a hidden light (max_depth 2) equals that behind a `null`
+/// panel of the same shape, which blocks the same shadow rays (max_depth 3, since a null
+/// crossing is a bounce). Showing the light black instead fails the comparison.
+#[test]
+fn hidden_area_light_shows_what_is_behind_it() {
+    let scene = |panel: &str, depth: u32, hide: bool| {
+        format!(
+            r#"<scene version="3.0.0">
+            <integrator type="path"><integer name="max_depth" value="{depth}"/><boolean name="hide_emitters" value="{hide}"/></integrator>
+            <sensor type="perspective"><float name="fov" value="30"/>
+              <transform name="to_world"><lookat origin="0, 0, 5" target="0, 0, 0" up="0, 1, 0"/></transform>
+              <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="24"/><rfilter type="box"/></film></sensor>
+            <emitter type="point"><point name="position" x="3" y="2" z="2"/><rgb name="intensity" value="20"/></emitter>
+            <shape type="rectangle"><transform name="to_world"><scale value="3"/></transform><bsdf type="diffuse"/></shape>
+            <shape type="rectangle"><transform name="to_world"><scale value="0.6"/><translate z="1"/></transform>{panel}</shape>
+            </scene>"#
+        )
+    };
+    let light = r#"<emitter type="area"><rgb name="radiance" value="5"/></emitter>"#;
+    let hidden = runs_str(&scene(light, 2, true), None, 32, 8, 50);
+    let null = runs_str(&scene(r#"<bsdf type="null"/>"#, 3, false), None, 32, 8, 51);
+    let cmp = compare_runs(&hidden, &null, 0.01, 1.0);
+    assert!(cmp.passed(), "hidden light vs null panel: {cmp}");
+    // The centre pixel sees the lit wall, not a black light.
+    assert!(hidden.mean.data[12 * 24 + 12].x > 0.05, "{}", hidden.mean.data[12 * 24 + 12]);
+    let shown = runs_str(&scene(light, 2, false), None, 32, 8, 52);
+    assert!(!compare_runs(&shown, &null, 0.01, 1.0).passed());
+}

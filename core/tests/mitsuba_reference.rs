@@ -112,6 +112,14 @@ fn many_lights_by_power_match_mitsuba() {
     assert_matches_reference(&scene, &[], 32, "one_bright_many_dim.exr");
 }
 
+/// The same with `hide_emitters`: camera rays pass through the lights, as in Mitsuba
+/// 3.9.1 (an earlier kestrel showed them black).
+#[test]
+fn hidden_emitters_are_passed_through_as_mitsuba_does() {
+    let scene = workspace().join("data/scenes/lights/one_bright_many_dim.xml");
+    assert_matches_reference(&scene, &[("hide", "true")], 32, "one_bright_many_dim_hidden.exr");
+}
+
 /// A `projector` (bitmap irradiance, scale, fov) and a `spot` with a projected
 /// `texture`, under a dim constant environment.
 #[test]

@@ -35,8 +35,7 @@ impl Integrator for DirectIntegrator {
         let (m, n) = (self.emitter_samples as f32, self.bsdf_samples as f32);
         let combined = self.emitter_samples > 0 && self.bsdf_samples > 0;
         let mut radiance = Spectrum::ZERO;
-        c.rays += 1;
-        let hit = scene.intersect(&ray);
+        let hit = scene.intersect_camera(&ray, self.hide_emitters, &mut c.rays);
         c.valid = hit.is_some();
         let Some(hit) = hit else {
             if !self.hide_emitters {

@@ -10,6 +10,9 @@
 //! skip light sampling and take weight 1. Russian roulette from `rr_depth` on with
 //! survival min(0.95, max channel of the throughput).
 //!
+//! With `hide_emitters`, camera rays pass through area emitters (Mitsuba 3.9.1 skips
+//! them: what is behind a hidden light shows).
+//!
 //! Null crossings (`mask`, `null`) are delta bounces that count towards `max_depth`,
 //! and shadow rays stop at them. As Mitsuba 3.9.1 does, a sample is valid (alpha 1, and
 //! its radiance kept) only if the environment is visible, or its path scattered at some
@@ -49,8 +52,12 @@ impl Integrator for PathIntegrator {
         let mut prev_delta = true;
         let mut valid = scene.environment.is_some() && !self.hide_emitters;
         loop {
-            c.rays += 1;
-            let hit = scene.intersect(&ray);
+            let hit = if depth == 0 {
+                scene.intersect_camera(&ray, self.hide_emitters, &mut c.rays)
+            } else {
+                c.rays += 1;
+                scene.intersect(&ray)
+            };
             let Some(hit) = hit else {
                 if let Some(env) = scene.environment.map(|e| &scene.emitters[e as usize]) {
                     if !(self.hide_emitters && depth == 0) {

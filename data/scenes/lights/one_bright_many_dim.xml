@@ -5,8 +5,10 @@
 <scene version="3.0.0">
     <default name="spp" value="64"/>
     <default name="res" value="96"/>
+    <default name="hide" value="false"/>
     <integrator type="path">
         <integer name="max_depth" value="5"/>
+        <boolean name="hide_emitters" value="$hide"/>
     </integrator>
     <sensor type="perspective">
         <float name="fov" value="70"/>
