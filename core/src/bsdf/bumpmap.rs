@@ -22,9 +22,9 @@
 //! nested BSDFs, and kestrel follows it so their images agree). See `perturbed` for
 //! evaluation and the shadowing term.
 
-use super::perturbed::{flip_invalid, Perturbed};
-use super::{Bsdf, BsdfSample, ShadingCtx};
-use crate::math::{Frame, Spectrum, Vec2, Vec3};
+use super::perturbed::{flip_invalid, FramePerturbing, Perturbed};
+use super::{Bsdf, ShadingCtx};
+use crate::math::{Frame, Vec3};
 use crate::texture::{Bitmap, Texture};
 
 #[derive(Debug, Clone)]
@@ -36,7 +36,10 @@ pub struct BumpMap {
     pub nested: Box<Bsdf>,
 }
 
-impl BumpMap {
+impl FramePerturbing for BumpMap {
+    fn nested(&self) -> &Bsdf {
+        &self.nested
+    }
     fn perturbed(&self, ctx: &ShadingCtx, wi: Vec3) -> Perturbed<'_> {
         let g = self.height.eval_1_grad(ctx.uv) * self.scale;
         let (dpdu, dpdv) = (ctx.frame.to_local(ctx.dpdu), ctx.frame.to_local(ctx.dpdv));
@@ -51,18 +54,6 @@ impl BumpMap {
         }
         let frame = Frame::from_normal_tangent(n, ctx.dpdu);
         Perturbed { frame, shadowing: self.shadowing, nested: &self.nested }
-    }
-    pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
-        self.perturbed(ctx, wi).eval(ctx, wi, wo)
-    }
-    pub fn pdf(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> f32 {
-        self.perturbed(ctx, wi).pdf(ctx, wi, wo)
-    }
-    pub fn sample(&self, ctx: &ShadingCtx, wi: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
-        self.perturbed(ctx, wi).sample(ctx, wi, u1, u2)
-    }
-    pub fn has_smooth(&self) -> bool {
-        self.nested.has_smooth()
     }
 }
 

@@ -45,6 +45,7 @@ pub use diffuse::Diffuse;
 pub use mask::Mask;
 pub use normalmap::NormalMap;
 pub use null::Null;
+use perturbed::FramePerturbing;
 pub use plastic::Plastic;
 pub use roughconductor::RoughConductor;
 pub use roughdielectric::RoughDielectric;

@@ -17,9 +17,9 @@
 //! tangent is the local x axis orthogonalized against it. See `perturbed` for
 //! evaluation and the shadowing term.
 
-use super::perturbed::{flip_invalid, Perturbed};
-use super::{Bsdf, BsdfSample, ShadingCtx};
-use crate::math::{Frame, Spectrum, Vec2, Vec3};
+use super::perturbed::{flip_invalid, FramePerturbing, Perturbed};
+use super::{Bsdf, ShadingCtx};
+use crate::math::{Frame, Vec3};
 use crate::texture::Texture;
 
 #[derive(Debug, Clone)]
@@ -30,7 +30,10 @@ pub struct NormalMap {
     pub nested: Box<Bsdf>,
 }
 
-impl NormalMap {
+impl FramePerturbing for NormalMap {
+    fn nested(&self) -> &Bsdf {
+        &self.nested
+    }
     fn perturbed(&self, ctx: &ShadingCtx, wi: Vec3) -> Perturbed<'_> {
         let mut m = self.normals.eval(ctx) * 2.0 - Vec3::ONE;
         if self.flip_invalid {
@@ -38,18 +41,6 @@ impl NormalMap {
         }
         let n = m.normalize_or(Vec3::Z);
         Perturbed { frame: Frame::from_normal_tangent(n, Vec3::X), shadowing: self.shadowing, nested: &self.nested }
-    }
-    pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
-        self.perturbed(ctx, wi).eval(ctx, wi, wo)
-    }
-    pub fn pdf(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> f32 {
-        self.perturbed(ctx, wi).pdf(ctx, wi, wo)
-    }
-    pub fn sample(&self, ctx: &ShadingCtx, wi: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
-        self.perturbed(ctx, wi).sample(ctx, wi, u1, u2)
-    }
-    pub fn has_smooth(&self) -> bool {
-        self.nested.has_smooth()
     }
 }
 

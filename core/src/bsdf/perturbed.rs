@@ -85,6 +85,25 @@ impl Perturbed<'_> {
     }
 }
 
+/// An adapter that evaluates its nested BSDF in a perturbed frame: it says which frame,
+/// this gives it the BSDF methods.
+pub trait FramePerturbing {
+    fn perturbed(&self, ctx: &ShadingCtx, wi: Vec3) -> Perturbed<'_>;
+    fn nested(&self) -> &Bsdf;
+    fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
+        self.perturbed(ctx, wi).eval(ctx, wi, wo)
+    }
+    fn pdf(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> f32 {
+        self.perturbed(ctx, wi).pdf(ctx, wi, wo)
+    }
+    fn sample(&self, ctx: &ShadingCtx, wi: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
+        self.perturbed(ctx, wi).sample(ctx, wi, u1, u2)
+    }
+    fn has_smooth(&self) -> bool {
+        self.nested().has_smooth()
+    }
+}
+
 /// Mitsuba's `flip_invalid_normals` and `use_shadowing_function` (both default true).
 pub fn options(p: &crate::xml::props::Plugin) -> crate::Result<(bool, bool)> {
     Ok((p.bool_or("flip_invalid_normals", true)?, p.bool_or("use_shadowing_function", true)?))

@@ -398,6 +398,21 @@ impl Geometry {
         let pr = self.prims[pid];
         let s = &self.shapes[pr.shape as usize];
         let bsdf = s.bsdf;
+        // Analytic shapes: shading normal = geometric normal, no triangle.
+        let analytic = |p: Vec3, n: Vec3, (uv, dpdu, dpdv): (Vec2, Vec3, Vec3)| Hit {
+            t,
+            p,
+            ng: n,
+            ns: n,
+            uv,
+            dpdu,
+            dpdv,
+            shape: pr.shape,
+            bsdf,
+            prim: 0,
+            bary: Vec2::ZERO,
+            inner: NO_SHAPE,
+        };
         match &s.geom {
             ShapeGeom::Mesh(m) => {
                 let v = &self.tri_verts[pid];
@@ -436,64 +451,20 @@ impl Geometry {
                 Hit { t, p, ng, ns, uv, dpdu, dpdv, shape: pr.shape, bsdf, prim, bary, inner: NO_SHAPE }
             }
             ShapeGeom::Sphere(sp) => {
-                let p0 = ray.at(t);
                 // Re-project onto the sphere to cancel the error of o + t d.
-                let n = (p0 - sp.center).normalize_or(Vec3::Z);
+                let n = (ray.at(t) - sp.center).normalize_or(Vec3::Z);
                 let p = sp.center + n * sp.radius;
-                let ng = sp.normal_at(p);
-                let (uv, dpdu, dpdv) = sp.uv_at(p);
-                Hit {
-                    t,
-                    p,
-                    ng,
-                    ns: ng,
-                    uv,
-                    dpdu,
-                    dpdv,
-                    shape: pr.shape,
-                    bsdf,
-                    prim: 0,
-                    bary: Vec2::ZERO,
-                    inner: NO_SHAPE,
-                }
+                analytic(p, sp.normal_at(p), sp.uv_at(p))
             }
             ShapeGeom::Disk(dk) => {
-                let p0 = ray.at(t);
-                let mut l = dk.to_local.transform_point3(p0);
+                let mut l = dk.to_local.transform_point3(ray.at(t));
                 l.z = 0.0;
                 let p = dk.to_world.transform_point3(l);
-                let (uv, dpdu, dpdv) = dk.uv_at(p);
-                Hit {
-                    t,
-                    p,
-                    ng: dk.normal,
-                    ns: dk.normal,
-                    uv,
-                    dpdu,
-                    dpdv,
-                    shape: pr.shape,
-                    bsdf,
-                    prim: 0,
-                    bary: Vec2::ZERO,
-                    inner: NO_SHAPE,
-                }
+                analytic(p, dk.normal, dk.uv_at(p))
             }
             ShapeGeom::Cylinder(c) => {
                 let (p, n, uv, dpdu, dpdv) = c.surface_at(ray.at(t));
-                Hit {
-                    t,
-                    p,
-                    ng: n,
-                    ns: n,
-                    uv,
-                    dpdu,
-                    dpdv,
-                    shape: pr.shape,
-                    bsdf,
-                    prim: 0,
-                    bary: Vec2::ZERO,
-                    inner: NO_SHAPE,
-                }
+                analytic(p, n, (uv, dpdu, dpdv))
             }
             ShapeGeom::Instance(inst) => {
                 let mut h = inst.hit(ray, t);
