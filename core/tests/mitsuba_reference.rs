@@ -127,3 +127,11 @@ fn projector_and_textured_spot_match_mitsuba() {
     let scene = workspace().join("data/scenes/lights/projector.xml");
     assert_matches_reference(&scene, &[], 64, "projector.exr");
 }
+
+/// Textured area radiance: a panel whose radiance is a PNG (nearest filtering, seen
+/// directly) and a sphere light with a checkerboard radiance.
+#[test]
+fn textured_area_lights_match_mitsuba() {
+    let scene = workspace().join("data/scenes/lights/textured_area.xml");
+    assert_matches_reference(&scene, &[], 64, "textured_area.exr");
+}

@@ -70,10 +70,25 @@ impl Shape {
 
     /// Sample a point on the shape for a receiver at `r`: (point, normal, solid-angle pdf).
     pub fn sample_direction(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32)> {
-        let (p, n) = match &self.geom {
-            ShapeGeom::Sphere(s) => return s.sample_direction(r, u),
-            ShapeGeom::Disk(d) => (d.sample_position(u), d.normal),
-            ShapeGeom::Cylinder(c) => c.sample_position(u),
+        self.sample_direction_uv(r, u).map(|(p, n, pdf, _)| (p, n, pdf))
+    }
+
+    /// As [`Self::sample_direction`], with the texture coordinates of the point (what a
+    /// hit there would have), for textured emitters.
+    pub fn sample_direction_uv(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32, Vec2)> {
+        let (p, n, uv) = match &self.geom {
+            ShapeGeom::Sphere(s) => {
+                let (p, n, pdf) = s.sample_direction(r, u)?;
+                return Some((p, n, pdf, s.uv_at(p).0));
+            }
+            ShapeGeom::Disk(d) => {
+                let p = d.sample_position(u);
+                (p, d.normal, d.uv_at(p).0)
+            }
+            ShapeGeom::Cylinder(c) => {
+                let (p, n) = c.sample_position(u);
+                (p, n, c.surface_at(p).2)
+            }
             // Instances carry no emitters (refused at load), so they are never sampled.
             ShapeGeom::Instance(_) => return None,
             ShapeGeom::Mesh(m) => {
@@ -101,7 +116,12 @@ impl Shape {
                     }
                     None => ng,
                 };
-                (p, n)
+                let [ia, ib, ic] = m.indices[i].map(|k| k as usize);
+                let uv = match &m.uvs {
+                    Some(t) => t[ia] * (1.0 - b.x - b.y) + t[ib] * b.x + t[ic] * b.y,
+                    None => b,
+                };
+                (p, n, uv)
             }
         };
         let to = p - r;
@@ -110,7 +130,7 @@ impl Shape {
         if !(cos > 0.0) || !(d2 > 0.0) {
             return None;
         }
-        Some((p, n, d2 / (cos * self.area)))
+        Some((p, n, d2 / (cos * self.area), uv))
     }
 
     /// Solid-angle pdf of [`Self::sample_direction`] producing point `p` (normal `n`).
