@@ -29,7 +29,10 @@ pub struct AreaLight {
 impl AreaLight {
     pub fn sample(&self, geom: &Geometry, r: Vec3, u: Vec2) -> Option<LightSample> {
         let shape = &geom.shapes[self.shape as usize];
-        let (p, n, pdf, uv) = shape.sample_direction_uv(r, u)?;
+        let (p, n, pdf, uv) = match self.texture {
+            None => shape.sample_direction(r, u).map(|(p, n, pdf)| (p, n, pdf, Vec2::ZERO))?,
+            Some(_) => shape.sample_direction_uv(r, u)?,
+        };
         let to = p - r;
         let dist = to.length();
         if !(dist > 0.0) || !(pdf > 0.0) || !pdf.is_finite() {

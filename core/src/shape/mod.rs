@@ -70,24 +70,31 @@ impl Shape {
 
     /// Sample a point on the shape for a receiver at `r`: (point, normal, solid-angle pdf).
     pub fn sample_direction(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32)> {
-        self.sample_direction_uv(r, u).map(|(p, n, pdf, _)| (p, n, pdf))
+        self.sample_point::<false>(r, u).map(|(p, n, pdf, _)| (p, n, pdf))
     }
 
     /// As [`Self::sample_direction`], with the texture coordinates of the point (what a
     /// hit there would have), for textured emitters.
     pub fn sample_direction_uv(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32, Vec2)> {
+        self.sample_point::<true>(r, u)
+    }
+
+    /// The sampling behind both: the uv is worked out only when `UV` (else zero), so
+    /// untextured lights pay nothing for it.
+    #[inline]
+    fn sample_point<const UV: bool>(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32, Vec2)> {
         let (p, n, uv) = match &self.geom {
             ShapeGeom::Sphere(s) => {
                 let (p, n, pdf) = s.sample_direction(r, u)?;
-                return Some((p, n, pdf, s.uv_at(p).0));
+                return Some((p, n, pdf, if UV { s.uv_at(p).0 } else { Vec2::ZERO }));
             }
             ShapeGeom::Disk(d) => {
                 let p = d.sample_position(u);
-                (p, d.normal, d.uv_at(p).0)
+                (p, d.normal, if UV { d.uv_at(p).0 } else { Vec2::ZERO })
             }
             ShapeGeom::Cylinder(c) => {
                 let (p, n) = c.sample_position(u);
-                (p, n, c.surface_at(p).2)
+                (p, n, if UV { c.surface_at(p).2 } else { Vec2::ZERO })
             }
             // Instances carry no emitters (refused at load), so they are never sampled.
             ShapeGeom::Instance(_) => return None,
@@ -116,10 +123,13 @@ impl Shape {
                     }
                     None => ng,
                 };
-                let [ia, ib, ic] = m.indices[i].map(|k| k as usize);
-                let uv = match &m.uvs {
-                    Some(t) => t[ia] * (1.0 - b.x - b.y) + t[ib] * b.x + t[ic] * b.y,
-                    None => b,
+                let uv = match (UV, &m.uvs) {
+                    (false, _) => Vec2::ZERO,
+                    (true, Some(t)) => {
+                        let [ia, ib, ic] = m.indices[i].map(|k| k as usize);
+                        t[ia] * (1.0 - b.x - b.y) + t[ib] * b.x + t[ic] * b.y
+                    }
+                    (true, None) => b,
                 };
                 (p, n, uv)
             }
