@@ -243,9 +243,9 @@ pub fn write_exr_as(
 ) -> Result<()> {
     use exr::prelude::*;
     let px = |p: Vec2<usize>| pixel(p.x(), p.y());
-    let written = match (channels, alpha) {
-        (Channels::Rgb, false) => return write_exr_with(path, width, height, |x, y| pixel(x, y).0),
-        (Channels::Rgb, true) => return write_exr_rgba_with(path, width, height, pixel),
+    match (channels, alpha) {
+        (Channels::Rgb, false) => write_exr_with(path, width, height, |x, y| pixel(x, y).0),
+        (Channels::Rgb, true) => write_exr_rgba_with(path, width, height, pixel),
         (Channels::Luminance, false) => write_atomically(path, |tmp| {
             let ch = SpecificChannels::build().with_channel("Y").with_pixel_fn(|p| (crate::math::luminance(px(p).0),));
             Image::from_channels((width, height), ch).write().to_file(tmp).map_err(|e| e.to_string())
@@ -278,8 +278,7 @@ pub fn write_exr_as(
                 });
             Image::from_channels((width, height), ch).write().to_file(tmp).map_err(|e| e.to_string())
         }),
-    };
-    written
+    }
 }
 
 /// Write `img` by the extension of `path` with the film's `channels`: an EXR holds them

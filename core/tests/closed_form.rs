@@ -155,25 +155,40 @@ fn masks_and_nulls_pass_the_white_furnace() {
     assert!(!compare((&m, &v, 8), (&reference, &zero, 1_000_000), 0.01, 1.0).passed());
 }
 
+/// A scene of one emitter (`body`) reading `img.exr`, a `w` x `h` image with
+/// `pixel(column, row)`, written beside it (and a sphere far away, so that it has a shape).
+fn emitter_with_image(
+    w: usize,
+    h: usize,
+    pixel: impl Fn(f32, f32) -> Spectrum,
+    body: &str,
+) -> (tempfile::TempDir, kestrel_core::Scene) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut img = RgbImage::new(w, h);
+    for j in 0..h {
+        for i in 0..w {
+            img.data[j * w + i] = pixel(i as f32, j as f32);
+        }
+    }
+    kestrel_core::imageio::write_exr(&dir.path().join("img.exr"), &img).unwrap();
+    let xml = format!(
+        r#"<scene version="3.0.0"><sensor type="perspective"/>{body}
+        <shape type="sphere"><point name="center" x="0" y="0" z="-50"/></shape></scene>"#
+    );
+    std::fs::write(dir.path().join("s.xml"), xml).unwrap();
+    let s = kestrel_core::load_file(&dir.path().join("s.xml"), &Default::default()).unwrap();
+    (dir, s)
+}
+
 /// A spot light's projected `texture`, point by point against Mitsuba 3.9.1: intensity
 /// 2, cutoff 30, beam 20 degrees, a 4 x 3 EXR; the values are Mitsuba's
 /// `sample_direction` times the squared distance, towards each local direction.
 #[test]
 fn textured_spot_matches_mitsuba() {
-    let dir = tempfile::tempdir().unwrap();
-    let mut img = kestrel_core::imageio::RgbImage::new(4, 3);
-    for j in 0..3 {
-        for i in 0..4 {
-            img.data[j * 4 + i] = Spectrum::new(0.1 + 0.25 * i as f32, 0.1 + 0.4 * j as f32, 0.5);
-        }
-    }
-    kestrel_core::imageio::write_exr(&dir.path().join("t.exr"), &img).unwrap();
-    let xml = r#"<scene version="3.0.0"><sensor type="perspective"/><emitter type="spot"><rgb name="intensity" value="2"/>
+    let body = r#"<emitter type="spot"><rgb name="intensity" value="2"/>
         <float name="cutoff_angle" value="30"/><float name="beam_width" value="20"/>
-        <texture name="texture" type="bitmap"><string name="filename" value="t.exr"/></texture></emitter>
-        <shape type="sphere"><point name="center" x="0" y="0" z="-50"/></shape></scene>"#;
-    std::fs::write(dir.path().join("s.xml"), xml).unwrap();
-    let s = kestrel_core::load_file(&dir.path().join("s.xml"), &Default::default()).unwrap();
+        <texture name="texture" type="bitmap"><string name="filename" value="img.exr"/></texture></emitter>"#;
+    let (_dir, s) = emitter_with_image(4, 3, |i, j| Spectrum::new(0.1 + 0.25 * i, 0.1 + 0.4 * j, 0.5), body);
     let cases = [
         ([0.0, 0.0, 1.0], [0.95000005, 1.0, 1.0]),
         ([0.1, 0.05, 1.0], [1.1232054, 1.1039233, 1.0000002]),
@@ -194,20 +209,10 @@ fn textured_spot_matches_mitsuba() {
 /// it nothing arrives.
 #[test]
 fn projector_matches_mitsuba() {
-    let dir = tempfile::tempdir().unwrap();
-    let mut img = kestrel_core::imageio::RgbImage::new(5, 3);
-    for j in 0..3 {
-        for i in 0..5 {
-            img.data[j * 5 + i] = Spectrum::new(0.1 + 0.2 * i as f32, 0.1 + 0.4 * j as f32, 0.7);
-        }
-    }
-    kestrel_core::imageio::write_exr(&dir.path().join("p.exr"), &img).unwrap();
-    let xml = r#"<scene version="3.0.0"><sensor type="perspective"/><emitter type="projector"><float name="scale" value="3"/><float name="fov" value="40"/>
-        <texture name="irradiance" type="bitmap"><string name="filename" value="p.exr"/></texture>
-        <transform name="to_world"><lookat origin="0, 0, 0" target="0, 0, 1" up="0, 1, 0"/></transform></emitter>
-        <shape type="sphere"><point name="center" x="0" y="0" z="-50"/></shape></scene>"#;
-    std::fs::write(dir.path().join("s.xml"), xml).unwrap();
-    let s = kestrel_core::load_file(&dir.path().join("s.xml"), &Default::default()).unwrap();
+    let body = r#"<emitter type="projector"><float name="scale" value="3"/><float name="fov" value="40"/>
+        <texture name="irradiance" type="bitmap"><string name="filename" value="img.exr"/></texture>
+        <transform name="to_world"><lookat origin="0, 0, 0" target="0, 0, 1" up="0, 1, 0"/></transform></emitter>"#;
+    let (_dir, s) = emitter_with_image(5, 3, |i, j| Spectrum::new(0.1 + 0.2 * i, 0.1 + 0.4 * j, 0.7), body);
     assert!(s.emitters[0].is_delta());
     let cases = [
         ([0.0, 0.0, 2.0], Some([1.1780972, 1.1780972, 1.6493361])),

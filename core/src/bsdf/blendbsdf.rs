@@ -30,12 +30,7 @@ pub struct BlendBsdf {
 impl BlendBsdf {
     #[inline]
     fn weight(&self, ctx: &ShadingCtx) -> f32 {
-        let w = self.weight.eval_1(ctx);
-        if w.is_nan() {
-            0.0
-        } else {
-            w.clamp(0.0, 1.0)
-        }
+        self.weight.eval_fraction(ctx)
     }
     pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
         let w = self.weight(ctx);
@@ -73,11 +68,7 @@ fn has_delta_lobe(b: &Bsdf) -> bool {
         | Bsdf::Plastic(_)
         | Bsdf::Mask(_)
         | Bsdf::Null(_) => true,
-        Bsdf::TwoSided(t) => t.sides.iter().any(has_delta_lobe),
-        Bsdf::BumpMap(m) => has_delta_lobe(&m.nested),
-        Bsdf::NormalMap(m) => has_delta_lobe(&m.nested),
-        Bsdf::Blend(bl) => bl.nested.iter().any(has_delta_lobe),
-        Bsdf::Diffuse(_) | Bsdf::RoughConductor(_) | Bsdf::RoughDielectric(_) | Bsdf::RoughPlastic(_) => false,
+        other => other.children().iter().any(has_delta_lobe),
     }
 }
 

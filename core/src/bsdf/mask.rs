@@ -26,12 +26,7 @@ pub struct Mask {
 impl Mask {
     #[inline]
     fn opacity(&self, ctx: &ShadingCtx) -> f32 {
-        let a = self.opacity.eval_1(ctx);
-        if a.is_nan() {
-            0.0
-        } else {
-            a.clamp(0.0, 1.0)
-        }
+        self.opacity.eval_fraction(ctx)
     }
     pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
         self.nested.eval(ctx, wi, wo) * self.opacity(ctx)

@@ -156,6 +156,27 @@ impl Bsdf {
         forward!(self, b => b.has_smooth())
     }
 
+    /// The BSDFs this one wraps or blends (empty for a plain BSDF): the one recursion
+    /// that checks over a BSDF tree walk.
+    pub fn children(&self) -> &[Bsdf] {
+        match self {
+            Bsdf::TwoSided(b) => &b.sides[..],
+            Bsdf::Blend(b) => &b.nested[..],
+            Bsdf::Mask(b) => std::slice::from_ref(&*b.nested),
+            Bsdf::BumpMap(b) => std::slice::from_ref(&*b.nested),
+            Bsdf::NormalMap(b) => std::slice::from_ref(&*b.nested),
+            Bsdf::Diffuse(_)
+            | Bsdf::Conductor(_)
+            | Bsdf::RoughConductor(_)
+            | Bsdf::Dielectric(_)
+            | Bsdf::ThinDielectric(_)
+            | Bsdf::RoughDielectric(_)
+            | Bsdf::Plastic(_)
+            | Bsdf::RoughPlastic(_)
+            | Bsdf::Null(_) => &[],
+        }
+    }
+
     /// Every texture this BSDF reads, nested BSDFs' included (for checks at load).
     pub fn textures(&self) -> Vec<&Texture> {
         let mut out = Vec::new();
@@ -174,21 +195,11 @@ impl Bsdf {
             }
             Bsdf::Plastic(b) => out.extend([&b.diffuse_reflectance, &b.specular_reflectance]),
             Bsdf::RoughPlastic(b) => out.extend([&b.diffuse_reflectance, &b.specular_reflectance]),
-            Bsdf::TwoSided(b) => b.sides.iter().for_each(|s| s.collect_textures(out)),
-            Bsdf::Blend(b) => {
-                out.push(&b.weight);
-                b.nested.iter().for_each(|s| s.collect_textures(out));
-            }
-            Bsdf::Mask(b) => {
-                out.push(&b.opacity);
-                b.nested.collect_textures(out);
-            }
-            Bsdf::Null(_) => {}
-            Bsdf::BumpMap(b) => b.nested.collect_textures(out),
-            Bsdf::NormalMap(b) => {
-                out.push(&b.normals);
-                b.nested.collect_textures(out);
-            }
+            Bsdf::Blend(b) => out.push(&b.weight),
+            Bsdf::Mask(b) => out.push(&b.opacity),
+            Bsdf::NormalMap(b) => out.push(&b.normals),
+            Bsdf::TwoSided(_) | Bsdf::Null(_) | Bsdf::BumpMap(_) => {}
         }
+        self.children().iter().for_each(|c| c.collect_textures(out));
     }
 }

@@ -58,15 +58,7 @@ fn transmitting(b: &Bsdf) -> Option<&'static str> {
         Bsdf::RoughDielectric(_) => Some("roughdielectric"),
         Bsdf::Mask(_) => Some("mask"),
         Bsdf::Null(_) => Some("null"),
-        Bsdf::Blend(bl) => bl.nested.iter().find_map(transmitting),
-        Bsdf::BumpMap(m) => transmitting(&m.nested),
-        Bsdf::NormalMap(m) => transmitting(&m.nested),
-        Bsdf::Diffuse(_)
-        | Bsdf::TwoSided(_)
-        | Bsdf::Conductor(_)
-        | Bsdf::RoughConductor(_)
-        | Bsdf::Plastic(_)
-        | Bsdf::RoughPlastic(_) => None,
+        other => other.children().iter().find_map(transmitting),
     }
 }
 

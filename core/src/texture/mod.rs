@@ -54,6 +54,17 @@ impl Texture {
             Texture::MeshAttribute(_) => 0.5,
         }
     }
+    /// A probability-like scalar (a blend weight, an opacity): `eval_1` clamped to
+    /// [0, 1], NaN as 0.
+    #[inline]
+    pub fn eval_fraction(&self, ctx: &ShadingCtx) -> f32 {
+        let v = self.eval_1(ctx);
+        if v.is_nan() {
+            0.0
+        } else {
+            v.clamp(0.0, 1.0)
+        }
+    }
     /// The mesh attributes this texture reads (nested textures' included).
     pub fn mesh_attributes(&self) -> Vec<&str> {
         match self {
