@@ -42,6 +42,10 @@ fn catalogue() -> Vec<(String, bool)> {
         (r#"<bsdf type="normalmap"><rgb name="normalmap" value="0.7, 0.4, 0.85"/><bsdf type="roughconductor"><float name="alpha_u" value="0.1"/><float name="alpha_v" value="0.3"/></bsdf></bsdf>"#.into(), false),
         (r#"<bsdf type="mask"><float name="opacity" value="0.35"/><bsdf type="roughconductor"><float name="alpha" value="0.3"/></bsdf></bsdf>"#.into(), false),
         (r#"<bsdf type="blendbsdf"><float name="weight" value="0.6"/><bsdf type="diffuse"/><bsdf type="roughdielectric"><float name="alpha" value="0.3"/></bsdf></bsdf>"#.into(), true),
+        (r#"<bsdf type="principled"/>"#.into(), false),
+        (r#"<bsdf type="principled"><rgb name="base_color" value="0.9, 0.5, 0.3"/><float name="roughness" value="0.3"/><float name="anisotropic" value="0.6"/><float name="metallic" value="0.7"/><float name="spec_tint" value="0.5"/><float name="sheen" value="0.5"/><float name="flatness" value="0.5"/></bsdf>"#.into(), false),
+        (r#"<bsdf type="principled"><float name="roughness" value="0.4"/><float name="spec_trans" value="0.8"/><float name="clearcoat" value="0.8"/><float name="clearcoat_gloss" value="0.5"/><float name="eta" value="1.4"/></bsdf>"#.into(), true),
+        (r#"<bsdf type="principledthin"><float name="roughness" value="0.3"/><float name="spec_trans" value="0.5"/><float name="diff_trans" value="0.7"/><float name="sheen" value="0.4"/><float name="spec_tint" value="0.3"/></bsdf>"#.into(), true),
     ];
     for dist in ["beckmann", "ggx"] {
         for alpha in ["0.05", "0.3", "1.0"] {
@@ -568,4 +572,64 @@ fn bumpmap_refuses_a_texture_without_gradient() {
     let scene = r#"<scene version="3.0.0"><shape type="sphere"><bsdf type="bumpmap"><texture type="checkerboard"/><bsdf type="diffuse"/></bsdf></shape></scene>"#;
     let err = load_str(scene, Path::new("b.xml"), &LoadOptions::default()).unwrap_err().to_string();
     assert!(err.contains("b.xml:1:") && err.contains("must be a bitmap"), "{err}");
+}
+
+/// Mitsuba 3.9.1's `principled` and `principledthin` (every lobe, both sides, a
+/// textured roughness) at fixed directions: kestrel's eval and pdf agree, and sampling
+/// with the same random numbers gives the same direction, weight and density. The
+/// table is `core/tests/data/principled_probe.txt`, printed by
+/// `scripts/mitsuba_principled_probe.py`.
+#[test]
+fn principled_matches_mitsuba_point_by_point() {
+    let table =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/principled_probe.txt")).unwrap();
+    let nums = |s: &str| -> Vec<f32> { s.split_whitespace().map(|x| x.parse().unwrap()).collect() };
+    let close = |a: f32, b: f32| (a - b).abs() <= 2e-3 * a.abs().max(b.abs()) + 1e-5;
+    let (mut b, mut xml) = (None, String::new());
+    let (mut failures, mut rows, mut sampled) = (Vec::new(), 0, 0);
+    for line in table.lines().filter(|l| !l.starts_with('#')) {
+        let (kind, rest) = line.split_once(' ').unwrap();
+        if kind == "bsdf" {
+            xml = rest.to_string();
+            b = Some(bsdf(rest));
+            continue;
+        }
+        let b = b.as_ref().unwrap();
+        let v = nums(rest);
+        let wi = Vec3::new(v[0], v[1], v[2]);
+        rows += 1;
+        if kind == "eval" {
+            let wo = Vec3::new(v[3], v[4], v[5]);
+            let (e, p) = (b.eval(&CTX, wi, wo), b.pdf(&CTX, wi, wo));
+            let want = Vec3::new(v[6], v[7], v[8]);
+            if !(0..3).all(|c| close(e[c], want[c])) || !close(p, v[9]) {
+                failures.push(format!("{xml}\n  eval wi {wi} wo {wo}: {e} pdf {p}, Mitsuba {want} pdf {}", v[9]));
+            }
+        } else {
+            let (u1, u2) = (v[3], Vec2::new(v[4], v[5]));
+            let want_wo = Vec3::new(v[6], v[7], v[8]);
+            let want_w = Vec3::new(v[9], v[10], v[11]);
+            // The same direction (to f32 rounding, which moves narrow lobes' values),
+            // and at Mitsuba's direction the same weight and density.
+            let (e, p) = (b.eval(&CTX, wi, want_wo), b.pdf(&CTX, wi, want_wo));
+            match b.sample(&CTX, wi, u1, u2) {
+                None if want_wo == Vec3::ZERO => {}
+                Some(s)
+                    if want_wo != Vec3::ZERO
+                        && (s.wo - want_wo).length() < 1e-3
+                        && (0..3).all(|c| close(e[c] / p, want_w[c]))
+                        && close(p, v[12]) =>
+                {
+                    sampled += 1
+                }
+                got => failures.push(format!(
+                    "{xml}\n  sample wi {wi} u {u1} {u2}: {:?}, Mitsuba wo {want_wo} weight {want_w} pdf {}",
+                    got.map(|s| (s.wo, s.weight, s.pdf)),
+                    v[12]
+                )),
+            }
+        }
+    }
+    assert!(rows > 500 && sampled > 200, "{rows} rows, {sampled} samples");
+    assert!(failures.is_empty(), "{} of {rows} rows differ:\n{}", failures.len(), failures.join("\n"));
 }

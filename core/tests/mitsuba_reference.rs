@@ -78,6 +78,15 @@ fn blend_scene_matches_mitsuba() {
     assert_matches_reference(&scene, &[], 64, "blend.exr");
 }
 
+/// `principled` (textured base colour with sheen, anisotropic tinted metal,
+/// transmission with clearcoat, clearcoated paint, fake subsurface with some
+/// transmission) and a back-lit `principledthin` leaf.
+#[test]
+fn principled_scene_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/materials/principled.xml");
+    assert_matches_reference(&scene, &[], 64, "principled.exr");
+}
+
 /// `mask` (bitmap opacity as luminance, float opacity over the void, checkerboard
 /// opacity casting a shadow) and `null` (blocks shadow rays, crossing counts as a bounce).
 #[test]

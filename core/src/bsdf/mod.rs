@@ -29,6 +29,9 @@ pub mod normalmap;
 pub mod null;
 pub mod perturbed;
 pub mod plastic;
+pub mod principled;
+pub mod principled_common;
+pub mod principledthin;
 pub mod roughconductor;
 pub mod roughdielectric;
 pub mod roughplastic;
@@ -47,6 +50,8 @@ pub use normalmap::NormalMap;
 pub use null::Null;
 use perturbed::FramePerturbing;
 pub use plastic::Plastic;
+pub use principled::Principled;
+pub use principledthin::PrincipledThin;
 pub use roughconductor::RoughConductor;
 pub use roughdielectric::RoughDielectric;
 pub use roughplastic::RoughPlastic;
@@ -109,6 +114,8 @@ pub enum Bsdf {
     RoughDielectric(RoughDielectric),
     Plastic(Plastic),
     RoughPlastic(Box<RoughPlastic>),
+    Principled(Box<Principled>),
+    PrincipledThin(Box<PrincipledThin>),
     Blend(BlendBsdf),
     Mask(Mask),
     Null(Null),
@@ -129,6 +136,8 @@ macro_rules! forward {
             Bsdf::RoughDielectric($b) => $e,
             Bsdf::Plastic($b) => $e,
             Bsdf::RoughPlastic($b) => $e,
+            Bsdf::Principled($b) => $e,
+            Bsdf::PrincipledThin($b) => $e,
             Bsdf::Blend($b) => $e,
             Bsdf::Mask($b) => $e,
             Bsdf::Null($b) => $e,
@@ -173,6 +182,8 @@ impl Bsdf {
             | Bsdf::RoughDielectric(_)
             | Bsdf::Plastic(_)
             | Bsdf::RoughPlastic(_)
+            | Bsdf::Principled(_)
+            | Bsdf::PrincipledThin(_)
             | Bsdf::Null(_) => &[],
         }
     }
@@ -195,6 +206,8 @@ impl Bsdf {
             }
             Bsdf::Plastic(b) => out.extend([&b.diffuse_reflectance, &b.specular_reflectance]),
             Bsdf::RoughPlastic(b) => out.extend([&b.diffuse_reflectance, &b.specular_reflectance]),
+            Bsdf::Principled(b) => out.extend(b.textures()),
+            Bsdf::PrincipledThin(b) => out.extend(b.textures()),
             Bsdf::Blend(b) => out.push(&b.weight),
             Bsdf::Mask(b) => out.push(&b.opacity),
             Bsdf::NormalMap(b) => out.push(&b.normals),

@@ -58,6 +58,8 @@ fn transmitting(b: &Bsdf) -> Option<&'static str> {
         Bsdf::RoughDielectric(_) => Some("roughdielectric"),
         Bsdf::Mask(_) => Some("mask"),
         Bsdf::Null(_) => Some("null"),
+        Bsdf::Principled(p) if p.has.spec_trans => Some("principled with spec_trans"),
+        Bsdf::PrincipledThin(_) => Some("principledthin"),
         other => other.children().iter().find_map(transmitting),
     }
 }

@@ -21,6 +21,8 @@ pub static BSDFS: Registry<BsdfCtor> = Registry {
         ("roughdielectric", roughdielectric::load),
         ("plastic", plastic::load),
         ("roughplastic", roughplastic::load),
+        ("principled", principled::load),
+        ("principledthin", principledthin::load),
         ("blendbsdf", blendbsdf::load),
         ("mask", mask::load),
         ("null", null::load),
