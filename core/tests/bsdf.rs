@@ -43,6 +43,8 @@ fn catalogue() -> Vec<(String, bool)> {
         (r#"<bsdf type="mask"><float name="opacity" value="0.35"/><bsdf type="roughconductor"><float name="alpha" value="0.3"/></bsdf></bsdf>"#.into(), false),
         (r#"<bsdf type="blendbsdf"><float name="weight" value="0.6"/><bsdf type="diffuse"/><bsdf type="roughdielectric"><float name="alpha" value="0.3"/></bsdf></bsdf>"#.into(), true),
         (r#"<bsdf type="principled"/>"#.into(), false),
+        (r#"<bsdf type="pplastic"><float name="alpha" value="0.2"/></bsdf>"#.into(), false),
+        (r#"<bsdf type="pplastic"><string name="distribution" value="ggx"/><float name="alpha_u" value="0.05"/><float name="alpha_v" value="0.4"/><boolean name="sample_visible" value="false"/></bsdf>"#.into(), false),
         (r#"<bsdf type="principled"><rgb name="base_color" value="0.9, 0.5, 0.3"/><float name="roughness" value="0.3"/><float name="anisotropic" value="0.6"/><float name="metallic" value="0.7"/><float name="spec_tint" value="0.5"/><float name="sheen" value="0.5"/><float name="flatness" value="0.5"/></bsdf>"#.into(), false),
         (r#"<bsdf type="principled"><float name="roughness" value="0.4"/><float name="spec_trans" value="0.8"/><float name="clearcoat" value="0.8"/><float name="clearcoat_gloss" value="0.5"/><float name="eta" value="1.4"/></bsdf>"#.into(), true),
         (r#"<bsdf type="principledthin"><float name="roughness" value="0.3"/><float name="spec_trans" value="0.5"/><float name="diff_trans" value="0.7"/><float name="sheen" value="0.4"/><float name="spec_tint" value="0.3"/></bsdf>"#.into(), true),
@@ -575,14 +577,13 @@ fn bumpmap_refuses_a_texture_without_gradient() {
 }
 
 /// Mitsuba 3.9.1's `principled` and `principledthin` (every lobe, both sides, a
-/// textured roughness) at fixed directions: kestrel's eval and pdf agree, and sampling
-/// with the same random numbers gives the same direction, weight and density. The
-/// table is `core/tests/data/principled_probe.txt`, printed by
-/// `scripts/mitsuba_principled_probe.py`.
+/// textured roughness) and `pplastic` (both distributions, anisotropic, a textured
+/// alpha) at fixed directions: kestrel's eval and pdf agree, and sampling with the same
+/// random numbers gives the same direction, weight and density. The table is
+/// `core/tests/data/bsdf_probe.txt`, printed by `scripts/mitsuba_bsdf_probe.py`.
 #[test]
-fn principled_matches_mitsuba_point_by_point() {
-    let table =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/principled_probe.txt")).unwrap();
+fn bsdfs_match_mitsuba_point_by_point() {
+    let table = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/bsdf_probe.txt")).unwrap();
     let nums = |s: &str| -> Vec<f32> { s.split_whitespace().map(|x| x.parse().unwrap()).collect() };
     let close = |a: f32, b: f32| (a - b).abs() <= 2e-3 * a.abs().max(b.abs()) + 1e-5;
     let (mut b, mut xml) = (None, String::new());

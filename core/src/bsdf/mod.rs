@@ -29,6 +29,7 @@ pub mod normalmap;
 pub mod null;
 pub mod perturbed;
 pub mod plastic;
+pub mod pplastic;
 pub mod principled;
 pub mod principled_common;
 pub mod principledthin;
@@ -50,6 +51,7 @@ pub use normalmap::NormalMap;
 pub use null::Null;
 use perturbed::FramePerturbing;
 pub use plastic::Plastic;
+pub use pplastic::PPlastic;
 pub use principled::Principled;
 pub use principledthin::PrincipledThin;
 pub use roughconductor::RoughConductor;
@@ -114,6 +116,7 @@ pub enum Bsdf {
     RoughDielectric(RoughDielectric),
     Plastic(Plastic),
     RoughPlastic(Box<RoughPlastic>),
+    PPlastic(Box<PPlastic>),
     Principled(Box<Principled>),
     PrincipledThin(Box<PrincipledThin>),
     Blend(BlendBsdf),
@@ -136,6 +139,7 @@ macro_rules! forward {
             Bsdf::RoughDielectric($b) => $e,
             Bsdf::Plastic($b) => $e,
             Bsdf::RoughPlastic($b) => $e,
+            Bsdf::PPlastic($b) => $e,
             Bsdf::Principled($b) => $e,
             Bsdf::PrincipledThin($b) => $e,
             Bsdf::Blend($b) => $e,
@@ -182,6 +186,7 @@ impl Bsdf {
             | Bsdf::RoughDielectric(_)
             | Bsdf::Plastic(_)
             | Bsdf::RoughPlastic(_)
+            | Bsdf::PPlastic(_)
             | Bsdf::Principled(_)
             | Bsdf::PrincipledThin(_)
             | Bsdf::Null(_) => &[],
@@ -206,6 +211,7 @@ impl Bsdf {
             }
             Bsdf::Plastic(b) => out.extend([&b.diffuse_reflectance, &b.specular_reflectance]),
             Bsdf::RoughPlastic(b) => out.extend([&b.diffuse_reflectance, &b.specular_reflectance]),
+            Bsdf::PPlastic(b) => out.extend([&b.alpha_u, &b.alpha_v, &b.diffuse_reflectance, &b.specular_reflectance]),
             Bsdf::Principled(b) => out.extend(b.textures()),
             Bsdf::PrincipledThin(b) => out.extend(b.textures()),
             Bsdf::Blend(b) => out.push(&b.weight),

@@ -21,6 +21,7 @@ pub static BSDFS: Registry<BsdfCtor> = Registry {
         ("roughdielectric", roughdielectric::load),
         ("plastic", plastic::load),
         ("roughplastic", roughplastic::load),
+        ("pplastic", pplastic::load),
         ("principled", principled::load),
         ("principledthin", principledthin::load),
         ("blendbsdf", blendbsdf::load),

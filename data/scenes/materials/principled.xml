@@ -1,4 +1,4 @@
-<!-- principled and principledthin: five spheres on a diffuse floor under the sky map
+<!-- principled, principledthin and pplastic: five spheres on a rough pplastic floor under the sky map
      and a spot light (a dielectric-like base with textured base_color and sheen, an
      anisotropic tinted metal, a transmitting glass-like sphere with clearcoat, a rough
      clearcoated paint, a flat fake-subsurface one), and a thin leaf behind them lit from
@@ -40,7 +40,11 @@
 
     <shape type="rectangle">
         <transform name="to_world"><scale value="20"/><rotate x="1" angle="-90"/></transform>
-        <bsdf type="diffuse"><rgb name="reflectance" value="0.45"/></bsdf>
+        <bsdf type="pplastic">
+            <rgb name="diffuse_reflectance" value="0.45"/>
+            <float name="alpha" value="0.25"/>
+            <string name="distribution" value="ggx"/>
+        </bsdf>
     </shape>
 
     <shape type="sphere">

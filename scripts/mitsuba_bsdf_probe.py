@@ -1,9 +1,9 @@
-"""Mitsuba 3.9.1's `principled` and `principledthin`, evaluated, with their pdf, and
-sampled at fixed directions and random numbers, written as the table that
-core/tests/bsdf.rs (`principled_matches_mitsuba_point_by_point`) reads.
+"""Mitsuba 3.9.1's `principled`, `principledthin` and `pplastic`, evaluated, with their
+pdf, and sampled at fixed directions and random numbers, written as the table that
+core/tests/bsdf.rs (`bsdfs_match_mitsuba_point_by_point`) reads.
 
     pip install mitsuba numpy
-    python3 scripts/mitsuba_principled_probe.py > core/tests/data/principled_probe.txt
+    python3 scripts/mitsuba_bsdf_probe.py > core/tests/data/bsdf_probe.txt
 
 Per BSDF a line `bsdf XML`, then `eval wi wo rgb pdf` rows (wi, wo local to the shading
 frame; both sides and transmission) and `sample wi u1 u2x u2y wo weight_rgb pdf` rows
@@ -16,6 +16,7 @@ mi.set_variant("scalar_rgb")
 
 P = "principled"
 T = "principledthin"
+PP = "pplastic"
 cases = [
     (P, ""),
     (P, '<rgb name="base_color" value="0.8, 0.3, 0.1"/><float name="roughness" value="0.3"/><float name="metallic" value="0.6"/><float name="spec_tint" value="0.4"/><float name="specular" value="0.7"/>'),
@@ -26,6 +27,10 @@ cases = [
     (T, ""),
     (T, '<rgb name="base_color" value="0.3, 0.7, 0.2"/><float name="roughness" value="0.4"/><float name="spec_trans" value="0.5"/><float name="eta" value="1.3"/><float name="diff_trans" value="0.8"/><float name="spec_tint" value="0.5"/>'),
     (T, '<rgb name="base_color" value="0.7, 0.6, 0.5"/><float name="roughness" value="0.2"/><float name="anisotropic" value="0.5"/><float name="spec_trans" value="0.3"/><float name="sheen" value="0.6"/><float name="sheen_tint" value="0.3"/><float name="flatness" value="0.4"/><float name="diff_trans" value="1.5"/>'),
+    (PP, ""),
+    (PP, '<rgb name="diffuse_reflectance" value="0.05, 0.03, 0.1"/><float name="alpha" value="0.06"/><string name="distribution" value="ggx"/>'),
+    (PP, '<rgb name="diffuse_reflectance" value="0.7, 0.4, 0.2"/><rgb name="specular_reflectance" value="0.8, 0.9, 1"/><float name="alpha_u" value="0.05"/><float name="alpha_v" value="0.3"/><float name="int_ior" value="1.8"/>'),
+    (PP, '<texture type="checkerboard" name="alpha"><float name="color0" value="0.02"/><float name="color1" value="0.4"/></texture><boolean name="sample_visible" value="false"/><string name="distribution" value="ggx"/>'),
 ]
 
 rng = np.random.default_rng(11)
