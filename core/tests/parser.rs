@@ -587,3 +587,32 @@ fn bad_spectra_are_errors_naming_where() {
         assert!(e.contains("t.xml:4:") && e.contains(what), "{body}: {e}");
     }
 }
+
+/// `directionalarea` loads, adds no emitter (camera-side integrators never meet its one
+/// direction, as in Mitsuba's `path`) and leaves its shape the black default BSDF of an
+/// emitter's shape; its mistakes are errors naming where.
+#[test]
+fn directionalarea_loads_as_an_unseen_emitter() {
+    let s = load(&scene(
+        r#"<emitter type="point"><point name="position" x="0" y="2" z="0"/></emitter>
+        <shape type="disk"><emitter type="directionalarea"><rgb name="radiance" value="5"/></emitter></shape>"#,
+    ))
+    .unwrap();
+    assert_eq!(s.emitters.len(), 1, "only the point light");
+    assert!(s.geometry.shapes[0].emitter.is_none());
+    let bsdf = &s.bsdfs[s.geometry.shapes[0].bsdf as usize];
+    let ctx = kestrel_core::bsdf::ShadingCtx::at_uv(glam::Vec2::ZERO);
+    assert_eq!(bsdf.eval(&ctx, glam::Vec3::Z, glam::Vec3::Z), glam::Vec3::ZERO, "black, as an emitter's shape");
+    for (body, want) in [
+        (
+            r#"<emitter type="directionalarea"><transform name="to_world"><translate x="1"/></transform></emitter>"#,
+            "to_world",
+        ),
+        (r#"<emitter type="directionalarea"><rgb name="radiance" value="-1"/></emitter>"#, "negative"),
+    ] {
+        let err = load(&scene(&format!(r#"<shape type="disk">{body}</shape>"#))).unwrap_err().to_string();
+        assert!(err.contains("t.xml:") && err.contains(want), "{err}");
+    }
+    let err = load(&scene(r#"<emitter type="directionalarea"/>"#)).unwrap_err().to_string();
+    assert!(err.contains("inside a <shape>"), "{err}");
+}

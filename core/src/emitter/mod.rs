@@ -12,6 +12,7 @@
 pub mod area;
 pub mod constant;
 pub mod directional;
+pub mod directionalarea;
 pub mod envmap;
 pub mod point;
 pub mod projector;

@@ -13,6 +13,8 @@ use crate::xml::props::Plugin;
 pub enum EmitterCtor {
     Area(for<'a, 'b, 'c> fn(&'b mut Builder<'a>, &'c Plugin<'a>, u32) -> Result<Emitter>),
     Standalone(for<'a, 'b, 'c> fn(&'b mut Builder<'a>, &'c Plugin<'a>) -> Result<Emitter>),
+    /// Attached to a shape, but no light kestrel's integrators can see: checked only.
+    Unseen(for<'a, 'b, 'c> fn(&'b mut Builder<'a>, &'c Plugin<'a>) -> Result<()>),
 }
 
 pub static EMITTERS: Registry<EmitterCtor> = Registry {
@@ -25,16 +27,23 @@ pub static EMITTERS: Registry<EmitterCtor> = Registry {
         ("constant", EmitterCtor::Standalone(constant::load)),
         ("envmap", EmitterCtor::Standalone(envmap::load)),
         ("projector", EmitterCtor::Standalone(projector::load)),
+        ("directionalarea", EmitterCtor::Unseen(directionalarea::load)),
     ],
 };
 
-/// Build the emitter `p` describes, attached to shape `shape` if any.
-pub fn build<'a>(b: &mut Builder<'a>, p: &Plugin<'a>, shape: Option<u32>) -> Result<Emitter> {
+/// Build the emitter `p` describes, attached to shape `shape` if any (None: an emitter
+/// that adds no light kestrel can see).
+pub fn build<'a>(b: &mut Builder<'a>, p: &Plugin<'a>, shape: Option<u32>) -> Result<Option<Emitter>> {
     match (EMITTERS.lookup(p)?, shape) {
-        (EmitterCtor::Area(f), Some(s)) => f(b, p, s),
-        (EmitterCtor::Area(_), None) => Err(p.err("an area emitter must be placed inside a <shape>")),
-        (EmitterCtor::Standalone(f), None) => f(b, p),
-        (EmitterCtor::Standalone(_), Some(_)) => Err(p.err("only type=\"area\" emitters can be attached to a shape")),
+        (EmitterCtor::Area(f), Some(s)) => f(b, p, s).map(Some),
+        (EmitterCtor::Unseen(f), Some(_)) => f(b, p).map(|()| None),
+        (EmitterCtor::Area(_) | EmitterCtor::Unseen(_), None) => {
+            Err(p.err("an area emitter must be placed inside a <shape>"))
+        }
+        (EmitterCtor::Standalone(f), None) => f(b, p).map(Some),
+        (EmitterCtor::Standalone(_), Some(_)) => {
+            Err(p.err("only area emitters (area, directionalarea) can be attached to a shape"))
+        }
     }
 }
 

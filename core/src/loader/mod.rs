@@ -306,13 +306,13 @@ impl<'a> Builder<'a> {
     }
 
     /// An emitter, standing alone (`shape` None) or attached to shape index `shape`.
-    pub fn emitter(&mut self, n: &'a Node, shape: Option<u32>) -> Result<u32> {
+    pub fn emitter(&mut self, n: &'a Node, shape: Option<u32>) -> Result<Option<u32>> {
         if self.attached_emitters.contains(&node_key(n)) {
             // Mitsuba: "an endpoint can be only be attached to a single shape".
             return Err(Error::at(&n.loc, format!("{} is attached to more than one shape", n.describe())));
         }
         let p = Plugin::new(n, self.ids);
-        let e = emitters::build(self, &p, shape)?;
+        let built = emitters::build(self, &p, shape)?;
         // Mitsuba picks lights in proportion to it; kestrel's integrators pick as their
         // contract says. Either way the expected image is the same.
         let w = p.float_or("sampling_weight", 1.0)?;
@@ -320,6 +320,8 @@ impl<'a> Builder<'a> {
             return Err(p.err(format!("sampling_weight must be finite and >= 0, got {w}")));
         }
         p.finish()?;
+        self.attached_emitters.insert(node_key(n));
+        let Some(e) = built else { return Ok(None) };
         if e.is_environment() {
             if self.environment.is_some() {
                 return Err(Error::at(&n.loc, "only one environment emitter (constant or envmap) per scene"));
@@ -327,9 +329,7 @@ impl<'a> Builder<'a> {
             self.environment = Some(self.emitters.len() as u32);
         }
         self.emitters.push(e);
-        let i = (self.emitters.len() - 1) as u32;
-        self.attached_emitters.insert(node_key(n));
-        Ok(i)
+        Ok(Some((self.emitters.len() - 1) as u32))
     }
 
     /// A texture-valued parameter with a constant default. `bounded`: reflectance-like.

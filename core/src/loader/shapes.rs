@@ -150,7 +150,7 @@ impl<'a> Builder<'a> {
             }
         }
         let emitter = match (emitter_node, scene_index) {
-            (Some(en), Some(i)) => Some(self.emitter(en, Some(i))?),
+            (Some(en), Some(i)) => self.emitter(en, Some(i))?,
             (Some(en), None) => {
                 return Err(crate::Error::at(&en.loc, "a shapegroup cannot hold emitters (as in Mitsuba)"))
             }

@@ -1,5 +1,7 @@
 <!-- Textured area lights: a panel whose radiance is an image (seen directly and lighting
-     the floor and a sphere) and a sphere light with a checkerboard radiance. -->
+     the floor and a sphere) and a sphere light with a checkerboard radiance; a disk
+     with a directionalarea emitter facing the camera, which camera-side integrators do
+     not see (black). -->
 <scene version="3.0.0">
     <default name="spp" value="64"/>
     <default name="resx" value="128"/>
@@ -46,5 +48,9 @@
                 <transform name="to_uv"><scale x="6" y="3"/></transform>
             </texture>
         </emitter>
+    </shape>
+    <shape type="disk">
+        <transform name="to_world"><scale value="0.3"/><translate x="-1.6" y="0.4" z="0.5"/></transform>
+        <emitter type="directionalarea"><rgb name="radiance" value="5"/></emitter>
     </shape>
 </scene>
