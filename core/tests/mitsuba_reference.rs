@@ -144,3 +144,11 @@ fn textured_area_lights_match_mitsuba() {
     let scene = workspace().join("data/scenes/lights/textured_area.xml");
     assert_matches_reference(&scene, &[], 64, "textured_area.exr");
 }
+
+/// A panel showing a sky with a small bright sun as its only light, sampled by its
+/// radiance times area: the sampling changes the noise, not the image.
+#[test]
+fn sky_panel_light_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/lights/sky_panel.xml");
+    assert_matches_reference(&scene, &[], 64, "sky_panel.exr");
+}

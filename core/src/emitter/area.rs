@@ -7,9 +7,10 @@
 //!     </emitter>
 //! </shape>
 //! ```
-//! A textured radiance is looked up at the uv a hit at the point would have; points are
-//! sampled by area as for a constant one (not yet by the texture's luminance), which is
-//! unbiased, only noisier where the texture is mostly dark.
+//! A textured radiance is looked up at the uv a hit at the point would have. On a mesh
+//! (`rectangle`, `cube`, `obj`, `ply`, `serialized`) points are then sampled by the
+//! texture's luminance times area ([`super::emission_pieces`]); on a sphere, disk or
+//! cylinder by area (or solid angle) as for a constant radiance: unbiased either way.
 
 use super::LightSample;
 use crate::math::{Spectrum, Vec2, Vec3};
@@ -21,17 +22,34 @@ pub struct AreaLight {
     /// The radiance where it is constant (for a texture: its mean, which picking lights
     /// by power reads).
     pub radiance: Spectrum,
-    /// A textured radiance, looked up by the surface's uv (points are still sampled by
-    /// area, not by the texture).
+    /// A textured radiance, looked up by the surface's uv.
     pub texture: Option<crate::texture::Texture>,
+    /// For a textured mesh light: its pieces weighted by radiance times area (built
+    /// once the shape exists, see [`AreaLight::prepare`]).
+    pub pieces: Option<std::sync::Arc<super::emission_pieces::EmissionPieces>>,
 }
 
 impl AreaLight {
+    /// Cut a textured mesh light into pieces for sampling by its texture (a no-op for
+    /// other lights), once its shape is built.
+    pub fn prepare(&mut self, shape: &crate::shape::Shape) {
+        if let (Some(t), crate::shape::ShapeGeom::Mesh(m)) = (&self.texture, &shape.geom) {
+            let pieces = super::emission_pieces::EmissionPieces::build(m, t);
+            tracing::debug!(pieces = pieces.len(), "textured area light cut for sampling");
+            self.pieces = Some(std::sync::Arc::new(pieces));
+        }
+    }
+
     pub fn sample(&self, geom: &Geometry, r: Vec3, u: Vec2) -> Option<LightSample> {
         let shape = &geom.shapes[self.shape as usize];
-        let (p, n, pdf, uv) = match self.texture {
-            None => shape.sample_direction(r, u).map(|(p, n, pdf)| (p, n, pdf, Vec2::ZERO))?,
-            Some(_) => shape.sample_direction_uv(r, u)?,
+        let (p, n, pdf, uv) = match (&self.texture, &self.pieces, &shape.geom) {
+            (None, ..) => shape.sample_direction(r, u).map(|(p, n, pdf)| (p, n, pdf, Vec2::ZERO))?,
+            (Some(_), Some(pieces), crate::shape::ShapeGeom::Mesh(m)) => {
+                let (t, b, pdf_area) = pieces.sample(u)?;
+                let (p, n, uv) = m.surface_at(t, b, true);
+                (p, n, solid_angle(pdf_area, r, p, n), uv)
+            }
+            (Some(_), ..) => shape.sample_direction_uv(r, u)?,
         };
         let to = p - r;
         let dist = to.length();
@@ -60,7 +78,22 @@ impl AreaLight {
         }
     }
     pub fn pdf(&self, geom: &Geometry, r: Vec3, hit: &Hit) -> f32 {
-        geom.shapes[self.shape as usize].pdf_direction(r, hit.p, hit.ng)
+        match &self.pieces {
+            None => geom.shapes[self.shape as usize].pdf_direction(r, hit.p, hit.ng),
+            Some(pieces) => solid_angle(pieces.pdf_area(hit.prim as usize, hit.bary), r, hit.p, hit.ng),
+        }
+    }
+}
+
+/// A density per unit area at `p` (normal `n`) as seen from `r`, per solid angle.
+fn solid_angle(pdf_area: f32, r: Vec3, p: Vec3, n: Vec3) -> f32 {
+    let to = p - r;
+    let d2 = to.length_squared();
+    let cos = to.dot(n).abs() / d2.sqrt();
+    if cos > 0.0 {
+        pdf_area * d2 / cos
+    } else {
+        0.0
     }
 }
 
@@ -85,5 +118,5 @@ pub fn load<'a>(
     if radiance.min_element() < 0.0 || radiance.is_nan() {
         return Err(p.err("'radiance' must not be negative"));
     }
-    Ok(super::Emitter::Area(AreaLight { shape, radiance, texture }))
+    Ok(super::Emitter::Area(AreaLight { shape, radiance, texture, pieces: None }))
 }

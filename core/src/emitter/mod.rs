@@ -13,6 +13,7 @@ pub mod area;
 pub mod constant;
 pub mod directional;
 pub mod directionalarea;
+pub mod emission_pieces;
 pub mod envmap;
 pub mod point;
 pub mod projector;

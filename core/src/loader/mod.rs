@@ -228,6 +228,11 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
     }
     let integrator = integrator::spec(integrator_node, &ids, opts.integrator.as_deref(), &root.loc)?;
 
+    for e in b.emitters.iter_mut() {
+        if let Emitter::Area(a) = e {
+            a.prepare(&b.shapes[a.shape as usize]);
+        }
+    }
     let mut area_lights = Vec::new();
     let mut delta_lights = Vec::new();
     for (i, e) in b.emitters.iter().enumerate() {

@@ -69,6 +69,34 @@ impl Mesh {
         [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
     }
 
+    /// The point of triangle `i` at barycentrics `b` = (b1, b2), its normal (the face
+    /// normal turned like the shading normal, Mitsuba's convention for emitters) and,
+    /// if `with_uv`, its uv (the barycentrics for a mesh without uvs; else zero).
+    pub fn surface_at(&self, i: usize, b: Vec2, with_uv: bool) -> (Vec3, Vec3, Vec2) {
+        let [a, bb, c] = self.tri(i);
+        let w = 1.0 - b.x - b.y;
+        let p = a * w + bb * b.x + c * b.y;
+        let ng = (bb - a).cross(c - a).normalize_or_zero();
+        let [ia, ib, ic] = self.indices[i].map(|k| k as usize);
+        let n = match &self.normals {
+            Some(ns) => {
+                let sn = (ns[ia] * w + ns[ib] * b.x + ns[ic] * b.y).normalize_or(ng);
+                if sn.dot(ng) < 0.0 {
+                    -ng
+                } else {
+                    ng
+                }
+            }
+            None => ng,
+        };
+        let uv = match (with_uv, &self.uvs) {
+            (false, _) => Vec2::ZERO,
+            (true, Some(t)) => t[ia] * w + t[ib] * b.x + t[ic] * b.y,
+            (true, None) => b,
+        };
+        (p, n, uv)
+    }
+
     pub fn tri_area(&self, i: usize) -> f32 {
         let [a, b, c] = self.tri(i);
         0.5 * (b - a).cross(c - a).length()

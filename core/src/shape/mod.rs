@@ -106,31 +106,7 @@ impl Shape {
                 let w = self.area_cdf[i] - lo;
                 let ux = if w > 0.0 { ((target - lo) / w).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.5 };
                 let b = warp::square_to_uniform_triangle(Vec2::new(ux, u.y));
-                let [a, bb, c] = m.tri(i);
-                let p = a * (1.0 - b.x - b.y) + bb * b.x + c * b.y;
-                let ng = (bb - a).cross(c - a).normalize_or_zero();
-                let n = match &m.normals {
-                    Some(ns) => {
-                        let [ia, ib, ic] = m.indices[i];
-                        let sn = (ns[ia as usize] * (1.0 - b.x - b.y) + ns[ib as usize] * b.x + ns[ic as usize] * b.y)
-                            .normalize_or(ng);
-                        // Face normal oriented like the shading normal (Mitsuba's convention).
-                        if sn.dot(ng) < 0.0 {
-                            -ng
-                        } else {
-                            ng
-                        }
-                    }
-                    None => ng,
-                };
-                let uv = match (UV, &m.uvs) {
-                    (false, _) => Vec2::ZERO,
-                    (true, Some(t)) => {
-                        let [ia, ib, ic] = m.indices[i].map(|k| k as usize);
-                        t[ia] * (1.0 - b.x - b.y) + t[ib] * b.x + t[ic] * b.y
-                    }
-                    (true, None) => b,
-                };
+                let (p, n, uv) = m.surface_at(i, b, UV);
                 (p, n, uv)
             }
         };

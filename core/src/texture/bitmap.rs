@@ -98,6 +98,52 @@ impl Bitmap {
     pub fn max_value(&self) -> f32 {
         self.image.data.iter().fold(0.0f32, |m, v| m.max(v.max_element()))
     }
+
+    pub fn max_luminance(&self) -> f32 {
+        self.image.data.iter().fold(0.0f32, |m, v| m.max(crate::math::luminance(*v)))
+    }
+
+    /// The longest edge of a uv triangle in texels (after `to_uv`).
+    pub fn texel_span(&self, uv: &[Vec2; 3]) -> f32 {
+        let p = uv.map(|t| self.to_uv.transform_point2(t));
+        let (w, h) = (self.image.width as f32, self.image.height as f32);
+        let edge = |a: Vec2, b: Vec2| Vec2::new((a.x - b.x) * w, (a.y - b.y) * h).length();
+        let span = edge(p[0], p[1]).max(edge(p[1], p[2])).max(edge(p[2], p[0]));
+        if span.is_finite() {
+            span
+        } else {
+            1.0
+        }
+    }
+
+    /// An upper bound of the luminance that lookups anywhere in a uv triangle return:
+    /// the largest texel the filter can reach from the triangle's bounding box (None
+    /// when that box covers too many texels to scan).
+    pub fn luminance_bound(&self, uv: &[Vec2; 3]) -> Option<f32> {
+        let p = uv.map(|t| self.to_uv.transform_point2(t));
+        let lo = p[0].min(p[1]).min(p[2]);
+        let hi = p[0].max(p[1]).max(p[2]);
+        let (w, h) = (self.image.width as f32, self.image.height as f32);
+        if !lo.is_finite() || !hi.is_finite() {
+            return None;
+        }
+        // Bilinear lookups reach the texels around the sample point's cell.
+        let (shift, reach) = if self.bilinear { (0.5, 1) } else { (0.0, 0) };
+        let x0 = (lo.x * w - shift).floor() as i64;
+        let y0 = (lo.y * h - shift).floor() as i64;
+        let x1 = (hi.x * w - shift).floor() as i64 + reach;
+        let y1 = (hi.y * h - shift).floor() as i64 + reach;
+        if (x1 - x0 + 1).saturating_mul(y1 - y0 + 1) > 256 {
+            return None;
+        }
+        let mut m = 0.0f32;
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                m = m.max(crate::math::luminance(self.texel(x, y)));
+            }
+        }
+        Some(m)
+    }
 }
 
 /// `type="bitmap"`; an image used by several textures is decoded once.

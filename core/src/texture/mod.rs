@@ -6,7 +6,7 @@ pub mod checkerboard;
 pub mod mesh_attribute;
 
 use crate::bsdf::ShadingCtx;
-use crate::math::Spectrum;
+use crate::math::{Spectrum, Vec2};
 pub use bitmap::Bitmap;
 pub use checkerboard::Checkerboard;
 pub use mesh_attribute::MeshAttributeTexture;
@@ -87,6 +87,35 @@ impl Texture {
             _ => Ok(()),
         }
     }
+    /// The largest luminance the texture returns anywhere (infinite if unknown).
+    pub fn max_luminance(&self) -> f32 {
+        match self {
+            Texture::Constant(c) => crate::math::luminance(*c).max(0.0),
+            Texture::Bitmap(b) => b.max_luminance(),
+            Texture::Checkerboard(c) => c.color0.max_luminance().max(c.color1.max_luminance()),
+            Texture::MeshAttribute(_) => f32::INFINITY,
+        }
+    }
+
+    /// How many texels a uv triangle spans along its longest edge (1 for textures
+    /// without texels), which sets how finely a textured light is cut for sampling.
+    pub fn texel_span(&self, uv: &[Vec2; 3]) -> f32 {
+        match self {
+            Texture::Bitmap(b) => b.texel_span(uv),
+            _ => 1.0,
+        }
+    }
+
+    /// An upper bound of the luminance over a uv triangle, if the texture can give a
+    /// useful one cheaply (else the caller uses [`Self::max_luminance`]).
+    pub fn luminance_bound(&self, uv: &[Vec2; 3]) -> Option<f32> {
+        match self {
+            Texture::Constant(c) => Some(crate::math::luminance(*c).max(0.0)),
+            Texture::Bitmap(b) => b.luminance_bound(uv),
+            Texture::Checkerboard(_) | Texture::MeshAttribute(_) => None,
+        }
+    }
+
     pub fn max_value(&self) -> f32 {
         match self {
             Texture::Constant(c) => c.max_element(),
