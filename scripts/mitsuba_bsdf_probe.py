@@ -1,5 +1,5 @@
-"""Mitsuba 3.9.1's `principled`, `principledthin` and `pplastic`, evaluated, with their
-pdf, and sampled at fixed directions and random numbers, written as the table that
+"""Mitsuba 3.9.1's `principled`, `principledthin`, `pplastic` and blends of delta lobes,
+evaluated, with their pdf, and sampled at fixed directions and random numbers, written as the table that
 core/tests/bsdf.rs (`bsdfs_match_mitsuba_point_by_point`) reads.
 
     pip install mitsuba numpy
@@ -17,6 +17,7 @@ mi.set_variant("scalar_rgb")
 P = "principled"
 T = "principledthin"
 PP = "pplastic"
+B = "blendbsdf"
 cases = [
     (P, ""),
     (P, '<rgb name="base_color" value="0.8, 0.3, 0.1"/><float name="roughness" value="0.3"/><float name="metallic" value="0.6"/><float name="spec_tint" value="0.4"/><float name="specular" value="0.7"/>'),
@@ -30,6 +31,10 @@ cases = [
     (PP, ""),
     (PP, '<rgb name="diffuse_reflectance" value="0.05, 0.03, 0.1"/><float name="alpha" value="0.06"/><string name="distribution" value="ggx"/>'),
     (PP, '<rgb name="diffuse_reflectance" value="0.7, 0.4, 0.2"/><rgb name="specular_reflectance" value="0.8, 0.9, 1"/><float name="alpha_u" value="0.05"/><float name="alpha_v" value="0.3"/><float name="int_ior" value="1.8"/>'),
+    (B, '<float name="weight" value="0.3"/><bsdf type="diffuse"/><bsdf type="conductor"><string name="material" value="Au"/></bsdf>'),
+    (B, '<float name="weight" value="0.6"/><bsdf type="roughconductor"><float name="alpha" value="0.2"/></bsdf><bsdf type="dielectric"/>'),
+    (B, '<texture type="checkerboard" name="weight"><float name="color0" value="0.2"/><float name="color1" value="0.7"/></texture><bsdf type="plastic"/><bsdf type="thindielectric"/>'),
+    (B, '<float name="weight" value="0.5"/><bsdf type="blendbsdf"><float name="weight" value="0.4"/><bsdf type="conductor"/><bsdf type="diffuse"/></bsdf><bsdf type="roughplastic"/>'),
     (PP, '<texture type="checkerboard" name="alpha"><float name="color0" value="0.02"/><float name="color1" value="0.4"/></texture><boolean name="sample_visible" value="false"/><string name="distribution" value="ggx"/>'),
 ]
 

@@ -42,6 +42,7 @@ fn catalogue() -> Vec<(String, bool)> {
         (r#"<bsdf type="normalmap"><rgb name="normalmap" value="0.7, 0.4, 0.85"/><bsdf type="roughconductor"><float name="alpha_u" value="0.1"/><float name="alpha_v" value="0.3"/></bsdf></bsdf>"#.into(), false),
         (r#"<bsdf type="mask"><float name="opacity" value="0.35"/><bsdf type="roughconductor"><float name="alpha" value="0.3"/></bsdf></bsdf>"#.into(), false),
         (r#"<bsdf type="blendbsdf"><float name="weight" value="0.6"/><bsdf type="diffuse"/><bsdf type="roughdielectric"><float name="alpha" value="0.3"/></bsdf></bsdf>"#.into(), true),
+        (r#"<bsdf type="blendbsdf"><float name="weight" value="0.3"/><bsdf type="diffuse"/><bsdf type="conductor"/></bsdf>"#.into(), false),
         (r#"<bsdf type="principled"/>"#.into(), false),
         (r#"<bsdf type="pplastic"><float name="alpha" value="0.2"/></bsdf>"#.into(), false),
         (r#"<bsdf type="pplastic"><string name="distribution" value="ggx"/><float name="alpha_u" value="0.05"/><float name="alpha_v" value="0.4"/><boolean name="sample_visible" value="false"/></bsdf>"#.into(), false),
@@ -336,17 +337,15 @@ fn known_albedos() {
 }
 
 #[test]
-fn blends_with_delta_lobes_are_refused_with_a_reason() {
-    for delta in [
-        r#"<bsdf type="dielectric"/>"#,
-        r#"<bsdf type="conductor"/>"#,
-        r#"<bsdf type="twosided"><bsdf type="plastic"/></bsdf>"#,
-    ] {
+fn blends_of_masks_and_nulls_are_refused_with_a_reason() {
+    for nested in
+        [r#"<bsdf type="null"/>"#, r#"<bsdf type="mask"><bsdf type="twosided"><bsdf type="diffuse"/></bsdf></bsdf>"#]
+    {
         let scene = format!(
-            r#"<scene version="3.0.0"><shape type="sphere"><bsdf type="blendbsdf"><bsdf type="diffuse"/>{delta}</bsdf></shape></scene>"#
+            r#"<scene version="3.0.0"><shape type="sphere"><bsdf type="blendbsdf"><bsdf type="diffuse"/>{nested}</bsdf></shape></scene>"#
         );
         let err = load_str(&scene, Path::new("b.xml"), &LoadOptions::default()).unwrap_err().to_string();
-        assert!(err.contains("b.xml:1:") && err.contains("delta lobe"), "{err}");
+        assert!(err.contains("b.xml:1:") && err.contains("mask or null"), "{err}");
     }
 }
 
@@ -577,8 +576,8 @@ fn bumpmap_refuses_a_texture_without_gradient() {
 }
 
 /// Mitsuba 3.9.1's `principled` and `principledthin` (every lobe, both sides, a
-/// textured roughness) and `pplastic` (both distributions, anisotropic, a textured
-/// alpha) at fixed directions: kestrel's eval and pdf agree, and sampling with the same
+/// textured roughness), `pplastic` (both distributions, anisotropic, a textured
+/// alpha) and blends of delta lobes (nested, a textured weight) at fixed directions: kestrel's eval and pdf agree, and sampling with the same
 /// random numbers gives the same direction, weight and density. The table is
 /// `core/tests/data/bsdf_probe.txt`, printed by `scripts/mitsuba_bsdf_probe.py`.
 #[test]
@@ -615,6 +614,15 @@ fn bsdfs_match_mitsuba_point_by_point() {
             let (e, p) = (b.eval(&CTX, wi, want_wo), b.pdf(&CTX, wi, want_wo));
             match b.sample(&CTX, wi, u1, u2) {
                 None if want_wo == Vec3::ZERO => {}
+                // A delta lobe: its own weight and probability, compared as they are.
+                Some(s)
+                    if s.delta
+                        && (s.wo - want_wo).length() < 1e-3
+                        && (0..3).all(|c| close(s.weight[c], want_w[c]))
+                        && close(s.pdf, v[12]) =>
+                {
+                    sampled += 1
+                }
                 Some(s)
                     if want_wo != Vec3::ZERO
                         && (s.wo - want_wo).length() < 1e-3

@@ -13,9 +13,14 @@
 //! 3.9.1's images (measured; returning the nested BSDF's own weight and pdf made rough
 //! blends ~1.3% brighter than Mitsuba's).
 //!
-//! Blends with a delta lobe (conductor, dielectric, thindielectric, plastic) are refused
-//! for now: kestrel's and Mitsuba's images of them differ by 1-2% and the cause is not
-//! found yet (the materials issue tracks it).
+//! A delta lobe drawn (conductor, dielectric, thindielectric, plastic's coating) is
+//! weighed as Mitsuba 3.9.1 weighs it (probed with its Python API): its throughput and
+//! probability, times the nested BSDF's share, plus the other BSDF's smooth value and
+//! density in that direction, and the weight is their ratio. This mixes a discrete
+//! probability with a density, so where the other BSDF also reflects towards the
+//! mirror direction the estimate is below the blend's exact albedo (by ~9% for a
+//! diffuse and smooth metal, 0.7 and 0.3); kestrel keeps it so that files render as in
+//! Mitsuba. Masks and nulls in blends are still refused.
 
 use super::{Bsdf, BsdfSample, ShadingCtx};
 use crate::math::{Spectrum, Vec2, Vec3};
@@ -42,16 +47,23 @@ impl BlendBsdf {
     }
     pub fn sample(&self, ctx: &ShadingCtx, wi: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
         let w = self.weight(ctx);
-        let mut s = if u1 > w {
-            self.nested[0].sample(ctx, wi, ((u1 - w) / (1.0 - w)).min(1.0 - f32::EPSILON / 2.0), u2)
+        let (mut s, share, other) = if u1 > w {
+            let s = self.nested[0].sample(ctx, wi, ((u1 - w) / (1.0 - w)).min(1.0 - f32::EPSILON / 2.0), u2)?;
+            (s, 1.0 - w, &self.nested[1])
         } else {
-            self.nested[1].sample(ctx, wi, (u1 / w).min(1.0 - f32::EPSILON / 2.0), u2)
-        }?;
-        if !s.delta {
-            let pdf = self.pdf(ctx, wi, s.wo);
-            s.weight = self.eval(ctx, wi, s.wo) / pdf;
-            s.pdf = pdf;
+            (self.nested[1].sample(ctx, wi, (u1 / w).min(1.0 - f32::EPSILON / 2.0), u2)?, w, &self.nested[0])
+        };
+        // As Mitsuba 3.9.1: the drawn BSDF's value and density (for a delta lobe its
+        // throughput and probability), times its share, plus the other BSDF's smooth
+        // value and density in that direction. For a smooth sample this is exactly the
+        // blend's eval and pdf.
+        let pdf = share * s.pdf + (1.0 - share) * other.pdf(ctx, wi, s.wo);
+        let value = s.weight * (share * s.pdf) + other.eval(ctx, wi, s.wo) * (1.0 - share);
+        if !(pdf > 0.0) {
+            return None;
         }
+        s.weight = value / pdf;
+        s.pdf = pdf;
         Some(s)
     }
     pub fn has_smooth(&self) -> bool {
@@ -59,16 +71,11 @@ impl BlendBsdf {
     }
 }
 
-/// Whether a BSDF has a delta lobe (a perfectly specular reflection or refraction).
-fn has_delta_lobe(b: &Bsdf) -> bool {
+/// Whether a BSDF can cross the surface unchanged (a mask or null lobe).
+fn has_null_lobe(b: &Bsdf) -> bool {
     match b {
-        Bsdf::Conductor(_)
-        | Bsdf::Dielectric(_)
-        | Bsdf::ThinDielectric(_)
-        | Bsdf::Plastic(_)
-        | Bsdf::Mask(_)
-        | Bsdf::Null(_) => true,
-        other => other.children().iter().any(has_delta_lobe),
+        Bsdf::Mask(_) | Bsdf::Null(_) => true,
+        other => other.children().iter().any(has_null_lobe),
     }
 }
 
@@ -81,11 +88,8 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
     };
     let (first, second) = (b.bsdf(first)?, b.bsdf(second)?);
     let nested = [first, second].map(|i| b.bsdfs[i as usize].clone());
-    if nested.iter().any(has_delta_lobe) {
-        return Err(p.err(
-            "a blendbsdf of a BSDF with a delta lobe (conductor, dielectric, thindielectric, plastic, mask, null) \
-             is not supported yet; blends of diffuse and rough BSDFs are",
-        ));
+    if nested.iter().any(has_null_lobe) {
+        return Err(p.err("a blendbsdf of a mask or null is not supported yet (put the mask around the blend)"));
     }
     Ok(Bsdf::Blend(BlendBsdf { weight, nested: Box::new(nested) }))
 }

@@ -1,10 +1,10 @@
 <!-- blendbsdf: three spheres on a diffuse floor under the sky map and a spot light:
      a diffuse/rough-metal blend (float weight), a blend of two diffuse colours whose
-     weight is a checkerboard, and a rough-plastic/rough-glass blend nested in twosided
-     (blends with delta lobes are refused for now). -->
+     weight is a checkerboard, a rough-metal/rough-plastic blend nested in twosided, and
+     blends with delta lobes: diffuse/smooth copper and rough metal/smooth glass. -->
 <scene version="3.0.0">
     <default name="spp" value="64"/>
-    <default name="resx" value="128"/>
+    <default name="resx" value="160"/>
     <default name="resy" value="64"/>
     <integrator type="path">
         <integer name="max_depth" value="8"/>
@@ -12,7 +12,7 @@
     <sensor type="perspective">
         <float name="fov" value="50"/>
         <transform name="to_world">
-            <lookat origin="0, 1.8, 6.5" target="0, 0.5, 0" up="0, 1, 0"/>
+            <lookat origin="0, 1.8, 7.5" target="0, 0.5, 0" up="0, 1, 0"/>
         </transform>
         <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
         <film type="hdrfilm">
@@ -38,8 +38,8 @@
     </shape>
 
     <shape type="sphere">
-        <point name="center" x="-2.2" y="0.9" z="0"/>
-        <float name="radius" value="0.9"/>
+        <point name="center" x="-3.2" y="0.6" z="0"/>
+        <float name="radius" value="0.6"/>
         <bsdf type="blendbsdf">
             <float name="weight" value="0.35"/>
             <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.2, 0.15"/></bsdf>
@@ -47,8 +47,8 @@
         </bsdf>
     </shape>
     <shape type="sphere">
-        <point name="center" x="0" y="0.9" z="0"/>
-        <float name="radius" value="0.9"/>
+        <point name="center" x="-1.6" y="0.6" z="0"/>
+        <float name="radius" value="0.6"/>
         <bsdf type="blendbsdf">
             <texture name="weight" type="checkerboard">
                 <rgb name="color0" value="0.1"/>
@@ -60,14 +60,32 @@
         </bsdf>
     </shape>
     <shape type="sphere">
-        <point name="center" x="2.2" y="0.9" z="0"/>
-        <float name="radius" value="0.9"/>
+        <point name="center" x="0" y="0.6" z="0"/>
+        <float name="radius" value="0.6"/>
         <bsdf type="twosided">
             <bsdf type="blendbsdf">
                 <float name="weight" value="0.6"/>
                 <bsdf type="roughconductor"><float name="alpha" value="0.3"/><string name="material" value="Cu"/></bsdf>
                 <bsdf type="roughplastic"><float name="alpha" value="0.3"/><rgb name="diffuse_reflectance" value="0.7, 0.7, 0.2"/></bsdf>
             </bsdf>
+        </bsdf>
+    </shape>
+    <shape type="sphere">
+        <point name="center" x="1.6" y="0.6" z="0"/>
+        <float name="radius" value="0.6"/>
+        <bsdf type="blendbsdf">
+            <float name="weight" value="0.4"/>
+            <bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.6, 0.3"/></bsdf>
+            <bsdf type="conductor"><string name="material" value="Cu"/></bsdf>
+        </bsdf>
+    </shape>
+    <shape type="sphere">
+        <point name="center" x="3.2" y="0.6" z="0"/>
+        <float name="radius" value="0.6"/>
+        <bsdf type="blendbsdf">
+            <float name="weight" value="0.5"/>
+            <bsdf type="roughconductor"><float name="alpha" value="0.2"/></bsdf>
+            <bsdf type="dielectric"/>
         </bsdf>
     </shape>
 </scene>
