@@ -1,4 +1,5 @@
-"""Mitsuba 3.9.1's `principled`, `principledthin`, `pplastic` and blends of delta lobes,
+"""Mitsuba 3.9.1's `principled`, `principledthin`, `pplastic`, blends of delta lobes and
+conductors with textured eta and k,
 evaluated, with their pdf, and sampled at fixed directions and random numbers, written as the table that
 core/tests/bsdf.rs (`bsdfs_match_mitsuba_point_by_point`) reads.
 
@@ -35,6 +36,8 @@ cases = [
     (B, '<float name="weight" value="0.6"/><bsdf type="roughconductor"><float name="alpha" value="0.2"/></bsdf><bsdf type="dielectric"/>'),
     (B, '<texture type="checkerboard" name="weight"><float name="color0" value="0.2"/><float name="color1" value="0.7"/></texture><bsdf type="plastic"/><bsdf type="thindielectric"/>'),
     (B, '<float name="weight" value="0.5"/><bsdf type="blendbsdf"><float name="weight" value="0.4"/><bsdf type="conductor"/><bsdf type="diffuse"/></bsdf><bsdf type="roughplastic"/>'),
+    ("conductor", '<texture type="checkerboard" name="eta"><rgb name="color0" value="0.2, 0.9, 1.0"/><rgb name="color1" value="0.5"/></texture><rgb name="k" value="3.9, 2.4, 2.1"/>'),
+    ("roughconductor", '<float name="alpha" value="0.3"/><rgb name="eta" value="0.2, 0.9, 1.1"/><texture type="checkerboard" name="k"><rgb name="color0" value="0.9, 0.4, 0.1"/><rgb name="color1" value="1"/></texture>'),
     (PP, '<texture type="checkerboard" name="alpha"><float name="color0" value="0.02"/><float name="color1" value="0.4"/></texture><boolean name="sample_visible" value="false"/><string name="distribution" value="ggx"/>'),
 ]
 

@@ -577,7 +577,8 @@ fn bumpmap_refuses_a_texture_without_gradient() {
 
 /// Mitsuba 3.9.1's `principled` and `principledthin` (every lobe, both sides, a
 /// textured roughness), `pplastic` (both distributions, anisotropic, a textured
-/// alpha) and blends of delta lobes (nested, a textured weight) at fixed directions: kestrel's eval and pdf agree, and sampling with the same
+/// alpha), blends of delta lobes (nested, a textured weight) and conductors with
+/// textured eta and k at fixed directions: kestrel's eval and pdf agree, and sampling with the same
 /// random numbers gives the same direction, weight and density. The table is
 /// `core/tests/data/bsdf_probe.txt`, printed by `scripts/mitsuba_bsdf_probe.py`.
 #[test]
@@ -613,7 +614,8 @@ fn bsdfs_match_mitsuba_point_by_point() {
             // and at Mitsuba's direction the same weight and density.
             let (e, p) = (b.eval(&CTX, wi, want_wo), b.pdf(&CTX, wi, want_wo));
             match b.sample(&CTX, wi, u1, u2) {
-                None if want_wo == Vec3::ZERO => {}
+                // Mitsuba sometimes returns a direction below the surface with zero weight.
+                None if want_wo == Vec3::ZERO || want_w == Vec3::ZERO => {}
                 // A delta lobe: its own weight and probability, compared as they are.
                 Some(s)
                     if s.delta

@@ -616,3 +616,33 @@ fn directionalarea_loads_as_an_unseen_emitter() {
     let err = load(&scene(r#"<emitter type="directionalarea"/>"#)).unwrap_err().to_string();
     assert!(err.contains("inside a <shape>"), "{err}");
 }
+
+/// Bitmap `format` as Mitsuba 3.9.1 stores texels: float16 rounds them to half floats
+/// (Mitsuba's lookups return 0.300048828125 for 0.3), auto and variant keep them,
+/// uint8 on a float image is refused, an unknown format is an error; `accel` is read.
+#[test]
+fn bitmap_formats_store_texels_as_mitsuba() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut img = kestrel_core::imageio::RgbImage::new(1, 1);
+    img.data[0] = glam::Vec3::splat(0.3);
+    kestrel_core::imageio::write_exr(&dir.path().join("t.exr"), &img).unwrap();
+    let lookup = |format: &str| -> kestrel_core::Result<f32> {
+        let xml = scene(&format!(
+            r#"<shape type="sphere"><bsdf type="diffuse"><texture type="bitmap" name="reflectance">
+            <string name="filename" value="t.exr"/><string name="format" value="{format}"/>
+            <boolean name="accel" value="false"/></texture></bsdf></shape>"#
+        ));
+        std::fs::write(dir.path().join("s.xml"), xml).unwrap();
+        let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default())?;
+        let b = &s.bsdfs[s.geometry.shapes[0].bsdf as usize];
+        let kestrel_core::bsdf::Bsdf::Diffuse(d) = b else { panic!() };
+        Ok(d.reflectance.eval(&kestrel_core::bsdf::ShadingCtx::at_uv(glam::Vec2::splat(0.5))).x)
+    };
+    assert_eq!(lookup("auto").unwrap(), 0.3);
+    assert_eq!(lookup("variant").unwrap(), 0.3);
+    assert_eq!(lookup("float16").unwrap(), 1229.0 / 4096.0, "0.300048828125, the half float nearest 0.3");
+    for (bad, want) in [("uint8", "floating-point"), ("fp64", "use auto, variant, float16 or uint8")] {
+        let err = lookup(bad).unwrap_err().to_string();
+        assert!(err.contains("s.xml:") && err.contains(want), "{err}");
+    }
+}

@@ -2,7 +2,7 @@
 //!
 //! ```xml
 //! <bsdf type="conductor">
-//!     <string name="material" value="Au"/>      <!-- or eta and k; default "none" (F = 1) -->
+//!     <string name="material" value="Au"/>      <!-- or eta and k (colours or textures); default "none" (F = 1) -->
 //!     <rgb name="eta" value="0.2, 0.9, 1.1"/>
 //!     <rgb name="k" value="3.9, 2.4, 2.1"/>
 //!     <rgb name="specular_reflectance" value="1"/>
@@ -16,8 +16,9 @@ use crate::texture::Texture;
 
 #[derive(Debug, Clone)]
 pub struct Conductor {
-    pub eta: Spectrum,
-    pub k: Spectrum,
+    /// Complex IOR (textures, as Mitsuba allows).
+    pub eta: Texture,
+    pub k: Texture,
     pub specular_reflectance: Texture,
 }
 
@@ -32,7 +33,8 @@ impl Conductor {
         if wi.z <= 0.0 {
             return None;
         }
-        let weight = self.specular_reflectance.eval(ctx) * fresnel_conductor(wi.z, self.eta, self.k);
+        let weight =
+            self.specular_reflectance.eval(ctx) * fresnel_conductor(wi.z, self.eta.eval(ctx), self.k.eval(ctx));
         Some(BsdfSample { wo: reflect(wi), weight, pdf: 1.0, eta: 1.0, delta: true, null: false })
     }
     pub fn has_smooth(&self) -> bool {
@@ -42,7 +44,7 @@ impl Conductor {
 
 /// `type="conductor"`.
 pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<super::Bsdf> {
-    let (eta, k) = crate::loader::common::conductor_ior(p)?;
+    let (eta, k) = crate::loader::common::conductor_ior(b, p)?;
     let specular_reflectance = b.texture_param(p, "specular_reflectance", 1.0, true)?;
     Ok(super::Bsdf::Conductor(Conductor { eta, k, specular_reflectance }))
 }

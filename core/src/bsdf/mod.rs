@@ -202,8 +202,8 @@ impl Bsdf {
     fn collect_textures<'s>(&'s self, out: &mut Vec<&'s Texture>) {
         match self {
             Bsdf::Diffuse(b) => out.push(&b.reflectance),
-            Bsdf::Conductor(b) => out.push(&b.specular_reflectance),
-            Bsdf::RoughConductor(b) => out.extend([&b.alpha_u, &b.alpha_v, &b.specular_reflectance]),
+            Bsdf::Conductor(b) => out.extend([&b.eta, &b.k, &b.specular_reflectance]),
+            Bsdf::RoughConductor(b) => out.extend([&b.alpha_u, &b.alpha_v, &b.eta, &b.k, &b.specular_reflectance]),
             Bsdf::Dielectric(b) => out.extend([&b.specular_reflectance, &b.specular_transmittance]),
             Bsdf::ThinDielectric(b) => out.extend([&b.specular_reflectance, &b.specular_transmittance]),
             Bsdf::RoughDielectric(b) => {

@@ -5,7 +5,7 @@
 //!     <string name="distribution" value="beckmann"/>  <!-- or "ggx" -->
 //!     <float name="alpha" value="0.1"/>               <!-- or alpha_u and alpha_v -->
 //!     <boolean name="sample_visible" value="true"/>
-//!     <string name="material" value="Cu"/>            <!-- or eta and k; default "none" -->
+//!     <string name="material" value="Cu"/>            <!-- or eta and k (colours or textures); default "none" -->
 //!     <rgb name="specular_reflectance" value="1"/>
 //! </bsdf>
 //! ```
@@ -23,8 +23,9 @@ pub struct RoughConductor {
     pub alpha_u: Texture,
     pub alpha_v: Texture,
     pub sample_visible: bool,
-    pub eta: Spectrum,
-    pub k: Spectrum,
+    /// Complex IOR (textures, as Mitsuba allows).
+    pub eta: Texture,
+    pub k: Texture,
     pub specular_reflectance: Texture,
 }
 
@@ -43,7 +44,7 @@ impl RoughConductor {
             return Spectrum::ZERO;
         }
         let value = dv * d.g(wi, wo, h) / (4.0 * wi.z);
-        fresnel_conductor(wi.dot(h), self.eta, self.k) * self.specular_reflectance.eval(ctx) * value
+        fresnel_conductor(wi.dot(h), self.eta.eval(ctx), self.k.eval(ctx)) * self.specular_reflectance.eval(ctx) * value
     }
     pub fn pdf(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> f32 {
         if wi.z <= 0.0 || wo.z <= 0.0 {
@@ -69,7 +70,9 @@ impl RoughConductor {
         }
         let pdf = pdf_m / (4.0 * wo.dot(m));
         let g = if d.sample_visible { d.smith_g1(wo, m) } else { d.g(wi, wo, m) * wi.dot(m) / (wi.z * m.z) };
-        let weight = fresnel_conductor(wi.dot(m), self.eta, self.k) * self.specular_reflectance.eval(ctx) * g;
+        let weight = fresnel_conductor(wi.dot(m), self.eta.eval(ctx), self.k.eval(ctx))
+            * self.specular_reflectance.eval(ctx)
+            * g;
         if !(pdf > 0.0) || !pdf.is_finite() {
             return None;
         }
@@ -83,7 +86,7 @@ impl RoughConductor {
 /// `type="roughconductor"`.
 pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<super::Bsdf> {
     let m = crate::loader::common::microfacet_params(b, p)?;
-    let (eta, k) = crate::loader::common::conductor_ior(p)?;
+    let (eta, k) = crate::loader::common::conductor_ior(b, p)?;
     let specular_reflectance = b.texture_param(p, "specular_reflectance", 1.0, true)?;
     Ok(super::Bsdf::RoughConductor(RoughConductor {
         kind: m.kind,

@@ -43,19 +43,30 @@ pub fn relative_ior(p: &Plugin, default_int: &str) -> Result<f32> {
     Ok(ior(p, "int_ior", default_int)? / ior(p, "ext_ior", "air")?)
 }
 
-/// A conductor's complex IOR: `material` or `eta` + `k` (default "none", F = 1).
-pub fn conductor_ior(p: &Plugin) -> Result<(Spectrum, Spectrum)> {
+/// A conductor's complex IOR: `material`, or `eta` and `k` as colours or textures
+/// (as Mitsuba allows); default "none" (F = 1).
+pub fn conductor_ior<'a>(b: &mut Builder<'a>, p: &Plugin<'a>) -> Result<(Texture, Texture)> {
     let material = p.string("material")?;
-    let eta = p.color("eta")?;
-    let k = p.color("k")?;
-    match (material, eta, k) {
-        (Some(_), Some(_), _) | (Some(_), _, Some(_)) => {
-            Err(p.err("give either 'material' or 'eta' and 'k', not both"))
-        }
-        (Some((m, loc)), None, None) => lookup_conductor(m)
+    let (eta, k) = (p.texture("eta")?, p.texture("k")?);
+    let constant = |(e, k): (Spectrum, Spectrum)| (Texture::Constant(e), Texture::Constant(k));
+    match (material, eta.is_some() || k.is_some()) {
+        (Some(_), true) => Err(p.err("give either 'material' or 'eta' and 'k', not both")),
+        (Some((m, loc)), false) => lookup_conductor(m)
+            .map(constant)
             .ok_or_else(|| Error::at(loc, format!("unknown conductor material '{m}' (e.g. Ag, Al, Au, Cu, Cr, none)"))),
-        (None, None, None) => Ok(lookup_conductor("none").unwrap()),
-        (None, e, k) => Ok((e.unwrap_or(Spectrum::ZERO), k.unwrap_or(Spectrum::ONE))),
+        (None, false) => Ok(constant(lookup_conductor("none").unwrap())),
+        (None, true) => {
+            let eta = b.texture_param(p, "eta", 0.0, false)?;
+            let k = b.texture_param(p, "k", 1.0, false)?;
+            for (name, t) in [("eta", &eta), ("k", &k)] {
+                if let Texture::Constant(c) = t {
+                    if !(c.min_element() >= 0.0) {
+                        return Err(p.err(format!("'{name}' must not be negative, got {c}")));
+                    }
+                }
+            }
+            Ok((eta, k))
+        }
     }
 }
 

@@ -105,7 +105,7 @@ pub struct Builder<'a> {
     /// Emitters already attached (Mitsuba allows one shape per emitter).
     attached_emitters: std::collections::HashSet<usize>,
     texture_cache: HashMap<usize, Texture>,
-    pub images: HashMap<(PathBuf, bool), Arc<crate::imageio::RgbImage>>,
+    pub images: HashMap<(PathBuf, bool, bool), Arc<crate::imageio::RgbImage>>,
     /// Shape groups by their node, each built once for all its instances.
     groups: HashMap<usize, Arc<Geometry>>,
     /// The shared default BSDFs (black for emitters, grey otherwise).

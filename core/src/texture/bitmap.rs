@@ -6,6 +6,8 @@
 //!     <string name="filter_type" value="bilinear"/>   <!-- or "nearest" -->
 //!     <string name="wrap_mode" value="repeat"/>       <!-- "mirror", "clamp" -->
 //!     <boolean name="raw" value="false"/>             <!-- true: no sRGB decoding -->
+//!     <string name="format" value="auto"/>            <!-- variant, float16, uint8: storage -->
+//!     <boolean name="accel" value="true"/>            <!-- GPU texture units: no effect -->
 //!     <transform name="to_uv"> ... </transform>
 //! </texture>
 //! ```
@@ -155,11 +157,40 @@ pub fn load<'a>(
     let to_uv = crate::loader::common::to_uv(p)?;
     let raw = p.bool_or("raw", false)?;
     let (path, bytes) = b.read_asset(p, "filename")?;
-    let key = (path.clone(), raw);
+    // Mitsuba's storage precision: float16 rounds texels to half floats (as Mitsuba's
+    // lookups then return); uint8 is what 8-bit images hold anyway.
+    let (format, format_loc) = p.string("format")?.unwrap_or(("auto", p.loc()));
+    let half = match format {
+        "auto" | "variant" => false,
+        "float16" => true,
+        "uint8" => {
+            let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+            if !matches!(ext.as_str(), "png" | "jpg" | "jpeg") {
+                return Err(crate::Error::at(
+                    format_loc,
+                    "format 'uint8' on a floating-point image (Mitsuba would quantize it to 8 bits; kestrel does not)",
+                ));
+            }
+            false
+        }
+        o => {
+            return Err(crate::Error::at(
+                format_loc,
+                format!("format '{o}' (use auto, variant, float16 or uint8, as Mitsuba)"),
+            ))
+        }
+    };
+    p.bool_or("accel", true)?;
+    let key = (path.clone(), raw, half);
     let image = match b.images.get(&key) {
         Some(i) => i.clone(),
         None => {
-            let img = Arc::new(crate::imageio::decode(&bytes, &path, raw).map_err(|e| e.within(p.loc()))?);
+            let mut img = crate::imageio::decode(&bytes, &path, raw).map_err(|e| e.within(p.loc()))?;
+            if half {
+                let round = |x: f32| half::f16::from_f32(x).to_f32();
+                img.data.iter_mut().for_each(|c| *c = Spectrum::new(round(c.x), round(c.y), round(c.z)));
+            }
+            let img = Arc::new(img);
             b.images.insert(key, img.clone());
             img
         }
