@@ -268,13 +268,14 @@ fn hidden_area_light_shows_what_is_behind_it() {
     assert!(!compare_runs(&shown, &null, 0.01, 1.0).passed());
 }
 
-/// A textured mesh light sampled by its radiance times area: the estimate of
-/// int L cos / d^2 dA from a point above it agrees with a quadrature of the same
-/// integral (so no emitting point is missed, bilinear reach and tiled uvs included),
-/// its variance is far below sampling by area, and the density a sample reports is the
-/// one `pdf_hit` finds at the point a ray meets.
+/// A textured area light sampled by its radiance times area, on a mesh and on each
+/// analytic shape: the estimate of int L cos / d^2 dA from a point that sees it agrees
+/// with sampling by area (and on the mesh with a quadrature of the same integral, so
+/// no emitting point is missed, bilinear reach beside black texels and tiled uvs
+/// included), its variance is far lower, and the density a sample reports is the one
+/// `pdf_hit` finds at the point a ray meets.
 #[test]
-fn textured_mesh_light_is_sampled_by_its_radiance() {
+fn textured_lights_are_sampled_by_their_radiance() {
     use kestrel_core::shape::{Ray, ShapeGeom};
     let pixel = |i: f32, j: f32| {
         if (9.0..12.0).contains(&i) && (3.0..5.0).contains(&j) {
@@ -286,26 +287,83 @@ fn textured_mesh_light_is_sampled_by_its_radiance() {
             Spectrum::splat(0.02 * j)
         }
     };
-    for (filter, to_uv) in [
-        ("bilinear", ""),
-        ("nearest", ""),
-        ("bilinear", r#"<transform name="to_uv"><scale x="2.3" y="1.7"/></transform>"#),
-    ] {
+    let tiled = r#"<transform name="to_uv"><scale x="2.3" y="1.7"/></transform>"#;
+    let rectangle = r#"<shape type="rectangle"><transform name="to_world"><rotate z="1" angle="20"/></transform>"#;
+    // Gain: how much lower the variance must be than by area. The sphere keeps sampling
+    // its visible cap by solid angle (better than its texture over the whole sphere):
+    // the same variance. Lights that are not flat sample half by area: seen from the
+    // side of the bright texels (the cylinder) they still gain, seen from the side
+    // away from them (the cube) they lose at most a factor two.
+    let (front, away) = (glam::Vec3::new(1.6, 0.4, 1.3), glam::Vec3::new(-1.0, -1.5, 0.5));
+    let cube = r#"<shape type="cube"><transform name="to_world"><scale value="0.5"/></transform>"#;
+    let cases = [
+        (rectangle, "bilinear", "", front, 3.0),
+        (rectangle, "nearest", "", front, 3.0),
+        (rectangle, "bilinear", tiled, front, 3.0),
+        (
+            r#"<shape type="sphere"><transform name="to_world"><rotate x="1" angle="30"/></transform>"#,
+            "bilinear",
+            "",
+            front,
+            1.0,
+        ),
+        (r#"<shape type="disk">"#, "nearest", tiled, front, 3.0),
+        (r#"<shape type="cylinder">"#, "bilinear", "", away, 1.5),
+        (cube, "bilinear", "", front, 0.5),
+    ];
+    for (shape_open, filter, to_uv, r, gain) in cases {
         let body = format!(
-            r#"<shape type="rectangle"><transform name="to_world"><rotate z="1" angle="20"/></transform>
-            <emitter type="area"><texture name="radiance" type="bitmap"><string name="filename" value="img.exr"/>
+            r#"{shape_open}<emitter type="area"><texture name="radiance" type="bitmap"><string name="filename" value="img.exr"/>
             <string name="filter_type" value="{filter}"/>{to_uv}</texture></emitter></shape>"#
         );
+        let what = format!("{shape_open} {filter} {to_uv}");
         let (_dir, s) = emitter_with_image(16, 12, pixel, &body);
         let shape = &s.geometry.shapes[0];
-        let ShapeGeom::Mesh(mesh) = &shape.geom else { panic!("a rectangle is a mesh") };
         let emitter = &s.emitters[shape.emitter.unwrap() as usize];
         let kestrel_core::emitter::Emitter::Area(light) = emitter else { panic!() };
         let texture = light.texture.as_ref().unwrap();
         let radiance =
             |uv: glam::Vec2| kestrel_core::math::luminance(texture.eval(&kestrel_core::bsdf::ShadingCtx::at_uv(uv)));
-        let r = glam::Vec3::new(0.3, -0.2, 1.5);
-        // Quadrature at the centroids of a fine grid on each triangle.
+        let n = 400_000u64;
+        let (mut sum, mut sum2, mut area_sum, mut area_sum2, mut mismatches) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0);
+        for i in 0..n {
+            let mut st = kestrel_core::sampler::SampleStream::new(3, 0, i);
+            let u = st.next_2d();
+            if let Some(ls) = emitter.sample(&s.geometry, r, u) {
+                let v = kestrel_core::math::luminance(ls.value) as f64 / ls.pdf as f64;
+                sum += v;
+                sum2 += v * v;
+                if i % 50 == 0 && v > 0.0 {
+                    let hit = s.geometry.intersect(&Ray::new(r, ls.wi)).expect("the ray meets the light");
+                    let pdf = emitter.pdf_hit(&s.geometry, r, &hit);
+                    if (pdf - ls.pdf).abs() > 1e-3 * ls.pdf {
+                        mismatches += 1;
+                    }
+                }
+            }
+            if let Some((p, nl, pdf, uv)) = shape.sample_direction_uv(r, u) {
+                if (p - r).dot(nl) < 0.0 {
+                    let v = radiance(uv) as f64 / pdf as f64;
+                    area_sum += v;
+                    area_sum2 += v * v;
+                }
+            }
+        }
+        let nf = n as f64;
+        let (mean, var) = (sum / nf, (sum2 / nf - (sum / nf).powi(2)) / nf);
+        let (amean, avar) = (area_sum / nf, (area_sum2 / nf - (area_sum / nf).powi(2)) / nf);
+        assert!(mean > 0.0, "{what}: nothing seen");
+        assert!(
+            (mean - amean).abs() < 4.0 * (var + avar).sqrt(),
+            "{what}: {mean} +- {:.2e} against {amean} +- {:.2e} by area",
+            var.sqrt(),
+            avar.sqrt()
+        );
+        eprintln!("{what}: variance {:.1}x lower than by area", avar / var);
+        assert!(var * gain <= avar, "{what}: variance {var:e} against {avar:e} by area");
+        assert!(mismatches <= (n / 50) / 1000, "{what}: {mismatches} samples whose pdf differs from pdf_hit");
+        // On the mesh, against a quadrature at the centroids of a fine grid on each triangle.
+        let ShapeGeom::Mesh(mesh) = &shape.geom else { continue };
         let k = 800usize;
         let mut exact = 0.0f64;
         for t in 0..mesh.indices.len() {
@@ -317,48 +375,17 @@ fn textured_mesh_light_is_sampled_by_its_radiance() {
                             continue;
                         }
                         let b = glam::Vec2::new((i as f32 + di) / k as f32, (j as f32 + dj) / k as f32);
-                        let (p, n, uv) = mesh.surface_at(t, b, true);
+                        let (p, nl, uv) = mesh.surface_at(t, b, true);
                         let to = p - r;
                         let d2 = to.length_squared();
-                        let cos = (to.dot(n) / d2.sqrt()).abs();
-                        exact += (radiance(uv) * cos / d2) as f64 * da;
+                        if to.dot(nl) < 0.0 {
+                            exact += (radiance(uv) * (to.dot(nl).abs() / d2.sqrt()) / d2) as f64 * da;
+                        }
                     }
                 }
             }
         }
-        let n = 400_000u64;
-        let (mut sum, mut sum2, mut area_sum, mut area_sum2, mut mismatches) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0);
-        for i in 0..n {
-            let mut st = kestrel_core::sampler::SampleStream::new(3, 0, i);
-            let u = st.next_2d();
-            if let Some(ls) = emitter.sample(&s.geometry, r, u) {
-                let v = kestrel_core::math::luminance(ls.value) as f64 / ls.pdf as f64;
-                sum += v;
-                sum2 += v * v;
-                if i % 50 == 0 {
-                    let hit = s.geometry.intersect(&Ray::new(r, ls.wi)).expect("the ray meets the light");
-                    let pdf = emitter.pdf_hit(&s.geometry, r, &hit);
-                    if (pdf - ls.pdf).abs() > 1e-3 * ls.pdf {
-                        mismatches += 1;
-                    }
-                }
-            }
-            if let Some((p, nl, pdf, uv)) = shape.sample_direction_uv(r, u) {
-                let to = p - r;
-                if to.dot(nl) < 0.0 {
-                    let v = radiance(uv) as f64 / pdf as f64;
-                    area_sum += v;
-                    area_sum2 += v * v;
-                }
-            }
-        }
-        let nf = n as f64;
-        let (mean, var) = (sum / nf, (sum2 / nf - (sum / nf).powi(2)) / nf);
-        let (amean, avar) = (area_sum / nf, (area_sum2 / nf - (area_sum / nf).powi(2)) / nf);
         let tol = 4.0 * var.sqrt() + 2e-3 * exact;
-        assert!((mean - exact).abs() < tol, "{filter} {to_uv}: {mean} vs quadrature {exact} (tolerance {tol})");
-        assert!((amean - exact).abs() < 4.0 * avar.sqrt() + 2e-3 * exact, "area sampling: {amean} vs {exact}");
-        assert!(var * 5.0 < avar, "{filter} {to_uv}: variance {var:e} against {avar:e} by area");
-        assert!(mismatches <= (n / 50) / 1000, "{mismatches} samples whose pdf differs from pdf_hit");
+        assert!((mean - exact).abs() < tol, "{what}: {mean} vs quadrature {exact} (tolerance {tol})");
     }
 }

@@ -7,10 +7,9 @@
 //!     </emitter>
 //! </shape>
 //! ```
-//! A textured radiance is looked up at the uv a hit at the point would have. On a mesh
-//! (`rectangle`, `cube`, `obj`, `ply`, `serialized`) points are then sampled by the
-//! texture's luminance times area ([`super::emission_pieces`]); on a sphere, disk or
-//! cylinder by area (or solid angle) as for a constant radiance: unbiased either way.
+//! A textured radiance is looked up at the uv a hit at the point would have, and points
+//! are sampled by the texture's luminance times area ([`super::emission_pieces`]) on
+//! every shape.
 
 use super::LightSample;
 use crate::math::{Spectrum, Vec2, Vec3};
@@ -24,32 +23,32 @@ pub struct AreaLight {
     pub radiance: Spectrum,
     /// A textured radiance, looked up by the surface's uv.
     pub texture: Option<crate::texture::Texture>,
-    /// For a textured mesh light: its pieces weighted by radiance times area (built
-    /// once the shape exists, see [`AreaLight::prepare`]).
+    /// For a textured light: its pieces weighted by radiance times area (built once
+    /// the shape exists, see [`AreaLight::prepare`]).
     pub pieces: Option<std::sync::Arc<super::emission_pieces::EmissionPieces>>,
 }
 
 impl AreaLight {
-    /// Cut a textured mesh light into pieces for sampling by its texture (a no-op for
-    /// other lights), once its shape is built.
+    /// Cut a textured light into pieces for sampling by its texture (a no-op for
+    /// untextured lights), once its shape is built.
     pub fn prepare(&mut self, shape: &crate::shape::Shape) {
-        if let (Some(t), crate::shape::ShapeGeom::Mesh(m)) = (&self.texture, &shape.geom) {
-            let pieces = super::emission_pieces::EmissionPieces::build(m, t);
-            tracing::debug!(pieces = pieces.len(), "textured area light cut for sampling");
-            self.pieces = Some(std::sync::Arc::new(pieces));
+        if let Some(t) = &self.texture {
+            if let Some(pieces) = super::emission_pieces::EmissionPieces::build(&shape.geom, t) {
+                tracing::debug!(pieces = pieces.len(), "textured area light cut for sampling");
+                self.pieces = Some(std::sync::Arc::new(pieces));
+            }
         }
     }
 
     pub fn sample(&self, geom: &Geometry, r: Vec3, u: Vec2) -> Option<LightSample> {
         let shape = &geom.shapes[self.shape as usize];
-        let (p, n, pdf, uv) = match (&self.texture, &self.pieces, &shape.geom) {
-            (None, ..) => shape.sample_direction(r, u).map(|(p, n, pdf)| (p, n, pdf, Vec2::ZERO))?,
-            (Some(_), Some(pieces), crate::shape::ShapeGeom::Mesh(m)) => {
-                let (t, b, pdf_area) = pieces.sample(u)?;
-                let (p, n, uv) = m.surface_at(t, b, true);
+        let (p, n, pdf, uv) = match (&self.texture, &self.pieces) {
+            (None, _) => shape.sample_direction(r, u).map(|(p, n, pdf)| (p, n, pdf, Vec2::ZERO))?,
+            (Some(_), Some(pieces)) => {
+                let (p, n, uv, pdf_area) = pieces.sample(&shape.geom, u)?;
                 (p, n, solid_angle(pdf_area, r, p, n), uv)
             }
-            (Some(_), ..) => shape.sample_direction_uv(r, u)?,
+            (Some(_), None) => shape.sample_direction_uv(r, u)?,
         };
         let to = p - r;
         let dist = to.length();
@@ -80,7 +79,7 @@ impl AreaLight {
     pub fn pdf(&self, geom: &Geometry, r: Vec3, hit: &Hit) -> f32 {
         match &self.pieces {
             None => geom.shapes[self.shape as usize].pdf_direction(r, hit.p, hit.ng),
-            Some(pieces) => solid_angle(pieces.pdf_area(hit.prim as usize, hit.bary), r, hit.p, hit.ng),
+            Some(pieces) => solid_angle(pieces.pdf_area(hit.prim as usize, hit.bary, hit.uv), r, hit.p, hit.ng),
         }
     }
 }

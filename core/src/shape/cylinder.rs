@@ -79,6 +79,19 @@ impl Cylinder {
         }
     }
 
+    /// Area of the uv cell [u0, u1] x [v0, v1] (phi = 2 pi u, z = v): uniform, as the
+    /// sampling by area below takes it.
+    pub fn cell_area(&self, (u0, u1, v0, v1): (f32, f32, f32, f32)) -> f64 {
+        self.area as f64 * (u1 - u0) as f64 * (v1 - v0) as f64
+    }
+
+    /// A point uniform by area in a uv cell: its position, normal and uv.
+    pub fn point_in_cell(&self, (u0, u1, v0, v1): (f32, f32, f32, f32), u: Vec2) -> (Vec3, Vec3, Vec2) {
+        let uv = Vec2::new(u0 + (u1 - u0) * u.x, v0 + (v1 - v0) * u.y);
+        let (s, c) = (2.0 * PI * uv.x).sin_cos();
+        (self.to_world.transform_point3(Vec3::new(c, s, uv.y)), self.normal_local(Vec2::new(c, s)), uv)
+    }
+
     /// A point uniform by area, and its normal.
     pub fn sample_position(&self, u: Vec2) -> (Vec3, Vec3) {
         let (s, c) = (2.0 * PI * u.y).sin_cos();

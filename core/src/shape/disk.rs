@@ -58,6 +58,20 @@ impl Disk {
         (Vec2::new(r, phi / (2.0 * PI)), dpdu, dpdv)
     }
 
+    /// Area of the uv cell [u0, u1] x [v0, v1] (r = u, phi = 2 pi v).
+    pub fn cell_area(&self, (u0, u1, v0, v1): (f32, f32, f32, f32)) -> f64 {
+        let scale = self.area as f64 / std::f64::consts::PI;
+        scale * std::f64::consts::PI * (v1 - v0) as f64 * ((u1 as f64).powi(2) - (u0 as f64).powi(2))
+    }
+
+    /// A point uniform by area in a uv cell: its position, normal and uv.
+    pub fn point_in_cell(&self, (u0, u1, v0, v1): (f32, f32, f32, f32), u: Vec2) -> (Vec3, Vec3, Vec2) {
+        let r = (u0 * u0 + (u1 * u1 - u0 * u0) * u.x).max(0.0).sqrt();
+        let v = v0 + (v1 - v0) * u.y;
+        let (s, c) = (2.0 * PI * v).sin_cos();
+        (self.to_world.transform_point3(Vec3::new(r * c, r * s, 0.0)), self.normal, Vec2::new(r, v))
+    }
+
     pub fn sample_position(&self, u: Vec2) -> Vec3 {
         let q = warp::square_to_uniform_disk_concentric(u);
         self.to_world.transform_point3(Vec3::new(q.x, q.y, 0.0))

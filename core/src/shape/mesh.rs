@@ -97,6 +97,12 @@ impl Mesh {
         (p, n, uv)
     }
 
+    /// The unit normal of triangle `i` by its winding (zero if degenerate).
+    pub fn face_normal(&self, i: usize) -> Vec3 {
+        let [a, b, c] = self.tri(i);
+        (b - a).cross(c - a).normalize_or_zero()
+    }
+
     pub fn tri_area(&self, i: usize) -> f32 {
         let [a, b, c] = self.tri(i);
         0.5 * (b - a).cross(c - a).length()

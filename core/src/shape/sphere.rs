@@ -77,6 +77,27 @@ impl Sphere {
         4.0 * PI * self.radius * self.radius
     }
 
+    /// Area of the uv cell [u0, u1] x [v0, v1] (phi = 2 pi u, theta = pi v).
+    pub fn cell_area(&self, (u0, u1, v0, v1): (f32, f32, f32, f32)) -> f64 {
+        let r2 = (self.radius as f64).powi(2);
+        let cos = |v: f32| (std::f64::consts::PI * v as f64).cos();
+        r2 * 2.0 * std::f64::consts::PI * (u1 - u0) as f64 * (cos(v0) - cos(v1))
+    }
+
+    /// A point uniform by area in a uv cell, from `u` in [0, 1)^2: its position, normal
+    /// and uv.
+    pub fn point_in_cell(&self, (u0, u1, v0, v1): (f32, f32, f32, f32), u: Vec2) -> (Vec3, Vec3, Vec2) {
+        let uu = u0 + (u1 - u0) * u.x;
+        let (c0, c1) = ((PI * v0).cos(), (PI * v1).cos());
+        let cos_t = (c0 + (c1 - c0) * u.y).clamp(-1.0, 1.0);
+        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+        let (sp, cp) = (2.0 * PI * uu).sin_cos();
+        let d = self.frame * Vec3::new(sin_t * cp, sin_t * sp, cos_t);
+        let p = self.center + d * self.radius;
+        let n = if self.flip { -d } else { d };
+        (p, n, Vec2::new(uu, cos_t.acos() / PI))
+    }
+
     /// Sample a point as seen from `r`: uniform in the subtended cone when outside,
     /// uniform by area when inside. Returns (point, normal, solid-angle pdf).
     pub fn sample_direction(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32)> {
