@@ -87,6 +87,14 @@ fn principled_scene_matches_mitsuba() {
     assert_matches_reference(&scene, &[], 64, "principled.exr");
 }
 
+/// A file as Blender's Mitsuba exporter writes one: principled materials with every
+/// parameter spelled out (zeros included), twosided and normalmap around them.
+#[test]
+fn exporter_style_scene_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/materials/exporter_style.xml");
+    assert_matches_reference(&scene, &[], 64, "exporter_style.exr");
+}
+
 /// `mask` (bitmap opacity as luminance, float opacity over the void, checkerboard
 /// opacity casting a shadow) and `null` (blocks shadow rays, crossing counts as a bounce).
 #[test]
