@@ -19,6 +19,8 @@ pub mod integrator;
 pub mod job;
 pub mod loader;
 pub mod math;
+pub mod medium;
+pub mod phase;
 pub mod render;
 pub mod resolver;
 pub mod sampler;
@@ -26,6 +28,7 @@ pub mod scene;
 pub mod shape;
 pub mod spectrum;
 pub mod texture;
+pub mod volume;
 pub mod xml;
 
 pub use error::{Error, Result};

@@ -29,6 +29,8 @@ pub struct FilmSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum IntegratorKind {
     Path,
+    /// `path` through participating media.
+    VolPath,
     Direct,
 }
 
@@ -81,6 +83,10 @@ pub struct Scene {
     pub files: Vec<PathBuf>,
     /// Seconds spent building the acceleration structure.
     pub bvh_seconds: f64,
+    /// Participating media (shapes and the camera refer to them by index).
+    pub media: Vec<crate::medium::Medium>,
+    /// The medium around the camera.
+    pub camera_medium: Option<u32>,
 }
 
 impl Scene {

@@ -9,11 +9,12 @@
 //!   reflectance is 1, and stays finite at grazing incidence;
 //! - reciprocity of reflection: f(wi, wo) = f(wo, wi).
 
+mod common;
+use common::chi2_pvalue;
 use kestrel_core::bsdf::{Bsdf, ShadingCtx};
 use kestrel_core::math::{Spectrum, Vec2, Vec3};
 use kestrel_core::sampler::SampleStream;
 use kestrel_core::{load_str, LoadOptions};
-use statrs::distribution::{ChiSquared, ContinuousCDF};
 use std::path::Path;
 
 fn bsdf(xml: &str) -> Bsdf {
@@ -128,34 +129,6 @@ fn chi_square_without_enough_bins_fails_instead_of_passing() {
     // Two well-filled bins that disagree give a tiny p; two that agree a large one.
     assert!(chi2_pvalue(&[700.0, 300.0], &[500.0, 500.0]).unwrap() < 1e-6);
     assert!(chi2_pvalue(&[505.0, 495.0], &[500.0, 500.0]).unwrap() > 0.5);
-}
-
-/// The chi-square p-value, or an error when the binning leaves fewer than two bins to
-/// compare (the test would have no power, so it must not pass by default).
-fn chi2_pvalue(observed: &[f64], expected: &[f64]) -> Result<f64, String> {
-    // Pool bins with small expectations, as usual for the chi-square approximation.
-    let mut order: Vec<usize> = (0..expected.len()).collect();
-    order.sort_by(|&a, &b| expected[a].partial_cmp(&expected[b]).unwrap());
-    let (mut chi2, mut dof) = (0.0, 0usize);
-    let (mut po, mut pe) = (0.0, 0.0);
-    for &i in &order {
-        if expected[i] < 5.0 {
-            po += observed[i];
-            pe += expected[i];
-            continue;
-        }
-        chi2 += (observed[i] - expected[i]).powi(2) / expected[i];
-        dof += 1;
-    }
-    if pe > 0.0 {
-        chi2 += (po - pe).powi(2) / pe.max(1e-9);
-        dof += 1;
-    }
-    if dof < 2 {
-        let (o, e) = (observed.iter().sum::<f64>(), expected.iter().sum::<f64>());
-        return Err(format!("only {dof} bin(s) to compare ({o} samples, {e:.1} expected): refine the binning"));
-    }
-    Ok(ChiSquared::new((dof - 1) as f64).unwrap().sf(chi2))
 }
 
 #[test]

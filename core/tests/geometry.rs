@@ -308,3 +308,21 @@ fn luminance_and_xyz_films_write_mitsubas_channels() {
     let grey = kestrel_core::imageio::decode(&std::fs::read(&png).unwrap(), &png, true).unwrap();
     assert!(grey.data.iter().all(|p| p.x == p.y && p.y == p.z));
 }
+
+/// A ray whose direction has a negative zero component (what a null crossing of an
+/// axis-aligned ray keeps) meets what the same ray with +0 meets: obvhs's traversal
+/// lost such rays, which `volpath` then saw as never leaving a medium.
+#[test]
+fn rays_with_negative_zero_directions_hit() {
+    let xml = r#"<scene version="3.0.0"><sensor type="perspective"/><shape type="cube"><transform name="to_world"><scale x="4" y="4" z="0.5"/></transform></shape></scene>"#;
+    let s = kestrel_core::load_str(xml, std::path::Path::new("t.xml"), &Default::default()).unwrap();
+    for d in [glam::Vec3::new(0.0, -0.0, -1.0), glam::Vec3::new(-0.0, -0.0, -1.0), glam::Vec3::new(-0.0, 0.0, 1.0)] {
+        for o in
+            [glam::Vec3::new(-1.06, -1.08, 0.3), glam::Vec3::new(1.06, 1.08, 0.0), glam::Vec3::new(0.5, -2.0, -0.2)]
+        {
+            let h = s.geometry.intersect(&kestrel_core::shape::Ray::new(o, d));
+            let want = 0.5 - o.z * d.z.signum();
+            assert!(h.is_some_and(|h| (h.t - want).abs() < 1e-4), "{o} {d}: {:?}", h.map(|h| h.t));
+        }
+    }
+}

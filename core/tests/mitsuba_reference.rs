@@ -87,6 +87,15 @@ fn principled_scene_matches_mitsuba() {
     assert_matches_reference(&scene, &[], 64, "principled.exr");
 }
 
+/// Participating media with `volpath`: the camera in thin chromatic fog (HG), a glass
+/// sphere of scattering juice (Rayleigh, chromatic), a smoke grid from a `.vol` file in
+/// an index-matched cube, all lit by an area light inside the fog.
+#[test]
+fn media_scene_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/media/media.xml");
+    assert_matches_reference(&scene, &[], 64, "media.exr");
+}
+
 /// A file as Blender's Mitsuba exporter writes one: principled materials with every
 /// parameter spelled out (zeros included), twosided and normalmap around them.
 #[test]

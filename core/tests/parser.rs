@@ -112,8 +112,12 @@ fn unknown_things_are_errors_with_location() {
     assert!(e.starts_with("t.xml:6:3:") && e.contains("'radiuss'") && e.contains("not used"), "{e}");
     let e = err(&scene(r#"<shape type="sphere"><bsdf type="velvet"/></shape>"#));
     assert!(e.starts_with("t.xml:4:22:") && e.contains("'velvet'"), "{e}");
-    let e = err(&scene(r#"<medium type="homogeneous"/>"#));
-    assert!(e.starts_with("t.xml:4:1:") && e.contains("not supported"), "{e}");
+    let e = err(&scene(r#"<medium type="fluffy"/>"#));
+    assert!(e.starts_with("t.xml:4:1:") && e.contains("unknown medium type 'fluffy'"), "{e}");
+    let e = err(&scene(r#"<medium type="homogeneous"><phase type="mie"/></medium>"#));
+    assert!(e.starts_with("t.xml:4:28:") && e.contains("unknown phase function type 'mie'"), "{e}");
+    let e = err(&scene(r#"<integrator type="volpathmis"/>"#));
+    assert!(e.starts_with("t.xml:4:1:") && e.contains("'volpath' renders the same"), "{e}");
     let e = err(&scene(r#"<shape type="sphere"><blob/></shape>"#));
     assert!(e.starts_with("t.xml:4:22:") && e.contains("unknown element <blob>"), "{e}");
     let e = err(&scene(r#"<integrator type="bdpt"/>"#));
@@ -644,5 +648,64 @@ fn bitmap_formats_store_texels_as_mitsuba() {
     for (bad, want) in [("uint8", "floating-point"), ("fp64", "use auto, variant, float16 or uint8")] {
         let err = lookup(bad).unwrap_err().to_string();
         assert!(err.contains("s.xml:") && err.contains(want), "{err}");
+    }
+}
+
+/// Media: attached to shapes by name or reference, to the sensor, built once when
+/// referenced twice; bad parameters and bad `.vol` files are errors naming where.
+#[test]
+fn media_load_and_their_mistakes_are_errors() {
+    let s = load(&scene(
+        r#"<medium type="homogeneous" id="fog"><rgb name="sigma_t" value="0.5"/><phase type="hg"><float name="g" value="0.3"/></phase></medium>
+        <shape type="sphere"><ref name="interior" id="fog"/><medium type="heterogeneous" name="exterior"/></shape>
+        <shape type="cube"><ref name="exterior" id="fog"/></shape>"#,
+    ))
+    .unwrap();
+    assert_eq!(s.media.len(), 2, "fog is built once");
+    assert_eq!(s.geometry.shapes[0].interior, Some(0));
+    assert_eq!(s.geometry.shapes[0].exterior, Some(1));
+    assert_eq!(s.geometry.shapes[1].exterior, Some(0));
+    assert!(s.media[0].homogeneous && !s.media[1].homogeneous);
+    let dir = tempfile::tempdir().unwrap();
+    let mut truncated = b"VOL\x03".to_vec();
+    for v in [1i32, 4, 4, 4, 1] {
+        truncated.extend_from_slice(&v.to_le_bytes());
+    }
+    truncated.extend_from_slice(&[0u8; 24 + 16]);
+    std::fs::write(dir.path().join("short.vol"), &truncated).unwrap();
+    let mut huge = b"VOL\x03".to_vec();
+    for v in [1i32, 100_000, 100_000, 100_000, 3] {
+        huge.extend_from_slice(&v.to_le_bytes());
+    }
+    huge.extend_from_slice(&[0u8; 24]);
+    std::fs::write(dir.path().join("huge.vol"), &huge).unwrap();
+    std::fs::write(dir.path().join("text.vol"), b"hello, not a volume at all, clearly not").unwrap();
+    for (body, want) in [
+        (r#"<medium type="homogeneous"><float name="scale" value="-1"/></medium>"#, "scale"),
+        (r#"<medium type="homogeneous"><float name="sigma_t" value="nan"/></medium>"#, "not a finite"),
+        (
+            r#"<medium type="homogeneous"><phase type="hg"><float name="g" value="1"/></phase></medium>"#,
+            "between -1 and 1",
+        ),
+        (
+            r#"<medium type="heterogeneous"><volume type="gridvolume" name="sigma_t"><string name="filename" value="short.vol"/></volume></medium>"#,
+            "truncated",
+        ),
+        (
+            r#"<medium type="heterogeneous"><volume type="gridvolume" name="sigma_t"><string name="filename" value="huge.vol"/></volume></medium>"#,
+            "larger than kestrel accepts",
+        ),
+        (
+            r#"<medium type="heterogeneous"><volume type="gridvolume" name="sigma_t"><string name="filename" value="text.vol"/></volume></medium>"#,
+            "no VOL header",
+        ),
+        (
+            r#"<medium type="homogeneous"><volume type="gridvolume" name="sigma_t"><string name="filename" value="short.vol"/></volume></medium>"#,
+            "truncated",
+        ),
+    ] {
+        std::fs::write(dir.path().join("s.xml"), scene(body)).unwrap();
+        let e = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("s.xml:") && e.contains(want), "{body}: {e}");
     }
 }

@@ -169,6 +169,17 @@ impl Bsdf {
         forward!(self, b => b.has_smooth())
     }
 
+    /// How much light passes straight through the surface (Mitsuba's
+    /// `eval_null_transmission`): 1 for `null`, 1 - opacity for a `mask`, else 0.
+    /// `volpath`'s shadow rays pass surfaces by it.
+    pub fn null_transmission(&self, ctx: &ShadingCtx) -> Spectrum {
+        match self {
+            Bsdf::Null(_) => Spectrum::ONE,
+            Bsdf::Mask(m) => Spectrum::splat(1.0 - m.opacity.eval_fraction(ctx)),
+            _ => Spectrum::ZERO,
+        }
+    }
+
     /// The BSDFs this one wraps or blends (empty for a plain BSDF): the one recursion
     /// that checks over a BSDF tree walk.
     pub fn children(&self) -> &[Bsdf] {

@@ -4,6 +4,7 @@
 
 pub mod direct;
 pub mod path;
+pub mod volpath;
 
 use crate::bsdf::{Bsdf, ShadingCtx};
 use crate::math::{Frame, Spectrum, Vec3};
@@ -31,6 +32,11 @@ pub fn create(scene: &Scene) -> Box<dyn Integrator> {
     let spec = &scene.integrator;
     match spec.kind {
         IntegratorKind::Path => Box::new(path::PathIntegrator {
+            max_depth: spec.max_depth,
+            rr_depth: spec.rr_depth,
+            hide_emitters: spec.hide_emitters,
+        }),
+        IntegratorKind::VolPath => Box::new(volpath::VolPathIntegrator {
             max_depth: spec.max_depth,
             rr_depth: spec.rr_depth,
             hide_emitters: spec.hide_emitters,

@@ -1,18 +1,26 @@
-//! The integrator: `path`, `direct` and `direct_bsdf` with Mitsuba's parameters, and
-//! `-i NAME` replacing the file's choice.
+//! The integrator: `path`, `volpath`, `direct` and `direct_bsdf` with Mitsuba's
+//! parameters, and `-i NAME` replacing the file's choice.
 
 use crate::error::{Error, Loc, Result};
 use crate::scene::{IntegratorKind, IntegratorSpec, LightSelection};
 use crate::xml::props::{Ids, Plugin};
 use crate::xml::Node;
 
-pub const INTEGRATORS: &[&str] = &["path", "direct", "direct_bsdf"];
-const MAX_DEPTH_CAP: u32 = 64;
+pub const INTEGRATORS: &[&str] = &["path", "volpath", "direct", "direct_bsdf"];
+pub const MAX_DEPTH_CAP: u32 = 64;
 
 pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -> Result<IntegratorSpec> {
     let file_type = node.map(|n| n.req_attr("type")).transpose()?;
     let name = cli.or(file_type).unwrap_or("path").to_string();
     let loc = node.map(|n| &n.loc).unwrap_or(root_loc);
+    if name == "volpathmis" {
+        let msg = "integrator 'volpathmis' is not supported yet; 'volpath' renders the same expected image \
+                   (spectral MIS changes only the noise of chromatic media)";
+        return Err(match cli {
+            Some(_) => Error::Params(msg.into()),
+            None => Error::at(loc, msg),
+        });
+    }
     if !INTEGRATORS.contains(&name.as_str()) {
         let msg = format!("unknown integrator '{name}' (kestrel has: {})", INTEGRATORS.join(", "));
         return Err(match cli {
@@ -38,13 +46,17 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
         light_selection: LightSelection::Power,
     };
     match name.as_str() {
-        "path" => {
+        "path" | "volpath" => {
+            if name == "volpath" {
+                spec.kind = IntegratorKind::VolPath;
+            }
             let md = p.int_or("max_depth", -1)?;
             if md < -1 {
                 return Err(p.err(format!("max_depth must be -1 (unlimited) or >= 0, got {md}")));
             }
             spec.max_depth = if md == -1 { MAX_DEPTH_CAP } else { (md as u32).min(MAX_DEPTH_CAP) };
-            let rr = p.int_or("rr_depth", 3)?;
+            // Mitsuba's defaults: 5 for volpath, 3 for path (only the noise differs).
+            let rr = p.int_or("rr_depth", if name == "volpath" { 5 } else { 3 })?;
             if rr < 1 {
                 return Err(p.err(format!("rr_depth must be >= 1, got {rr}")));
             }

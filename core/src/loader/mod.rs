@@ -15,6 +15,7 @@ pub mod bsdfs;
 pub mod common;
 pub mod emitters;
 pub mod integrator;
+pub mod media;
 pub mod sensors;
 pub mod shapes;
 pub mod textures;
@@ -112,6 +113,11 @@ pub struct Builder<'a> {
     default_bsdfs: [Option<u32>; 2],
     /// Files that several objects read (one `.serialized` file holds many meshes).
     shared_files: HashMap<PathBuf, Arc<[u8]>>,
+    /// Participating media, and which node built each.
+    pub media: Vec<crate::medium::Medium>,
+    medium_cache: HashMap<usize, u32>,
+    /// The medium around the camera (the sensor's `<medium>`).
+    pub camera_medium: Option<u32>,
 }
 
 /// Identity of a node in the tree, for the caches.
@@ -164,6 +170,9 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
         shared_files: HashMap::new(),
         groups: HashMap::new(),
         default_bsdfs: [None; 2],
+        media: Vec::new(),
+        medium_cache: HashMap::new(),
+        camera_medium: None,
     };
     let mut integrator_node = None;
     let mut sensor_node = None;
@@ -203,8 +212,13 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
                 }
                 sensors::check_declaration(&mut b, c)?;
             }
-            "medium" | "phase" | "volume" => {
-                return Err(Error::at(&c.loc, format!("{}: participating media are not supported", c.describe())))
+            "medium" => {
+                b.medium(c)?;
+            }
+            // Phase functions and volumes belong to the media that nest or reference them.
+            "phase" | "volume" if is_declaration(c) => {}
+            "phase" | "volume" => {
+                return Err(Error::at(&c.loc, format!("{} outside a <medium> is not used", c.describe())))
             }
             t if xml::props::PROPERTY_TAGS.contains(&t) => {
                 return Err(Error::at(&c.loc, format!("<{t}> cannot stand directly inside <scene>")))
@@ -264,6 +278,8 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
         integrator,
         files: resolver.accessed(),
         bvh_seconds,
+        media: b.media,
+        camera_medium: b.camera_medium,
     })
 }
 

@@ -102,6 +102,10 @@ impl<'a> Builder<'a> {
             None => (4, 0, SamplerKind::Independent),
         };
         let camera = ctor(self, &p, &film)?;
+        // The medium around the camera: any nested <medium> (or a reference to one).
+        if let Some(m) = p.object("medium")? {
+            self.camera_medium = Some(self.medium(m)?);
+        }
         p.finish()?;
         Ok(SensorParts { camera, film, spp, seed, sampler })
     }

@@ -120,6 +120,10 @@ impl<'a> Builder<'a> {
             return Err(p.err(format!("silhouette_sampling_weight must be finite and >= 0, got {w}")));
         }
         let emitter_node = p.object("emitter")?;
+        let (interior, exterior) = (self.medium_slot(&p, "interior")?, self.medium_slot(&p, "exterior")?);
+        if scene_index.is_none() && (interior.is_some() || exterior.is_some()) {
+            return Err(p.err("shapes inside a shapegroup cannot bound media yet"));
+        }
         let bsdf = match p.object("bsdf")? {
             Some(bn) => self.bsdf(bn)?,
             // Mitsuba's default: diffuse 0.5, but black on emitters.
@@ -158,6 +162,7 @@ impl<'a> Builder<'a> {
         };
         let mut shape = Shape::new(geom, bsdf, emitter);
         shape.id = n.attr("id").map(str::to_string);
+        (shape.interior, shape.exterior) = (interior, exterior);
         Ok(shape)
     }
 

@@ -42,11 +42,16 @@ pub struct Shape {
     pub area: f32,
     /// The `id` the scene file gave it, for naming image regions.
     pub id: Option<String>,
+    /// The media inside and outside it (indices into the scene's media): crossing its
+    /// surface along the normal enters `exterior`, against it `interior`.
+    pub interior: Option<u32>,
+    pub exterior: Option<u32>,
 }
 
 impl Shape {
     pub fn new(geom: ShapeGeom, bsdf: u32, emitter: Option<u32>) -> Self {
-        let mut s = Shape { geom, bsdf, emitter, area_cdf: Vec::new(), area: 0.0, id: None };
+        let mut s =
+            Shape { geom, bsdf, emitter, area_cdf: Vec::new(), area: 0.0, id: None, interior: None, exterior: None };
         s.area = match &s.geom {
             ShapeGeom::Mesh(m) => (0..m.indices.len()).map(|i| m.tri_area(i) as f64).sum::<f64>() as f32,
             ShapeGeom::Sphere(sp) => sp.area(),
@@ -355,7 +360,10 @@ impl Geometry {
     /// The ray in the BVH's scaled space (same direction, distances times the scale).
     fn obvhs_ray(&self, ray: &Ray) -> obvhs::ray::Ray {
         let k = self.bvh_scale;
-        obvhs::ray::Ray::new(Vec3A::from(ray.o * k), Vec3A::from(ray.d), ray.tmin * k, ray.tmax * k)
+        // + 0.0 turns a -0.0 component into +0.0: obvhs's traversal loses a ray whose
+        // direction has a negative zero (an axis-aligned ray crossing a null surface
+        // keeps one), and misses every primitive.
+        obvhs::ray::Ray::new(Vec3A::from(ray.o * k), Vec3A::from(ray.d) + Vec3A::ZERO, ray.tmin * k, ray.tmax * k)
     }
 
     /// Closest hit along the ray.

@@ -165,6 +165,15 @@ impl<'a> Plugin<'a> {
         }
     }
 
+    /// The child named `name` (a property or a nested object), a `<ref>` resolved to
+    /// what it names, marked as read.
+    pub fn named(&self, name: &str) -> Result<Option<&'a Node>> {
+        match self.find(name)? {
+            Some(n) if n.tag == "ref" => self.resolve_ref(n).map(Some),
+            other => Ok(other),
+        }
+    }
+
     pub fn resolve_ref(&self, n: &'a Node) -> Result<&'a Node> {
         let id = n.req_attr("id")?;
         self.ids.get(id).copied().ok_or_else(|| Error::at(&n.loc, format!("<ref id=\"{id}\">: no object has this id")))

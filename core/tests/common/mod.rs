@@ -142,3 +142,32 @@ pub fn against_reference(mean: &RgbImage, var: &RgbImage, runs: usize, reference
     let rv = read_exr(&var_path).expect("reference variance");
     compare((mean, var, runs), (&rm, &rv, 8), 0.01, 9.0)
 }
+
+/// The chi-square p-value, or an error when the binning leaves fewer than two bins to
+/// compare (the test would have no power, so it must not pass by default).
+pub fn chi2_pvalue(observed: &[f64], expected: &[f64]) -> Result<f64, String> {
+    // Pool bins with small expectations, as usual for the chi-square approximation.
+    let mut order: Vec<usize> = (0..expected.len()).collect();
+    order.sort_by(|&a, &b| expected[a].partial_cmp(&expected[b]).unwrap());
+    let (mut chi2, mut dof) = (0.0, 0usize);
+    let (mut po, mut pe) = (0.0, 0.0);
+    for &i in &order {
+        if expected[i] < 5.0 {
+            po += observed[i];
+            pe += expected[i];
+            continue;
+        }
+        chi2 += (observed[i] - expected[i]).powi(2) / expected[i];
+        dof += 1;
+    }
+    if pe > 0.0 {
+        chi2 += (po - pe).powi(2) / pe.max(1e-9);
+        dof += 1;
+    }
+    if dof < 2 {
+        let (o, e) = (observed.iter().sum::<f64>(), expected.iter().sum::<f64>());
+        return Err(format!("only {dof} bin(s) to compare ({o} samples, {e:.1} expected): refine the binning"));
+    }
+    use statrs::distribution::ContinuousCDF;
+    Ok(statrs::distribution::ChiSquared::new((dof - 1) as f64).unwrap().sf(chi2))
+}
