@@ -197,3 +197,34 @@ fn phase_function_sampling_matches_its_density_chi_square() {
     }
     let _ = Vec2::ZERO;
 }
+
+/// Optically thin to opaque scattering media (sigma_t 1e-4 to 1e4, albedo 0 to 1, each
+/// phase function) render finite images that never exceed the environment they sit in
+/// (energy is only lost, at absorption or at max_depth), and a thin one is nearly
+/// invisible.
+#[test]
+fn extreme_media_stay_finite_and_never_create_energy() {
+    let camera = r#"type="perspective"><float name="fov" value="30"/>"#;
+    for sigma in ["1e-4", "1", "1e4"] {
+        for albedo in ["0", "0.5", "1"] {
+            for phase in ["", r#"<phase type="hg"><float name="g" value="-0.9"/></phase>"#] {
+                let body = format!(
+                    r#"<shape type="sphere"><bsdf type="null"/><medium type="homogeneous" name="interior">
+                    <float name="sigma_t" value="{sigma}"/><float name="albedo" value="{albedo}"/>{phase}</medium></shape>"#
+                );
+                let (m, v) = render_runs_str(&through(&body, "1", camera), None, 16, 8);
+                // (Albedo 1 is the white furnace, held to exactly 1 above.)
+                let lossy = albedo != "1";
+                for (p, var) in m.data.iter().zip(&v.data) {
+                    assert!(p.is_finite() && p.min_element() >= 0.0, "sigma_t {sigma} albedo {albedo}: {p}");
+                    let bound = 1.0 + 6.0 * (var.max_element() as f64).sqrt() + 1e-6;
+                    assert!(!lossy || p.max_element() as f64 <= bound, "sigma_t {sigma} albedo {albedo}: {p}");
+                }
+                if sigma == "1e-4" {
+                    let mean = m.data.iter().map(|p| p.x as f64).sum::<f64>() / m.data.len() as f64;
+                    assert!(mean > 0.999, "a thin medium is nearly invisible: {mean}");
+                }
+            }
+        }
+    }
+}

@@ -58,7 +58,8 @@ fn coordinator_and_three_workers_render_two_jobs_bit_identically() {
 /// bundles carry serialized meshes, a PLY, a texture and shape groups, an RGBA film
 /// (its alpha channel bit-identical too), `sample_border` (edge tiles sample beyond
 /// the image), and mesh attributes with `luminance_alpha` and `xyz` films (files holding
-/// Mitsuba's channels, checked by name).
+/// Mitsuba's channels, checked by name), participating media with a smoke grid, and a
+/// textured light sampled by its radiance.
 #[test]
 fn negative_lobe_filters_and_instanced_serialized_scenes_are_bit_identical_on_the_farm() {
     let dir = tempfile::tempdir().unwrap();
@@ -66,6 +67,13 @@ fn negative_lobe_filters_and_instanced_serialized_scenes_are_bit_identical_on_th
     let _workers: Vec<Proc> =
         (0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
     let ws = workspace();
+    // The sky panel reads its image from a sibling folder; a job ships one folder.
+    let sky_dir = dir.path().join("sky");
+    std::fs::create_dir_all(&sky_dir).unwrap();
+    std::fs::copy(ws.join("data/scenes/materials/sky.exr"), sky_dir.join("sky.exr")).unwrap();
+    let xml = std::fs::read_to_string(ws.join("data/scenes/lights/sky_panel.xml")).unwrap();
+    let sky_panel = sky_dir.join("sky_panel.xml");
+    std::fs::write(&sky_panel, xml.replace("../materials/sky.exr", "sky.exr")).unwrap();
     let jobs = [
         (
             ws.join("data/scenes/geometry/geometry.xml"),
@@ -94,6 +102,14 @@ fn negative_lobe_filters_and_instanced_serialized_scenes_are_bit_identical_on_th
             vec!["-s", "4"],
             vec!["--tile", "16", "--spp-per-unit", "3"],
         ),
+        // Media with a smoke grid (the .vol travels in the bundle), and a textured
+        // light sampled by its radiance (the pieces each worker cuts must agree).
+        (
+            ws.join("data/scenes/media/media.xml"),
+            vec!["-s", "6", "--seed", "5"],
+            vec!["--tile", "24", "--spp-per-unit", "2"],
+        ),
+        (sky_panel, vec!["-s", "4"], vec!["--tile", "32", "--spp-per-unit", "1"]),
     ];
     farm_matches_single(&url, dir.path(), &jobs);
     let names = |i: usize| kestrel_core::imageio::exr_channel_names(&dir.path().join(format!("farm{i}.exr"))).unwrap();
