@@ -375,7 +375,7 @@ fn textured_lights_are_sampled_by_their_radiance() {
                             continue;
                         }
                         let b = glam::Vec2::new((i as f32 + di) / k as f32, (j as f32 + dj) / k as f32);
-                        let (p, nl, uv) = mesh.surface_at(t, b, true);
+                        let (p, nl, uv) = mesh.surface_at::<true>(t, b);
                         let to = p - r;
                         let d2 = to.length_squared();
                         if to.dot(nl) < 0.0 {

@@ -236,7 +236,7 @@ impl EmissionPieces {
                 let t = first.partition_point(|&f| f as usize <= p) - 1;
                 let c = piece_corners(k[t], p as u32 - first[t]);
                 let b = warp::square_to_uniform_triangle(u);
-                m.surface_at(t, c[0] * (1.0 - b.x - b.y) + c[1] * b.x + c[2] * b.y, true)
+                m.surface_at::<true>(t, c[0] * (1.0 - b.x - b.y) + c[1] * b.x + c[2] * b.y)
             }
             (Layout::Grid { nu, nv }, g) => {
                 let cell = grid_cell(*nu, *nv, p as u32);

@@ -71,8 +71,10 @@ impl Mesh {
 
     /// The point of triangle `i` at barycentrics `b` = (b1, b2), its normal (the face
     /// normal turned like the shading normal, Mitsuba's convention for emitters) and,
-    /// if `with_uv`, its uv (the barycentrics for a mesh without uvs; else zero).
-    pub fn surface_at(&self, i: usize, b: Vec2, with_uv: bool) -> (Vec3, Vec3, Vec2) {
+    /// if `UV`, its uv (the barycentrics for a mesh without uvs; else zero, so that
+    /// untextured lights pay nothing for it).
+    #[inline]
+    pub fn surface_at<const UV: bool>(&self, i: usize, b: Vec2) -> (Vec3, Vec3, Vec2) {
         let [a, bb, c] = self.tri(i);
         let w = 1.0 - b.x - b.y;
         let p = a * w + bb * b.x + c * b.y;
@@ -89,7 +91,7 @@ impl Mesh {
             }
             None => ng,
         };
-        let uv = match (with_uv, &self.uvs) {
+        let uv = match (UV, &self.uvs) {
             (false, _) => Vec2::ZERO,
             (true, Some(t)) => t[ia] * w + t[ib] * b.x + t[ic] * b.y,
             (true, None) => b,

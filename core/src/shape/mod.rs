@@ -111,7 +111,7 @@ impl Shape {
                 let w = self.area_cdf[i] - lo;
                 let ux = if w > 0.0 { ((target - lo) / w).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.5 };
                 let b = warp::square_to_uniform_triangle(Vec2::new(ux, u.y));
-                let (p, n, uv) = m.surface_at(i, b, UV);
+                let (p, n, uv) = m.surface_at::<UV>(i, b);
                 (p, n, uv)
             }
         };

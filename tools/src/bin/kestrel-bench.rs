@@ -2,7 +2,8 @@
 //! memory targets are judged by, printed per scene as a markdown table.
 //!
 //! - load and BVH build time, and the peak memory of loading the scene, measured in a
-//!   child process per scene (so no figure includes another scene's);
+//!   child process per scene (so no figure includes another scene's), and the memory
+//!   its media's grids hold;
 //! - ray throughput, closest hit and occlusion separately: diffuse bounce rays from the
 //!   surfaces the camera sees, and shadow rays between such points;
 //! - samples/s (= paths/s: one path per sample) for each integrator;
@@ -122,8 +123,8 @@ fn main() -> anyhow::Result<()> {
     }
     let rt = tokio::runtime::Runtime::new()?;
     println!("threads: {}, {spp} spp\n", rayon::current_num_threads());
-    println!("| scene | primitives | load (s) | BVH (s) | peak MiB | closest Mrays/s | occlusion Mrays/s | path Msamples/s | direct | direct_bsdf | farm / single wall |");
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| scene | primitives | load (s) | BVH (s) | peak MiB | grids MiB | closest Mrays/s | occlusion Mrays/s | path Msamples/s | direct | direct_bsdf | farm / single wall |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for scene_path in &scenes {
         let defines = vec![
             ("integrator".to_string(), "path".to_string()),
@@ -139,6 +140,9 @@ fn main() -> anyhow::Result<()> {
         let scene = load_file(scene_path, &opts)?;
         let load = t.elapsed().as_secs_f64();
         let peak = load_peak_in_child(scene_path, &defines, spp)?;
+        // Each grid is loaded once and shared by every thread (an Arc per volume).
+        let grids_mib =
+            scene.media.iter().map(|m| m.sigma_t.bytes() + m.albedo.bytes()).sum::<usize>() as f64 / (1024.0 * 1024.0);
         let (closest, occl) = ray_throughput(&scene);
         let mut rates = Vec::new();
         let mut single_wall = 0.0;
@@ -175,7 +179,7 @@ fn main() -> anyhow::Result<()> {
         })?;
         let name = scene_path.strip_prefix(&root).unwrap_or(scene_path).display().to_string();
         println!(
-            "| {name} | {} | {load:.3} | {:.3} | {peak:.0} | {closest:.2} | {occl:.2} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            "| {name} | {} | {load:.3} | {:.3} | {peak:.0} | {grids_mib:.3} | {closest:.2} | {occl:.2} | {:.3} | {:.3} | {:.3} | {:.3} |",
             scene.geometry.prim_count(),
             scene.bvh_seconds,
             rates[0],
