@@ -6,7 +6,8 @@
 //!   its media's grids hold;
 //! - ray throughput, closest hit and occlusion separately: diffuse bounce rays from the
 //!   surfaces the camera sees, and shadow rays between such points;
-//! - samples/s (= paths/s: one path per sample) for each integrator;
+//! - samples/s (= paths/s: one path per sample) for each integrator (`volpath` on a
+//!   scene without media costs what `path` does, plus its transmittance bookkeeping);
 //! - the farm (coordinator + 2 one-thread workers over loopback, the `--local` code
 //!   paths) against one process, as a wall-time ratio.
 
@@ -123,8 +124,8 @@ fn main() -> anyhow::Result<()> {
     }
     let rt = tokio::runtime::Runtime::new()?;
     println!("threads: {}, {spp} spp\n", rayon::current_num_threads());
-    println!("| scene | primitives | load (s) | BVH (s) | peak MiB | grids MiB | closest Mrays/s | occlusion Mrays/s | path Msamples/s | direct | direct_bsdf | farm / single wall |");
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| scene | primitives | load (s) | BVH (s) | peak MiB | grids MiB | closest Mrays/s | occlusion Mrays/s | path Msamples/s | volpath | direct | direct_bsdf | farm / single wall |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for scene_path in &scenes {
         let defines = vec![
             ("integrator".to_string(), "path".to_string()),
@@ -146,7 +147,7 @@ fn main() -> anyhow::Result<()> {
         let (closest, occl) = ray_throughput(&scene);
         let mut rates = Vec::new();
         let mut single_wall = 0.0;
-        for integ in ["path", "direct", "direct_bsdf"] {
+        for integ in ["path", "volpath", "direct", "direct_bsdf"] {
             let s = load_file(scene_path, &LoadOptions { integrator: Some(integ.into()), ..opts.clone() })?;
             let i = integrator::create(&s);
             let t = Instant::now();
@@ -179,12 +180,13 @@ fn main() -> anyhow::Result<()> {
         })?;
         let name = scene_path.strip_prefix(&root).unwrap_or(scene_path).display().to_string();
         println!(
-            "| {name} | {} | {load:.3} | {:.3} | {peak:.0} | {grids_mib:.3} | {closest:.2} | {occl:.2} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            "| {name} | {} | {load:.3} | {:.3} | {peak:.0} | {grids_mib:.3} | {closest:.2} | {occl:.2} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
             scene.geometry.prim_count(),
             scene.bvh_seconds,
             rates[0],
             rates[1],
             rates[2],
+            rates[3],
             farm_wall / single_wall
         );
     }
