@@ -241,6 +241,12 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
         return Err(Error::Params("sample count must be at least 1".into()));
     }
     let integrator = integrator::spec(integrator_node, &ids, opts.integrator.as_deref(), &root.loc)?;
+    if !b.media.is_empty() && integrator.kind != crate::scene::IntegratorKind::VolPath {
+        tracing::warn!(
+            integrator = %integrator.name,
+            "the scene has participating media, which only volpath renders (as in Mitsuba, the others ignore them)"
+        );
+    }
 
     for e in b.emitters.iter_mut() {
         if let Emitter::Area(a) = e {
