@@ -5,6 +5,20 @@
 pub mod local;
 
 /// Log to stderr at `default` level unless `KESTREL_LOG` says otherwise.
+/// Render threads when none are asked for: what this process is allowed to use, not
+/// the host's core count. Slurm's `SLURM_CPUS_PER_TASK` first (an allocation Slurm
+/// does not enforce with cgroups or affinity still says what the job was given), then
+/// the standard library's count, which follows the affinity mask (`taskset`, Slurm's
+/// task/affinity, Kubernetes' static CPU manager) and cgroup CPU quotas (Kubernetes
+/// limits, Slurm's task/cgroup, Docker's `--cpus`).
+pub fn default_threads() -> usize {
+    let slurm = std::env::var("SLURM_CPUS_PER_TASK").ok().and_then(|v| v.trim().parse::<usize>().ok());
+    match slurm {
+        Some(n) if n > 0 => n,
+        _ => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+    }
+}
+
 pub fn init_logging(default: &str) {
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("KESTREL_LOG").unwrap_or_else(|_| default.into()))

@@ -56,3 +56,50 @@ fn a_worker_sent_sigterm_mid_unit_returns_its_samples_and_exits() {
     let image: u64 = 96 * 96 * 256;
     assert_eq!((row[3].parse::<u64>().unwrap(), row[4].parse::<u64>().unwrap()), (image, image), "{row:?}");
 }
+
+/// A worker started without `--threads` takes the CPUs it is allowed: one under
+/// `taskset -c 0`, and Slurm's `SLURM_CPUS_PER_TASK` when that is set.
+#[test]
+fn worker_threads_follow_the_allocation() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_coord, url) = start_coordinator(&dir.path().join("coord"), &[]);
+    let start = |name: &str, taskset: bool, slurm: Option<&str>| {
+        let mut cmd = if taskset {
+            let mut c = std::process::Command::new("taskset");
+            c.args(["-c", "0"]).arg(bin_dir().join("kestrel-worker"));
+            c
+        } else {
+            std::process::Command::new(bin_dir().join("kestrel-worker"))
+        };
+        cmd.args(["--coordinator", &url, "--name", name, "--cache-dir"])
+            .arg(dir.path().join(name))
+            .env("KESTREL_TOKEN", TOKEN)
+            .env("KESTREL_LOG", "warn")
+            .env_remove("SLURM_CPUS_PER_TASK")
+            .stdout(std::process::Stdio::null());
+        if let Some(n) = slurm {
+            cmd.env("SLURM_CPUS_PER_TASK", n);
+        }
+        Proc(cmd.spawn().expect("start kestrel-worker"))
+    };
+    let _a = start("pinned", true, None);
+    let _b = start("slurm", false, Some("3"));
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    loop {
+        let status = run_ok(bin("kestrel-coord").args(["status", "--coordinator", &url]));
+        let threads = |name: &str| {
+            status
+                .lines()
+                .find(|l| l.split_whitespace().any(|w| w == name))
+                .map(|l| l.split_whitespace().map(str::to_string).collect::<Vec<_>>())
+        };
+        if let (Some(a), Some(b)) = (threads("pinned"), threads("slurm")) {
+            let col = |row: &[String]| row[row.iter().position(|w| w == "pinned" || w == "slurm").unwrap() + 1].clone();
+            assert_eq!(col(&a), "1", "{status}");
+            assert_eq!(col(&b), "3", "{status}");
+            return;
+        }
+        assert!(std::time::Instant::now() < deadline, "workers did not register:\n{status}");
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+}

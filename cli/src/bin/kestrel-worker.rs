@@ -11,7 +11,8 @@ struct Args {
     /// The coordinator's URL.
     #[arg(long, default_value = "http://127.0.0.1:7878")]
     coordinator: String,
-    /// Render threads (default: all cores).
+    /// Render threads (default: the CPUs this process may use: SLURM_CPUS_PER_TASK, else
+    /// its affinity mask and cgroup quota).
     #[arg(long)]
     threads: Option<usize>,
     /// A name shown in `kestrel-coord status` (default: the host name and process id).
@@ -43,7 +44,7 @@ async fn main() -> std::process::ExitCode {
 }
 
 async fn run(args: Args) -> Result<()> {
-    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let threads = args.threads.unwrap_or_else(kestrel_cli::default_threads);
     let name = args.name.unwrap_or_else(|| {
         format!("{}-{}", std::env::var("HOSTNAME").unwrap_or_else(|_| "worker".into()), std::process::id())
     });
