@@ -88,20 +88,12 @@ struct Probs {
 }
 
 impl Principled {
-    fn opt(&self, on: bool, t: &Texture, ctx: &ShadingCtx) -> f32 {
-        if on {
-            t.eval_1(ctx)
-        } else {
-            0.0
-        }
-    }
-
     fn point(&self, ctx: &ShadingCtx) -> Point {
         let roughness = self.roughness.eval_1(ctx);
-        let anisotropic = self.opt(self.has.anisotropic, &self.anisotropic, ctx);
-        let spec_trans = self.opt(self.has.spec_trans, &self.spec_trans, ctx);
-        let metallic = self.opt(self.has.metallic, &self.metallic, ctx);
-        let clearcoat = self.opt(self.has.clearcoat, &self.clearcoat, ctx);
+        let anisotropic = optional(self.has.anisotropic, &self.anisotropic, ctx);
+        let spec_trans = optional(self.has.spec_trans, &self.spec_trans, ctx);
+        let metallic = optional(self.has.metallic, &self.metallic, ctx);
+        let clearcoat = optional(self.has.clearcoat, &self.clearcoat, ctx);
         Point {
             distr: ggx(anisotropic, roughness, self.has.anisotropic),
             metallic,
@@ -168,7 +160,7 @@ impl Principled {
             let fp = if front {
                 let cos = wi.dot(wh);
                 let eta_it = if cos >= 0.0 { self.eta } else { 1.0 / self.eta };
-                let spec_tint = self.opt(self.has.spec_tint, &self.spec_tint, ctx);
+                let spec_tint = optional(self.has.spec_tint, &self.spec_tint, ctx);
                 let mut schlick = Spectrum::ZERO;
                 if self.has.metallic {
                     schlick += calc_schlick(base, cos, self.eta) * p.metallic;
@@ -205,7 +197,7 @@ impl Principled {
             let cos_d = wh.dot(wo);
             let roughness = self.roughness.eval_1(ctx);
             value += base * (p.brdf * co.abs() * diffuse_response(ci, co, cos_d, roughness, flatness));
-            let sheen = self.opt(self.has.sheen, &self.sheen, ctx);
+            let sheen = optional(self.has.sheen, &self.sheen, ctx);
             if self.has.sheen && sheen > 0.0 && 1.0 - p.metallic > 0.0 {
                 let tint = self.has.sheen_tint.then(|| self.sheen_tint.eval_1(ctx));
                 let fd = schlick_weight(cos_d.abs());
@@ -375,13 +367,6 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
             2.0 / (1.0 - (0.08 * s).sqrt()) - 1.0
         }
     };
-    let rate = |name: &str| -> crate::Result<f32> {
-        let r = p.float_or(name, 1.0)?;
-        if !(r >= 0.0) || !r.is_finite() {
-            return Err(p.err(format!("{name} must be a finite rate >= 0, got {r}")));
-        }
-        Ok(r)
-    };
     Ok(super::Bsdf::Principled(Box::new(Principled {
         base_color,
         roughness,
@@ -395,9 +380,9 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
         clearcoat,
         clearcoat_gloss,
         eta,
-        diffuse_rate: rate("diffuse_reflectance_sampling_rate")?,
-        specular_rate: rate("main_specular_sampling_rate")?,
-        clearcoat_rate: rate("clearcoat_sampling_rate")?,
+        diffuse_rate: sampling_rate(p, "diffuse_reflectance_sampling_rate")?,
+        specular_rate: sampling_rate(p, "main_specular_sampling_rate")?,
+        clearcoat_rate: sampling_rate(p, "clearcoat_sampling_rate")?,
         has,
     })))
 }

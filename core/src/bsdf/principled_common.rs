@@ -13,6 +13,26 @@ pub fn given(t: &Texture) -> bool {
     !matches!(t, Texture::Constant(c) if *c == Spectrum::ZERO)
 }
 
+/// An optional parameter's value at the shading point: zero when it was not given
+/// (Mitsuba skips the texture lookup then).
+#[inline]
+pub fn optional(given: bool, t: &Texture, ctx: &super::ShadingCtx) -> f32 {
+    if given {
+        t.eval_1(ctx)
+    } else {
+        0.0
+    }
+}
+
+/// A lobe's `*_sampling_rate` (default 1; finite, not negative).
+pub fn sampling_rate(p: &crate::xml::props::Plugin, name: &str) -> crate::Result<f32> {
+    let r = p.float_or(name, 1.0)?;
+    if !(r >= 0.0) || !r.is_finite() {
+        return Err(p.err(format!("{name} must be a finite rate >= 0, got {r}")));
+    }
+    Ok(r)
+}
+
 /// (1 - cos)^5, clamped.
 pub fn schlick_weight(cos: f32) -> f32 {
     let m = (1.0 - cos).clamp(0.0, 1.0);

@@ -74,19 +74,12 @@ struct Point {
 struct Probs([f32; 4]);
 
 impl PrincipledThin {
-    fn opt(&self, on: bool, t: &Texture, ctx: &ShadingCtx) -> f32 {
-        if on {
-            t.eval_1(ctx)
-        } else {
-            0.0
-        }
-    }
     fn point(&self, ctx: &ShadingCtx) -> Point {
         Point {
-            anisotropic: self.opt(self.has.anisotropic, &self.anisotropic, ctx),
+            anisotropic: optional(self.has.anisotropic, &self.anisotropic, ctx),
             roughness: self.roughness.eval_1(ctx),
-            spec_trans: self.opt(self.has.spec_trans, &self.spec_trans, ctx),
-            diff_trans: self.opt(self.has.diff_trans, &self.diff_trans, ctx) / 2.0,
+            spec_trans: optional(self.has.spec_trans, &self.spec_trans, ctx),
+            diff_trans: optional(self.has.diff_trans, &self.diff_trans, ctx) / 2.0,
         }
     }
     fn reflect_distr(&self, p: &Point) -> Microfacet {
@@ -132,7 +125,7 @@ impl PrincipledThin {
         if self.has.spec_trans {
             let f = fresnel_dielectric(wi.dot(wh), eta).0;
             if p.spec_trans > 0.0 && reflect && mac_mic_compatible(wh, wi, wo, ci, true) {
-                let spec_tint = self.opt(self.has.spec_tint, &self.spec_tint, ctx);
+                let spec_tint = optional(self.has.spec_tint, &self.spec_tint, ctx);
                 let schlick = if self.has.spec_tint {
                     let f0 = tint(base, crate::math::luminance(base)) * schlick_r0(eta);
                     calc_schlick(f0, wi.dot(wh), eta)
@@ -153,7 +146,7 @@ impl PrincipledThin {
             let cos_d = wh.dot(wo);
             let lobe = (1.0 - p.spec_trans) * (1.0 - p.diff_trans) * co;
             value += base * (lobe * diffuse_response(ci, co, cos_d, p.roughness, flatness));
-            let sheen = self.opt(self.has.sheen, &self.sheen, ctx);
+            let sheen = optional(self.has.sheen, &self.sheen, ctx);
             if self.has.sheen && sheen > 0.0 {
                 let tint = self.has.sheen_tint.then(|| self.sheen_tint.eval_1(ctx));
                 value += sheen_color(base, tint) * (sheen * lobe * schlick_weight(cos_d.abs()));
@@ -285,13 +278,6 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
         flatness: given(&flatness),
         diff_trans: given(&diff_trans),
     };
-    let rate = |name: &str| -> crate::Result<f32> {
-        let r = p.float_or(name, 1.0)?;
-        if !(r >= 0.0) || !r.is_finite() {
-            return Err(p.err(format!("{name} must be a finite rate >= 0, got {r}")));
-        }
-        Ok(r)
-    };
     Ok(super::Bsdf::PrincipledThin(Box::new(PrincipledThin {
         base_color,
         roughness,
@@ -303,10 +289,10 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
         sheen_tint,
         flatness,
         diff_trans,
-        spec_reflect_rate: rate("specular_reflectance_sampling_rate")?,
-        spec_trans_rate: rate("specular_transmittance_sampling_rate")?,
-        diff_reflect_rate: rate("diffuse_reflectance_sampling_rate")?,
-        diff_trans_rate: rate("diffuse_transmittance_sampling_rate")?,
+        spec_reflect_rate: sampling_rate(p, "specular_reflectance_sampling_rate")?,
+        spec_trans_rate: sampling_rate(p, "specular_transmittance_sampling_rate")?,
+        diff_reflect_rate: sampling_rate(p, "diffuse_reflectance_sampling_rate")?,
+        diff_trans_rate: sampling_rate(p, "diffuse_transmittance_sampling_rate")?,
         has,
     })))
 }

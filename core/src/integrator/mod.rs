@@ -49,6 +49,42 @@ pub fn create(scene: &Scene) -> Box<dyn Integrator> {
     }
 }
 
+/// The last scattering of a path: where it was, and the density (or delta-ness) of the
+/// direction it drew, so that the emitter its continuation reaches is weighted against
+/// sampling that emitter from there (power heuristic; weight 1 after a delta lobe).
+#[derive(Debug, Clone, Copy)]
+pub struct LastScatter {
+    pub p: Vec3,
+    pub pdf: f32,
+    pub delta: bool,
+}
+
+impl LastScatter {
+    /// `beta` times the radiance the area light at `hit` sends back along `d`, weighted.
+    pub fn emitted(&self, scene: &Scene, hit: &Hit, d: Vec3, beta: Spectrum) -> Spectrum {
+        let Some(em) = scene.emitter_of(hit) else { return Spectrum::ZERO };
+        let le = em.eval_hit(hit, -d);
+        if crate::math::is_black(le) {
+            return Spectrum::ZERO;
+        }
+        let w = if self.delta {
+            1.0
+        } else {
+            let pdf_light = em.pdf_hit(&scene.geometry, self.p, hit) * scene.selection_prob_of(hit);
+            crate::math::power_heuristic(self.pdf, pdf_light)
+        };
+        beta * le * w
+    }
+
+    /// `beta` times the environment's radiance along `d`, weighted.
+    pub fn environment(&self, scene: &Scene, d: Vec3, beta: Spectrum) -> Spectrum {
+        let Some(env) = scene.environment.map(|e| &scene.emitters[e as usize]) else { return Spectrum::ZERO };
+        let le = env.eval_env(d);
+        let w = if self.delta { 1.0 } else { crate::math::power_heuristic(self.pdf, env.pdf_env(d)) };
+        beta * le * w
+    }
+}
+
 /// A surface hit prepared for shading: its BSDF, local frame and incident direction.
 pub struct ShadingPoint<'a> {
     pub hit: Hit,

@@ -29,7 +29,7 @@
 //! </integrator>
 //! ```
 
-use super::{Counters, Integrator, ShadingPoint};
+use super::{Counters, Integrator, LastScatter, ShadingPoint};
 use crate::math::{is_black, max_component, power_heuristic, Spectrum};
 use crate::sampler::SampleStream;
 use crate::scene::Scene;
@@ -46,10 +46,7 @@ impl Integrator for PathIntegrator {
         let mut radiance = Spectrum::ZERO;
         let mut beta = Spectrum::ONE;
         let mut depth = 0u32;
-        // The previous vertex: its position and the pdf / delta-ness of the sampled lobe.
-        let mut prev_p = ray.o;
-        let mut prev_pdf = 0.0f32;
-        let mut prev_delta = true;
+        let mut last = LastScatter { p: ray.o, pdf: 0.0, delta: true };
         let mut valid = scene.environment.is_some() && !self.hide_emitters;
         loop {
             let hit = if depth == 0 {
@@ -58,29 +55,15 @@ impl Integrator for PathIntegrator {
                 c.rays += 1;
                 scene.intersect(&ray)
             };
+            let hidden = self.hide_emitters && depth == 0;
             let Some(hit) = hit else {
-                if let Some(env) = scene.environment.map(|e| &scene.emitters[e as usize]) {
-                    if !(self.hide_emitters && depth == 0) {
-                        let le = env.eval_env(ray.d);
-                        let w = if prev_delta { 1.0 } else { power_heuristic(prev_pdf, env.pdf_env(ray.d)) };
-                        radiance += beta * le * w;
-                    }
+                if !hidden {
+                    radiance += last.environment(scene, ray.d, beta);
                 }
                 break;
             };
-            if let Some(em) = scene.emitter_of(&hit) {
-                if !(self.hide_emitters && depth == 0) {
-                    let le = em.eval_hit(&hit, -ray.d);
-                    if !is_black(le) {
-                        let w = if prev_delta {
-                            1.0
-                        } else {
-                            let pdf_light = em.pdf_hit(&scene.geometry, prev_p, &hit) * scene.selection_prob_of(&hit);
-                            power_heuristic(prev_pdf, pdf_light)
-                        };
-                        radiance += beta * le * w;
-                    }
-                }
+            if !hidden {
+                radiance += last.emitted(scene, &hit, ray.d, beta);
             }
             if depth + 1 >= self.max_depth {
                 valid |= !self.hide_emitters && scene.emitter_of(&hit).is_some();
@@ -124,9 +107,7 @@ impl Integrator for PathIntegrator {
             }
             let wo = sp.frame.to_world(bs.wo);
             beta *= bs.weight;
-            prev_p = p;
-            prev_pdf = bs.pdf;
-            prev_delta = bs.delta;
+            last = LastScatter { p, pdf: bs.pdf, delta: bs.delta };
             ray = scene.geometry.spawn_ray(p, ng, wo);
             depth += 1;
 

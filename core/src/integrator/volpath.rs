@@ -28,7 +28,7 @@
 //!   min(0.95, max throughput x eta^2); a sample is valid (alpha 1) if the environment
 //!   is visible or its path scattered somewhere (surface or medium).
 
-use super::{Counters, Integrator, ShadingPoint};
+use super::{Counters, Integrator, LastScatter, ShadingPoint};
 use crate::emitter::LightSample;
 use crate::math::{is_black, power_heuristic, Spectrum, Vec3};
 use crate::sampler::SampleStream;
@@ -206,10 +206,7 @@ impl Integrator for VolPathIntegrator {
         let mut depth = 0u32;
         let mut medium = scene.camera_medium;
         let mut first = true;
-        // The last scattering: its position and the density / delta-ness of its sample.
-        let mut prev_p = ray.o;
-        let mut prev_pdf = 0.0f32;
-        let mut prev_delta = true;
+        let mut last = LastScatter { p: ray.o, pdf: 0.0, delta: true };
         let mut valid = scene.environment.is_some() && !self.hide_emitters;
         for _ in 0..(4 * crate::loader::integrator::MAX_DEPTH_CAP + MAX_CROSSINGS) {
             if depth > self.rr_depth {
@@ -258,9 +255,7 @@ impl Integrator for VolPathIntegrator {
                         if !(pdf > 0.0) {
                             break;
                         }
-                        prev_p = p;
-                        prev_pdf = pdf;
-                        prev_delta = !med.sample_emitters;
+                        last = LastScatter { p, pdf, delta: !med.sample_emitters };
                         ray = Ray::new(p, wo);
                         continue;
                     }
@@ -268,27 +263,13 @@ impl Integrator for VolPathIntegrator {
             }
 
             let Some(hit) = hit else {
-                if let Some(env) = scene.environment.map(|e| &scene.emitters[e as usize]) {
-                    if !hidden {
-                        let w = if prev_delta { 1.0 } else { power_heuristic(prev_pdf, env.pdf_env(ray.d)) };
-                        radiance += beta * env.eval_env(ray.d) * w;
-                    }
+                if !hidden {
+                    radiance += last.environment(scene, ray.d, beta);
                 }
                 break;
             };
-            if let Some(em) = scene.emitter_of(&hit) {
-                if !hidden {
-                    let le = em.eval_hit(&hit, -ray.d);
-                    if !is_black(le) {
-                        let w = if prev_delta {
-                            1.0
-                        } else {
-                            let pdf_light = em.pdf_hit(&scene.geometry, prev_p, &hit) * scene.selection_prob_of(&hit);
-                            power_heuristic(prev_pdf, pdf_light)
-                        };
-                        radiance += beta * le * w;
-                    }
-                }
+            if !hidden {
+                radiance += last.emitted(scene, &hit, ray.d, beta);
             }
             let sp = ShadingPoint::new(scene, hit, ray.d);
             let (p, ng) = (hit.p, hit.ng);
@@ -319,9 +300,7 @@ impl Integrator for VolPathIntegrator {
             if !bs.null {
                 depth += 1;
                 valid = true;
-                prev_p = p;
-                prev_pdf = bs.pdf;
-                prev_delta = bs.delta;
+                last = LastScatter { p, pdf: bs.pdf, delta: bs.delta };
             }
             medium = crossing(scene, &hit, wo).unwrap_or(medium);
             ray = scene.geometry.spawn_ray(p, ng, wo);
