@@ -9,7 +9,8 @@
 //! ```
 //! A textured radiance is looked up at the uv a hit at the point would have, and points
 //! are sampled by the texture's luminance times area ([`super::emission_pieces`]) on
-//! every shape.
+//! meshes, disks and cylinders; a sphere keeps sampling the solid angle of its visible
+//! cap, which does better there.
 
 use super::LightSample;
 use crate::math::{Spectrum, Vec2, Vec3};
