@@ -2,6 +2,7 @@
 //! they do the same way: logging to stderr, filtered by `KESTREL_LOG`, a one-line
 //! `error: ...` with a failing exit code, `-D` parsing and the adaptive flags.
 
+pub mod health;
 pub mod local;
 
 /// Log to stderr at `default` level unless `KESTREL_LOG` says otherwise.

@@ -103,3 +103,55 @@ fn worker_threads_follow_the_allocation() {
         std::thread::sleep(std::time::Duration::from_millis(200));
     }
 }
+
+/// `--health ADDR` on the coordinator and the worker: /healthz answers 200, /readyz 200
+/// once ready (the worker: registered), other paths 404; no token is needed and no farm
+/// state is shown.
+#[test]
+fn coordinator_and_worker_serve_health_probes() {
+    let port = || std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let get = |port: u16, path: &str| -> Option<String> {
+        use std::io::{Read, Write};
+        let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).ok()?;
+        s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n\r\n").as_bytes()).ok()?;
+        let mut out = String::new();
+        s.read_to_string(&mut out).ok()?;
+        out.lines().next().map(str::to_string)
+    };
+    let wait_for = |port: u16, path: &str, want: &str| {
+        let t0 = Instant::now();
+        loop {
+            if get(port, path).is_some_and(|l| l.contains(want)) {
+                return;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(20),
+                "{path} on {port} never answered {want}: {:?}",
+                get(port, path)
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let cp = port();
+    let health = format!("127.0.0.1:{cp}");
+    let (_coord, url) = start_coordinator(&dir.path().join("coord"), &["--health", &health]);
+    wait_for(cp, "/healthz", "200");
+    wait_for(cp, "/readyz", "200");
+    assert!(get(cp, "/status").unwrap().contains("404"));
+    let wp = port();
+    let _w = Proc(
+        bin("kestrel-worker")
+            .args(["--coordinator", &url, "--threads", "1", "--name", "probed", "--health", &format!("127.0.0.1:{wp}")])
+            .arg("--cache-dir")
+            .arg(dir.path().join("w"))
+            .env("KESTREL_LOG", "warn")
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    wait_for(wp, "/healthz", "200");
+    wait_for(wp, "/readyz", "200");
+    let status = run_ok(bin("kestrel-coord").args(["status", "--coordinator", &url]));
+    assert!(status.contains("probed"), "{status}");
+}

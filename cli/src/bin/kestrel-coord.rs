@@ -70,6 +70,9 @@ enum Cmd {
         /// The PEM private key of --tls-cert.
         #[arg(long, requires = "tls_cert")]
         tls_key: Option<PathBuf>,
+        /// Serve plain-HTTP liveness (/healthz) and readiness (/readyz) probes here.
+        #[arg(long)]
+        health: Option<SocketAddr>,
     },
     /// Submit a scene; with --wait, follow it and write the image.
     Submit(SubmitArgs),
@@ -212,6 +215,7 @@ async fn run(cli: Cli) -> Result<()> {
             max_adaptive_sums_bytes,
             tls_cert,
             tls_key,
+            health,
         } => {
             let retain_finished = match retain_hours {
                 Some(h) if h.is_finite() && h > 0.0 && h < 1e6 => Some(std::time::Duration::from_secs_f64(h * 3600.0)),
@@ -246,6 +250,11 @@ async fn run(cli: Cli) -> Result<()> {
                 serve(listen, service, token, tls).await.with_context(|| format!("listening on {listen}"))?;
             // The first line on stdout is the address, for scripts and tests.
             println!("listening on {addr}");
+            if let Some(h) = health {
+                let ready = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+                let bound = kestrel_cli::health::serve(h, ready).await.with_context(|| format!("--health {h}"))?;
+                tracing::info!(%bound, "health probes serving");
+            }
             tracing::info!(%addr, data_dir = %data_dir.display(), "coordinator serving");
             tokio::select! {
                 r = task => { r??; }

@@ -35,6 +35,10 @@ struct Args {
     /// PEM file of the CA that signed the coordinator's certificate (https:// URLs).
     #[arg(long)]
     tls_ca: Option<PathBuf>,
+    /// Serve plain-HTTP liveness (/healthz) and readiness (/readyz: registered and not
+    /// draining) probes here.
+    #[arg(long)]
+    health: Option<std::net::SocketAddr>,
 }
 
 #[tokio::main]
@@ -69,7 +73,15 @@ async fn run(args: Args) -> Result<()> {
         max_units: None,
         cache_max_bytes: args.cache_max_bytes,
     };
+    // Live from the start; ready once registered, and no longer while draining.
+    let ready = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    if let Some(h) = args.health {
+        let bound =
+            kestrel_cli::health::serve(h, ready.clone()).await.map_err(|e| anyhow::anyhow!("--health {h}: {e}"))?;
+        tracing::info!(%bound, "health probes serving");
+    }
     let worker = Worker::register(opts).await?;
+    ready.store(true, std::sync::atomic::Ordering::Relaxed);
     // SIGTERM (Slurm preemption, scancel, Kubernetes eviction, a spot reclaim) drains:
     // the unit in hand returns the samples it finished and the worker exits. A second
     // SIGTERM exits at once.
@@ -79,10 +91,12 @@ async fn run(args: Args) -> Result<()> {
     let drain = worker.drain_handle();
     let grace = std::time::Duration::from_secs_f64(args.drain_seconds);
     let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+    let ready_on_term = ready.clone();
     tokio::spawn(async move {
         term.recv().await;
         tracing::info!("SIGTERM: draining (send it again to stop at once)");
         drain.store(true, std::sync::atomic::Ordering::Relaxed);
+        ready_on_term.store(false, std::sync::atomic::Ordering::Relaxed);
         tokio::select! {
             _ = term.recv() => tracing::warn!("second SIGTERM: stopping now"),
             _ = tokio::time::sleep(grace) => tracing::warn!("drain deadline passed: stopping now"),
