@@ -79,6 +79,17 @@ pub fn power_heuristic(pdf_a: f32, pdf_b: f32) -> f32 {
     }
 }
 
+/// drjit's `mulsign(v, s)`: `v` with the sign of `s`, by its sign bit (so -0.0 counts
+/// as negative).
+#[inline]
+pub fn mulsign(v: Vec3, s: f32) -> Vec3 {
+    if s.is_sign_negative() {
+        -v
+    } else {
+        v
+    }
+}
+
 #[inline]
 pub fn safe_sqrt(x: f32) -> f32 {
     x.max(0.0).sqrt()

@@ -18,6 +18,24 @@ pub struct Microfacet {
     pub sample_visible: bool,
 }
 
+/// A BSDF's microfacet parameters as the file gives them (`distribution`, `alpha` or
+/// `alpha_u`/`alpha_v`, possibly textured, `sample_visible`); `at` makes the
+/// distribution of one shading point.
+#[derive(Debug, Clone)]
+pub struct MicrofacetParams {
+    pub kind: MicrofacetType,
+    pub alpha_u: crate::texture::Texture,
+    pub alpha_v: crate::texture::Texture,
+    pub sample_visible: bool,
+}
+
+impl MicrofacetParams {
+    #[inline]
+    pub fn at(&self, ctx: &super::ShadingCtx) -> Microfacet {
+        Microfacet::new(self.kind, self.alpha_u.eval_1(ctx), self.alpha_v.eval_1(ctx), self.sample_visible)
+    }
+}
+
 /// Smallest roughness kept: below it D overflows f32 at the peak.
 pub const MIN_ALPHA: f32 = 1e-4;
 

@@ -214,15 +214,25 @@ impl Bsdf {
         match self {
             Bsdf::Diffuse(b) => out.push(&b.reflectance),
             Bsdf::Conductor(b) => out.extend([&b.eta, &b.k, &b.specular_reflectance]),
-            Bsdf::RoughConductor(b) => out.extend([&b.alpha_u, &b.alpha_v, &b.eta, &b.k, &b.specular_reflectance]),
+            Bsdf::RoughConductor(b) => {
+                out.extend([&b.microfacet.alpha_u, &b.microfacet.alpha_v, &b.eta, &b.k, &b.specular_reflectance])
+            }
             Bsdf::Dielectric(b) => out.extend([&b.specular_reflectance, &b.specular_transmittance]),
             Bsdf::ThinDielectric(b) => out.extend([&b.specular_reflectance, &b.specular_transmittance]),
-            Bsdf::RoughDielectric(b) => {
-                out.extend([&b.alpha_u, &b.alpha_v, &b.specular_reflectance, &b.specular_transmittance])
-            }
+            Bsdf::RoughDielectric(b) => out.extend([
+                &b.microfacet.alpha_u,
+                &b.microfacet.alpha_v,
+                &b.specular_reflectance,
+                &b.specular_transmittance,
+            ]),
             Bsdf::Plastic(b) => out.extend([&b.diffuse_reflectance, &b.specular_reflectance]),
             Bsdf::RoughPlastic(b) => out.extend([&b.diffuse_reflectance, &b.specular_reflectance]),
-            Bsdf::PPlastic(b) => out.extend([&b.alpha_u, &b.alpha_v, &b.diffuse_reflectance, &b.specular_reflectance]),
+            Bsdf::PPlastic(b) => out.extend([
+                &b.microfacet.alpha_u,
+                &b.microfacet.alpha_v,
+                &b.diffuse_reflectance,
+                &b.specular_reflectance,
+            ]),
             Bsdf::Principled(b) => out.extend(b.textures()),
             Bsdf::PrincipledThin(b) => out.extend(b.textures()),
             Bsdf::Blend(b) => out.push(&b.weight),

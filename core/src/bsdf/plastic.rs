@@ -108,6 +108,19 @@ impl Plastic {
     }
 }
 
+/// The diffuse and specular reflectance every plastic reads (defaults 0.5 and 1), each
+/// with a mean, which the plastics' lobe sampling weights need.
+pub fn reflectances<'a>(
+    b: &mut crate::loader::Builder<'a>,
+    p: &crate::xml::props::Plugin<'a>,
+) -> crate::Result<(Texture, Texture)> {
+    let diffuse = b.texture_param(p, "diffuse_reflectance", 0.5, true)?;
+    let specular = b.texture_param(p, "specular_reflectance", 1.0, true)?;
+    diffuse.require_mean(p, "diffuse_reflectance")?;
+    specular.require_mean(p, "specular_reflectance")?;
+    Ok((diffuse, specular))
+}
+
 /// `type="plastic"` (and the shared part of `roughplastic`): eta, diffuse and specular
 /// reflectance, nonlinear.
 pub fn load_common<'a>(
@@ -115,15 +128,12 @@ pub fn load_common<'a>(
     p: &crate::xml::props::Plugin<'a>,
 ) -> crate::Result<(f32, Texture, Texture, bool)> {
     let eta = crate::loader::common::relative_ior(p, "polypropylene")?;
-    let diffuse = b.texture_param(p, "diffuse_reflectance", 0.5, true)?;
-    let specular = b.texture_param(p, "specular_reflectance", 1.0, true)?;
+    let (diffuse, specular) = reflectances(b, p)?;
     Ok((eta, diffuse, specular, p.bool_or("nonlinear", false)?))
 }
 
 /// `type="plastic"`.
 pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<super::Bsdf> {
     let (eta, diffuse, specular, nonlinear) = load_common(b, p)?;
-    diffuse.require_mean(p, "diffuse_reflectance")?;
-    specular.require_mean(p, "specular_reflectance")?;
     Ok(super::Bsdf::Plastic(Plastic::new(eta, diffuse, specular, nonlinear)))
 }

@@ -18,17 +18,14 @@
 //! model neither conserves nor creates energy exactly.
 
 use super::fresnel::{fresnel_dielectric, reflect_about};
-use super::microfacet::{Microfacet, MicrofacetType};
+use super::microfacet::MicrofacetParams;
 use super::{BsdfSample, ShadingCtx};
 use crate::math::{warp, Spectrum, Vec2, Vec3, INV_PI};
 use crate::texture::Texture;
 
 #[derive(Debug, Clone)]
 pub struct PPlastic {
-    pub kind: MicrofacetType,
-    pub alpha_u: Texture,
-    pub alpha_v: Texture,
-    pub sample_visible: bool,
+    pub microfacet: MicrofacetParams,
     pub eta: f32,
     pub diffuse_reflectance: Texture,
     pub specular_reflectance: Texture,
@@ -37,15 +34,11 @@ pub struct PPlastic {
 }
 
 impl PPlastic {
-    fn distr(&self, ctx: &ShadingCtx) -> Microfacet {
-        Microfacet::new(self.kind, self.alpha_u.eval_1(ctx), self.alpha_v.eval_1(ctx), self.sample_visible)
-    }
-
     pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return Spectrum::ZERO;
         }
-        let d = self.distr(ctx);
+        let d = self.microfacet.at(ctx);
         let h = (wi + wo).normalize();
         let f = fresnel_dielectric(wi.dot(h), self.eta).0;
         let specular = self.specular_reflectance.eval(ctx) * (f * d.eval(h) * d.g(wi, wo, h) / (4.0 * wi.z));
@@ -58,7 +51,7 @@ impl PPlastic {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return 0.0;
         }
-        let d = self.distr(ctx);
+        let d = self.microfacet.at(ctx);
         let h = (wi + wo).normalize();
         let p_spec = if wi.dot(h) <= 0.0 || wo.dot(h) <= 0.0 {
             0.0
@@ -76,7 +69,7 @@ impl PPlastic {
             return None;
         }
         let wo = if u1 < self.specular_sampling_weight {
-            reflect_about(wi, self.distr(ctx).sample(wi, u2).0)
+            reflect_about(wi, self.microfacet.at(ctx).sample(wi, u2).0)
         } else {
             warp::square_to_cosine_hemisphere(u2)
         };
@@ -100,16 +93,10 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
     if int_ior == ext_ior {
         return Err(p.err("the interior and exterior indices of refraction must differ, as Mitsuba requires"));
     }
-    let diffuse = b.texture_param(p, "diffuse_reflectance", 0.5, true)?;
-    let specular = b.texture_param(p, "specular_reflectance", 1.0, true)?;
-    diffuse.require_mean(p, "diffuse_reflectance")?;
-    specular.require_mean(p, "specular_reflectance")?;
+    let (diffuse, specular) = super::plastic::reflectances(b, p)?;
     let (d_mean, s_mean) = (diffuse.mean(), specular.mean());
     Ok(super::Bsdf::PPlastic(Box::new(PPlastic {
-        kind: m.kind,
-        alpha_u: m.alpha_u,
-        alpha_v: m.alpha_v,
-        sample_visible: m.sample_visible,
+        microfacet: m,
         eta: int_ior / ext_ior,
         diffuse_reflectance: diffuse,
         specular_reflectance: specular,

@@ -3,7 +3,7 @@
 //! and the check that macro and micro surface agree on the sides of wi and wo.
 
 use super::microfacet::{Microfacet, MicrofacetType};
-use crate::math::{safe_sqrt, Spectrum, Vec2, Vec3, PI};
+use crate::math::{mulsign, safe_sqrt, Spectrum, Vec2, Vec3, PI};
 use crate::texture::Texture;
 
 /// Whether a lobe's parameter was given as something other than zero (Mitsuba's
@@ -67,16 +67,6 @@ pub fn tint(base: Spectrum, lum: f32) -> Spectrum {
         base / lum
     } else {
         Spectrum::ONE
-    }
-}
-
-/// drjit's `mulsign(v, s)`: v with the sign of s (s = +0 counts as positive).
-#[inline]
-pub fn mulsign(v: Vec3, s: f32) -> Vec3 {
-    if s.is_sign_negative() {
-        -v
-    } else {
-        v
     }
 }
 

@@ -27,7 +27,7 @@ use super::fresnel::{fresnel_dielectric, reflect_about};
 use super::microfacet::Microfacet;
 use super::principled_common::*;
 use super::{BsdfSample, ShadingCtx};
-use crate::math::{warp, Spectrum, Vec2, Vec3};
+use crate::math::{mulsign, warp, Spectrum, Vec2, Vec3};
 use crate::texture::Texture;
 
 #[derive(Debug, Clone)]

@@ -12,17 +12,14 @@
 //! f cos = F(wi.m) D(m) G(wi, wo) / (4 cos_i), m the half vector.
 
 use super::fresnel::{fresnel_conductor, reflect_about};
-use super::microfacet::{Microfacet, MicrofacetType};
+use super::microfacet::MicrofacetParams;
 use super::{BsdfSample, ShadingCtx};
 use crate::math::{Spectrum, Vec2, Vec3};
 use crate::texture::Texture;
 
 #[derive(Debug, Clone)]
 pub struct RoughConductor {
-    pub kind: MicrofacetType,
-    pub alpha_u: Texture,
-    pub alpha_v: Texture,
-    pub sample_visible: bool,
+    pub microfacet: MicrofacetParams,
     /// Complex IOR (textures, as Mitsuba allows).
     pub eta: Texture,
     pub k: Texture,
@@ -30,14 +27,11 @@ pub struct RoughConductor {
 }
 
 impl RoughConductor {
-    fn distr(&self, ctx: &ShadingCtx) -> Microfacet {
-        Microfacet::new(self.kind, self.alpha_u.eval_1(ctx), self.alpha_v.eval_1(ctx), self.sample_visible)
-    }
     pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return Spectrum::ZERO;
         }
-        let d = self.distr(ctx);
+        let d = self.microfacet.at(ctx);
         let h = (wi + wo).normalize();
         let dv = d.eval(h);
         if dv == 0.0 {
@@ -50,7 +44,7 @@ impl RoughConductor {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return 0.0;
         }
-        let d = self.distr(ctx);
+        let d = self.microfacet.at(ctx);
         let h = (wi + wo).normalize();
         if d.sample_visible {
             d.eval(h) * d.smith_g1(wi, h) / (4.0 * wi.z)
@@ -62,7 +56,7 @@ impl RoughConductor {
         if wi.z <= 0.0 {
             return None;
         }
-        let d = self.distr(ctx);
+        let d = self.microfacet.at(ctx);
         let (m, pdf_m) = d.sample(wi, u2);
         let wo = reflect_about(wi, m);
         if wo.z <= 0.0 || !(pdf_m > 0.0) {
@@ -88,13 +82,5 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
     let m = crate::loader::common::microfacet_params(b, p)?;
     let (eta, k) = crate::loader::common::conductor_ior(b, p)?;
     let specular_reflectance = b.texture_param(p, "specular_reflectance", 1.0, true)?;
-    Ok(super::Bsdf::RoughConductor(RoughConductor {
-        kind: m.kind,
-        alpha_u: m.alpha_u,
-        alpha_v: m.alpha_v,
-        sample_visible: m.sample_visible,
-        eta,
-        k,
-        specular_reflectance,
-    }))
+    Ok(super::Bsdf::RoughConductor(RoughConductor { microfacet: m, eta, k, specular_reflectance }))
 }

@@ -14,34 +14,20 @@
 //! ```
 
 use super::fresnel::{fresnel_dielectric, reflect_about, refract_about};
-use super::microfacet::{Microfacet, MicrofacetType};
+use super::microfacet::{Microfacet, MicrofacetParams};
 use super::{BsdfSample, ShadingCtx};
-use crate::math::{Spectrum, Vec2, Vec3};
+use crate::math::{mulsign, Spectrum, Vec2, Vec3};
 use crate::texture::Texture;
 
 #[derive(Debug, Clone)]
 pub struct RoughDielectric {
-    pub kind: MicrofacetType,
-    pub alpha_u: Texture,
-    pub alpha_v: Texture,
-    pub sample_visible: bool,
+    pub microfacet: MicrofacetParams,
     pub eta: f32,
     pub specular_reflectance: Texture,
     pub specular_transmittance: Texture,
 }
 
-fn mulsign(v: Vec3, s: f32) -> Vec3 {
-    if s < 0.0 {
-        -v
-    } else {
-        v
-    }
-}
-
 impl RoughDielectric {
-    fn distr(&self, ctx: &ShadingCtx) -> Microfacet {
-        Microfacet::new(self.kind, self.alpha_u.eval_1(ctx), self.alpha_v.eval_1(ctx), self.sample_visible)
-    }
     /// Walter et al.'s widening of the lobe for sampling, only without visible normals.
     fn sample_distr(&self, d: &Microfacet, cos_i: f32) -> Microfacet {
         let mut s = *d;
@@ -72,7 +58,7 @@ impl RoughDielectric {
     }
     pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
         let Some((m, reflect, eta)) = self.half(wi, wo) else { return Spectrum::ZERO };
-        let d = self.distr(ctx);
+        let d = self.microfacet.at(ctx);
         let dv = d.eval(m);
         if dv == 0.0 {
             return Spectrum::ZERO;
@@ -91,7 +77,7 @@ impl RoughDielectric {
     }
     pub fn pdf(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> f32 {
         let Some((m, reflect, eta)) = self.half(wi, wo) else { return 0.0 };
-        let d = self.distr(ctx);
+        let d = self.microfacet.at(ctx);
         let dwh_dwo = if reflect {
             1.0 / (4.0 * wo.dot(m))
         } else {
@@ -113,7 +99,7 @@ impl RoughDielectric {
         if ci == 0.0 {
             return None;
         }
-        let d = self.distr(ctx);
+        let d = self.microfacet.at(ctx);
         let sd = self.sample_distr(&d, ci);
         let (m, pdf_m) = sd.sample(mulsign(wi, ci), u2);
         // Without visible-normal sampling a microfacet may face away from wi: no path.
@@ -168,10 +154,7 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
     let specular_transmittance = b.texture_param(p, "specular_transmittance", 1.0, true)?;
     let m = crate::loader::common::microfacet_params(b, p)?;
     Ok(super::Bsdf::RoughDielectric(RoughDielectric {
-        kind: m.kind,
-        alpha_u: m.alpha_u,
-        alpha_v: m.alpha_v,
-        sample_visible: m.sample_visible,
+        microfacet: m,
         eta,
         specular_reflectance,
         specular_transmittance,

@@ -231,8 +231,6 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
         return Err(p.err("roughplastic is isotropic: give 'alpha', not alpha_u / alpha_v"));
     }
     let distr = Microfacet::new(m.kind, au.x, av.x, m.sample_visible);
-    diffuse.require_mean(p, "diffuse_reflectance")?;
-    specular.require_mean(p, "specular_reflectance")?;
     Ok(super::Bsdf::RoughPlastic(Box::new(RoughPlastic::new(distr, eta, diffuse, specular, nonlinear))))
 }
 

@@ -70,15 +70,10 @@ pub fn conductor_ior<'a>(b: &mut Builder<'a>, p: &Plugin<'a>) -> Result<(Texture
     }
 }
 
+pub use crate::bsdf::microfacet::MicrofacetParams;
+
 /// A microfacet BSDF's `distribution`, `alpha` (or `alpha_u` and `alpha_v`) and
 /// `sample_visible`.
-pub struct MicrofacetParams {
-    pub kind: MicrofacetType,
-    pub alpha_u: Texture,
-    pub alpha_v: Texture,
-    pub sample_visible: bool,
-}
-
 pub fn microfacet_params<'a>(b: &mut Builder<'a>, p: &Plugin<'a>) -> Result<MicrofacetParams> {
     let kind = match p.string_or("distribution", "beckmann")? {
         "beckmann" => MicrofacetType::Beckmann,
