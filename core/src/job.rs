@@ -70,6 +70,9 @@ impl JobOptions {
     }
 }
 
+/// The longest unit time a job may aim for (a day: leases and retries stay bounded).
+pub const MAX_UNIT_SECONDS: f64 = 86400.0;
+
 /// How the farm splits and orders a job; a one-process render ignores it.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Schedule {
@@ -77,6 +80,10 @@ pub struct Schedule {
     pub tile_size: u32,
     /// Samples per pixel of one unit (0: the coordinator's default).
     pub spp_per_unit: u32,
+    /// Size units' sample ranges so that each takes about this many seconds, from the
+    /// measured speed of the job's first units (None: `spp_per_unit`, or the
+    /// coordinator's `--target-unit-seconds` when that is 0 too).
+    pub target_unit_seconds: Option<f64>,
     /// Higher runs first; FIFO within a priority.
     pub priority: i32,
     /// A budgeted job's deadline in ms since the Unix epoch, set by the coordinator at
@@ -160,6 +167,11 @@ impl JobSpec {
             return bad("the job names no scene file".into());
         }
         self.options.validate()?;
+        if let Some(t) = self.schedule.target_unit_seconds {
+            if !(t.is_finite() && t > 0.0 && t <= MAX_UNIT_SECONDS) {
+                return bad(format!("target unit seconds {t} is not in (0, {MAX_UNIT_SECONDS}]"));
+            }
+        }
         let spp = self.adaptive().map_or(self.spp as u64, |c| c.max_spp);
         let reach = (2 * self.filter_margin as u64 + 1).pow(2);
         if spp.checked_mul(reach).is_none_or(|n| n > crate::film::MAX_PIXEL_SAMPLES) {

@@ -73,6 +73,11 @@ enum Cmd {
         /// Serve plain-HTTP liveness (/healthz) and readiness (/readyz) probes here.
         #[arg(long)]
         health: Option<SocketAddr>,
+        /// Size the units of jobs that set no unit size of their own so each takes about
+        /// this many seconds, from the measured speed of the job's first units (the
+        /// image is the same bit for bit).
+        #[arg(long, value_name = "S")]
+        target_unit_seconds: Option<f64>,
     },
     /// Submit a scene; with --wait, follow it and write the image.
     Submit(SubmitArgs),
@@ -131,9 +136,14 @@ struct SubmitArgs {
     /// Tile edge in pixels (default 64).
     #[arg(long, default_value_t = 0)]
     tile: u32,
-    /// Samples per pixel in one work unit (default 64).
-    #[arg(long, default_value_t = 0)]
+    /// Samples per pixel in one work unit (default 64, or sized by the coordinator's
+    /// --target-unit-seconds).
+    #[arg(long, default_value_t = 0, conflicts_with = "target_unit_seconds")]
     spp_per_unit: u32,
+    /// Size this job's units so each takes about S seconds, from the measured speed of
+    /// its first units.
+    #[arg(long, value_name = "S")]
+    target_unit_seconds: Option<f64>,
     /// Higher runs first; FIFO within a priority.
     #[arg(long, default_value_t = 0)]
     priority: i32,
@@ -216,6 +226,7 @@ async fn run(cli: Cli) -> Result<()> {
             tls_cert,
             tls_key,
             health,
+            target_unit_seconds,
         } => {
             let retain_finished = match retain_hours {
                 Some(h) if h.is_finite() && h > 0.0 && h < 1e6 => Some(std::time::Duration::from_secs_f64(h * 3600.0)),
@@ -232,6 +243,7 @@ async fn run(cli: Cli) -> Result<()> {
                 max_units,
                 max_job_bytes,
                 max_adaptive_sums_bytes,
+                target_unit_seconds,
                 ..Default::default()
             };
             let service =
@@ -360,6 +372,7 @@ async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u
         schedule: Schedule {
             tile_size: a.tile,
             spp_per_unit: a.spp_per_unit,
+            target_unit_seconds: a.target_unit_seconds,
             priority: a.priority,
             deadline_unix_ms: None,
         },

@@ -180,6 +180,8 @@ fn settings_that_mean_nothing_are_refused_and_a_panic_poisons_nothing() {
         (FarmConfig { heartbeat_seconds: 100.0, ..Default::default() }, "shorter than the lease"),
         (FarmConfig { max_attempts: 0, ..Default::default() }, "max attempts 0"),
         (FarmConfig { default_tile: 0, ..Default::default() }, "default tile 0"),
+        (FarmConfig { target_unit_seconds: Some(f64::NAN), ..Default::default() }, "target unit seconds NaN"),
+        (FarmConfig { target_unit_seconds: Some(0.0), ..Default::default() }, "target unit seconds 0"),
     ] {
         let err = Farm::open(bad, dir.path(), Limits::default(), clock.clone()).err().unwrap();
         assert!(err.contains(why), "{why}: {err}");

@@ -6,7 +6,7 @@ use crate::plan::{plan, UnitSpec};
 use kestrel_core::job::JobSpec;
 
 /// Coordinator memory per planned unit: its spec, state, attempt count and failure list.
-const UNIT_BYTES: u64 = 128;
+pub(super) const UNIT_BYTES: u64 = 128;
 
 impl FarmState {
     /// Accept a job whose files are already stored: checked against the job contract
@@ -27,6 +27,9 @@ impl FarmState {
             return Err(Reject::BadJob(format!("the bundle does not contain the scene file {}", spec.scene_path)));
         }
         let s = &mut spec.schedule;
+        if s.target_unit_seconds.is_none() && s.spp_per_unit == 0 {
+            s.target_unit_seconds = self.config.target_unit_seconds;
+        }
         if s.tile_size == 0 {
             s.tile_size = self.config.default_tile;
         }
@@ -39,11 +42,13 @@ impl FarmState {
             .as_ref()
             .and_then(|c| c.time_budget)
             .map(|budget| self.clock.unix_ms() + (budget * 1000.0).ceil() as u64);
-        let (units, adaptive) = self.initial_units(&spec);
+        let (units, adaptive, sizing) = self.initial_units(&spec);
         let n = units.len();
         let seq = self.next_seq;
         let id = format!("job-{seq}-{}", self.site);
-        self.insert_job(Job::new(id.clone(), seq, spec, files, units, adaptive, self.clock.now()));
+        let mut job = Job::new(id.clone(), seq, spec, files, units, adaptive, self.clock.now());
+        job.sizing = sizing;
+        self.insert_job(job);
         tracing::info!(job = %id, units = n, samples, "job accepted");
         Ok((id, n as u32))
     }
@@ -56,12 +61,21 @@ impl FarmState {
             let along = |n: u32| (n as u64).div_ceil(edge);
             along(spec.width).checked_mul(along(spec.height))
         };
-        let per_unit =
-            (if spec.schedule.spp_per_unit == 0 { c.default_spp_per_unit } else { spec.schedule.spp_per_unit }) as u64;
+        // A sized job's units are kept within the limits when they are sized; at least
+        // one unit per tile (plus the pilot) is what it asks for here.
+        let sized = spec.schedule.target_unit_seconds.is_some()
+            || (spec.schedule.spp_per_unit == 0 && c.target_unit_seconds.is_some());
+        let per_unit = match spec.schedule.spp_per_unit {
+            _ if sized => spec.adaptive().map_or(spec.spp as u64, |a| a.max_spp),
+            0 => c.default_spp_per_unit as u64,
+            n => n as u64,
+        };
         let (units, sums) = match spec.adaptive() {
             None => {
                 let tile = if spec.schedule.tile_size == 0 { c.default_tile } else { spec.schedule.tile_size };
-                (tiles_of(tile as u64).and_then(|t| t.checked_mul((spec.spp as u64).div_ceil(per_unit))), Some(0))
+                let pilot = if sized { super::PILOT_TILES as u64 } else { 0 };
+                let units = tiles_of(tile as u64).and_then(|t| t.checked_mul((spec.spp as u64).div_ceil(per_unit)));
+                (units.and_then(|u| u.checked_add(pilot)), Some(0))
             }
             // Every tile at max spp; the sums are held in memory for the rounds' planning.
             Some(a) => (
@@ -102,10 +116,21 @@ impl FarmState {
         (bytes <= self.config.max_adaptive_sums_bytes).then_some(bytes)
     }
 
-    /// A job's units as first planned (all of them, or an adaptive job's first round),
-    /// a pure function of its spec.
-    pub(super) fn initial_units(&self, spec: &JobSpec) -> (Vec<UnitSpec>, Option<super::Adaptive>) {
-        match spec.adaptive() {
+    /// A job's units as first planned (all of them, a sized job's pilot, or an adaptive
+    /// job's first round), a pure function of its spec.
+    pub(super) fn initial_units(
+        &self,
+        spec: &JobSpec,
+    ) -> (Vec<UnitSpec>, Option<super::Adaptive>, Option<super::Sizing>) {
+        let sizing = spec
+            .schedule
+            .target_unit_seconds
+            .map(|t| super::Sizing { target_seconds: t, rest_planned: spec.adaptive().is_some() });
+        let (units, adaptive) = match spec.adaptive() {
+            None if sizing.is_some() => {
+                let s = &spec.schedule;
+                (super::sizing::pilot(spec.width, spec.height, spec.spp as u64, s.tile_size), None)
+            }
             None => (
                 plan(
                     spec.width,
@@ -121,6 +146,7 @@ impl FarmState {
                 a.sums_in_memory = self.adaptive_sums_bytes(spec).is_some();
                 (units, Some(a))
             }
-        }
+        };
+        (units, adaptive, sizing)
     }
 }

@@ -1,6 +1,7 @@
 //! One job's units, their states and the queue it leases them from.
 
 use super::rounds::Adaptive;
+use super::sizing::{Measured, Sizing};
 use crate::model::BundleFile;
 use crate::plan::UnitSpec;
 use kestrel_core::film::{Block, Rect};
@@ -93,6 +94,10 @@ pub struct Job {
     /// Samples of every partial that passed its checks (see `JobStatus`).
     pub samples_received: u64,
     pub adaptive: Option<Adaptive>,
+    /// Units sized to a target time (see `sizing`).
+    pub sizing: Option<Sizing>,
+    /// The samples this job's committed units rendered and the seconds they took.
+    pub measured: Measured,
 }
 
 impl Job {
@@ -134,7 +139,14 @@ impl Job {
             unrecorded: std::iter::once(0..n).collect(),
             samples_received: 0,
             adaptive,
+            sizing: None,
+            measured: Measured::default(),
         }
+    }
+
+    /// A sized fixed-spp job whose pilot is in but whose rest is not planned yet.
+    pub fn awaits_rest(&self) -> bool {
+        self.adaptive.is_none() && self.sizing.as_ref().is_some_and(|s| !s.rest_planned)
     }
 
     /// Every planned unit is done or skipped.

@@ -144,7 +144,19 @@ impl FarmState {
         job.unit_state[r.unit] = UnitState::Done;
         job.units_done += 1;
         job.samples_done += h.samples;
-        tracing::info!(job = %job.id, unit = r.unit, lease = h.lease_id, worker = %h.worker_id, "unit committed");
+        if h.render_seconds.is_finite() && h.render_seconds > 0.0 {
+            job.measured.samples += h.samples;
+            job.measured.seconds += h.render_seconds;
+        }
+        tracing::info!(
+            job = %job.id,
+            unit = r.unit,
+            lease = h.lease_id,
+            worker = %h.worker_id,
+            samples = h.samples,
+            render_seconds = h.render_seconds,
+            "unit committed"
+        );
         if job.settled() {
             return Ok(match self.advance(r.job) {
                 super::Advance::Complete(id) => Committed::JobComplete(id),

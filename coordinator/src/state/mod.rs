@@ -8,6 +8,7 @@
 //! - `leases`: handing units out, heartbeats, expiry, results, failures, cancelling;
 //! - `workers`: the worker registry and quarantine;
 //! - `rounds`: an adaptive job's rounds (planned by kestrel-core's `RoundPlanner`);
+//! - `sizing`: units sized to a target time from the job's measured speed;
 //! - `restore`: bringing jobs back from the durable store;
 //! - `status`: what `status` reports.
 //!
@@ -22,6 +23,7 @@ mod job;
 mod leases;
 mod restore;
 mod rounds;
+mod sizing;
 mod status;
 mod workers;
 
@@ -30,6 +32,7 @@ pub(crate) mod tests;
 
 pub use job::{Job, JobState, UnitState};
 pub use rounds::{Adaptive, Planning};
+pub use sizing::{Measured, Sizing, PILOT_SPP, PILOT_TILES};
 pub use workers::Worker;
 
 use crate::clock::Clock;
@@ -56,6 +59,9 @@ pub struct FarmConfig {
     /// An adaptive job whose sums would take more keeps none in memory: its rounds are
     /// planned, band by band, from its stored partials.
     pub max_adaptive_sums_bytes: u64,
+    /// Jobs that set neither a unit size nor a target of their own have their units
+    /// sized to take about this many seconds (None: `default_spp_per_unit`).
+    pub target_unit_seconds: Option<f64>,
 }
 
 impl FarmConfig {
@@ -70,6 +76,11 @@ impl FarmConfig {
         };
         seconds("lease seconds", self.lease_seconds)?;
         seconds("heartbeat seconds", self.heartbeat_seconds)?;
+        if let Some(t) = self.target_unit_seconds {
+            if !(t.is_finite() && t > 0.0 && t <= kestrel_core::job::MAX_UNIT_SECONDS) {
+                return Err(format!("target unit seconds {t} is not in (0, {}]", kestrel_core::job::MAX_UNIT_SECONDS));
+            }
+        }
         if self.heartbeat_seconds >= self.lease_seconds {
             return Err(format!(
                 "heartbeat seconds {} must be shorter than the lease ({} s)",
@@ -106,6 +117,7 @@ impl Default for FarmConfig {
             max_units: 1 << 22,
             max_job_bytes: 8 << 30,
             max_adaptive_sums_bytes: 1 << 30,
+            target_unit_seconds: None,
         }
     }
 }

@@ -39,11 +39,11 @@ impl FarmState {
     ) -> Result<(), String> {
         let StoredJob { id, seq, spec, files, state, error, committed, rounds, splits } = stored;
         let state = JobState::from_stored(&state);
-        let (mut units, mut adaptive) = self.initial_units(&spec);
+        let (mut units, mut adaptive, mut sizing) = self.initial_units(&spec);
         // Later rounds and cuts exactly as they were made, in the order of the units they
         // added.
         if !state.is_final() {
-            let rounds = if adaptive.is_some() { rounds? } else { Vec::new() };
+            let rounds = if adaptive.is_some() || sizing.is_some() { rounds? } else { Vec::new() };
             let (mut rounds, mut splits) = (rounds.into_iter().peekable(), splits.into_iter().peekable());
             loop {
                 let next = units.len() as u32;
@@ -54,15 +54,23 @@ impl FarmState {
                     u.samples.end = at;
                     units.push(piece);
                 } else if let Some(round) = rounds.next_if(|r| r.first().is_some_and(|u| u.index == next)) {
-                    let a = adaptive.as_mut().expect("rounds only for adaptive jobs");
                     for u in &round {
                         if u.index as usize != units.len() {
                             return Err(format!("stored round out of order at unit {}", u.index));
                         }
                         units.push(u.clone());
                     }
-                    let ranges: Vec<_> = round.iter().map(|u| (u.tile, u.samples.clone())).collect();
-                    a.planner.replay_round(&ranges).map_err(|e| format!("stored unit on an unknown tile: {e}"))?;
+                    match (adaptive.as_mut(), sizing.as_mut()) {
+                        (Some(a), _) => {
+                            let ranges: Vec<_> = round.iter().map(|u| (u.tile, u.samples.clone())).collect();
+                            a.planner
+                                .replay_round(&ranges)
+                                .map_err(|e| format!("stored unit on an unknown tile: {e}"))?;
+                        }
+                        // A sized job's one stored round is the rest of its image.
+                        (None, Some(s)) if !s.rest_planned => s.rest_planned = true,
+                        _ => return Err("a stored round the job cannot have".into()),
+                    }
                 } else {
                     break;
                 }
@@ -75,6 +83,7 @@ impl FarmState {
         // A job that ended needs neither its rounds nor its sums again.
         let adaptive = if state.is_final() { None } else { adaptive };
         let mut job = Job::new(id.clone(), seq, spec, files, units, adaptive, self.clock.now());
+        job.sizing = sizing;
         job.state = state;
         job.error = error;
         // Retention counts from the restart for jobs that ended before it.
@@ -114,7 +123,8 @@ impl FarmState {
             }
             job.requeued = (0..n).filter(|&u| job.unit_state[u] == UnitState::Pending).collect();
             job.cursor = n;
-            if job.settled() && job.adaptive.is_none() {
+            // A sized job whose pilot is in but not its rest is sized by `resume_settled`.
+            if job.settled() && job.adaptive.is_none() && !job.awaits_rest() {
                 job.state = JobState::Finishing;
             } else if job.units_done > 0 {
                 job.state = JobState::Running;

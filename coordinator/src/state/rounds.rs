@@ -93,6 +93,9 @@ impl FarmState {
     /// runs outside the state's lock: [`Self::begin_planning`], then
     /// [`Self::finish_planning`]).
     pub(super) fn advance(&mut self, seq: u64) -> Advance {
+        if self.jobs[&seq].awaits_rest() {
+            return self.plan_rest(seq);
+        }
         let job = self.jobs.get_mut(&seq).expect("a known job");
         match job.adaptive.as_mut() {
             Some(a) if !a.planning => {
@@ -153,7 +156,15 @@ impl FarmState {
                 return Advance::Complete(job.id.clone());
             }
         };
-        let units = round_units(&round, job.spec.schedule.spp_per_unit, job.units.len());
+        let room = max_units.saturating_sub(job.units.len() as u64);
+        let per_unit = super::sizing::round_spp_per_unit(
+            job.sizing.as_ref(),
+            job.measured,
+            &round.ranges,
+            job.spec.schedule.spp_per_unit,
+            room,
+        );
+        let units = round_units(&round, per_unit, job.units.len());
         if (job.units.len() + units.len()) as u64 > max_units {
             tracing::warn!(job = %job.id, units = job.units.len(), max_units, "adaptive job stopped at the unit limit");
             job.state = JobState::Finishing;
@@ -173,12 +184,13 @@ impl FarmState {
         self.finish_planning(p, round)
     }
 
-    /// Restored adaptive jobs whose planned units are all settled: plan what follows.
+    /// Restored adaptive or sized jobs whose planned units are all settled: plan what
+    /// follows.
     pub fn resume_settled(&mut self) -> Vec<Advance> {
         let settled: Vec<u64> = self
             .jobs
             .values()
-            .filter(|j| j.adaptive.is_some() && j.state.is_live() && j.settled())
+            .filter(|j| (j.adaptive.is_some() || j.awaits_rest()) && j.state.is_live() && j.settled())
             .map(|j| j.seq)
             .collect();
         settled.into_iter().map(|s| self.advance(s)).collect()

@@ -607,3 +607,112 @@ proptest::proptest! {
         }
     }
 }
+
+/// Lease and commit every leasable unit as if a worker rendered `rate` samples/s.
+fn drain_at(s: &mut FarmState, w: &str, rate: f64) -> (Vec<Committed>, Vec<UnitSpec>) {
+    let (mut out, mut rendered) = (Vec::new(), Vec::new());
+    while let Some(l) = s.lease(w).unwrap() {
+        rendered.push(l.unit.clone());
+        let (mut h, b) = noisy_partial(s, w, &l, 1.0, 0.0);
+        h.render_seconds = h.samples as f64 / rate;
+        out.push(commit(s, &h, &b).unwrap());
+    }
+    (out, rendered)
+}
+
+#[test]
+fn sized_jobs_plan_their_rest_from_the_pilots_speed() {
+    let config = FarmConfig { target_unit_seconds: Some(2.0), ..FarmConfig::default() };
+    let (mut s, _clock) = farm(config.clone());
+    let w = s.register("a", 1);
+    // 8 x 4 tiles of 32 x 32 at 64 spp: a pilot of 16 tiles at 4 spp first.
+    let (job, n) = submit(&mut s, spec(256, 128, 64, 32, 0)).unwrap();
+    assert_eq!(n as usize, PILOT_TILES);
+    let (done, pilot) = drain_at(&mut s, &w, 1e4);
+    assert!(pilot.iter().all(|u| u.samples == (0..PILOT_SPP)));
+    let Some(Committed::Round(Advance::Round { round: 1, units, .. })) = done.last() else { panic!("{done:?}") };
+    // 2 s at 1e4 samples/s over 1024 pixels: 20 spp per unit (the last of a tile shorter).
+    assert!(units.iter().all(|u| u.samples.end - u.samples.start <= 20), "{units:?}");
+    assert!(units.iter().filter(|u| u.samples.end - u.samples.start == 20).count() >= units.len() / 2);
+    // Not leasable until durable, then the job completes with every sample rendered once.
+    assert!(s.lease(&w).unwrap().is_none());
+    let rest = units.clone();
+    s.activate(&job);
+    let (done, _) = drain_at(&mut s, &w, 1e4);
+    assert_eq!(done.last(), Some(&Committed::JobComplete(job.clone())));
+    assert_eq!(s.job(&job).unwrap().samples_done, 256 * 128 * 64);
+
+    // A restart replays the stored rest exactly.
+    let all: Vec<u32> = (0..s.job(&job).unwrap().units.len() as u32).collect();
+    let before = s.job(&job).unwrap().units.clone();
+    let mut r = FarmState::new(config.clone(), Arc::new(ManualClock::default()), 1, "test");
+    r.restore_job(
+        stored_running(&s, &job, all[..20].to_vec(), vec![rest], Vec::new()),
+        |_| unreachable!(),
+        |_, _| true,
+    );
+    assert_eq!(r.job(&job).unwrap().units, before);
+    assert!(r.resume_settled().is_empty());
+    // A restart after the pilot but before its rest was stored sizes the rest again,
+    // without a measured speed: the default unit size, within the job's samples.
+    let mut r = FarmState::new(config, Arc::new(ManualClock::default()), 1, "test");
+    r.restore_job(
+        stored_running(&s, &job, all[..16].to_vec(), Vec::new(), Vec::new()),
+        |_| unreachable!(),
+        |_, _| true,
+    );
+    assert_eq!(r.job(&job).unwrap().state, JobState::Running);
+    let Some(Advance::Round { units, .. }) = r.resume_settled().pop() else { panic!() };
+    assert_eq!(units.len(), 32, "one unit per tile: 64 spp, or 60 after the pilot");
+}
+
+#[test]
+fn a_jobs_own_unit_size_wins_over_the_coordinators_target() {
+    let config = FarmConfig { target_unit_seconds: Some(2.0), ..FarmConfig::default() };
+    let (mut s, _clock) = farm(config);
+    let (job, n) = submit(&mut s, spec(64, 64, 16, 32, 8)).unwrap();
+    assert_eq!(n, 4 * 2);
+    assert_eq!(s.job(&job).unwrap().sizing, None);
+    // A job's own target wins over both defaults; a tiny image's pilot is all its tiles.
+    let (mut s, _clock) = farm(FarmConfig::default());
+    let sized = JobSpec {
+        schedule: Schedule { tile_size: 32, target_unit_seconds: Some(0.5), ..Default::default() },
+        ..spec(64, 64, 3, 32, 0)
+    };
+    let (job, n) = submit(&mut s, sized).unwrap();
+    assert_eq!(n, 4);
+    let w = s.register("a", 1);
+    // 3 spp: the pilot covers it all, and the job ends without a rest.
+    let (done, _) = drain_at(&mut s, &w, 1e4);
+    assert_eq!(done.last(), Some(&Committed::JobComplete(job)));
+    // Nonsense targets are refused.
+    for t in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e9] {
+        let bad = JobSpec {
+            schedule: Schedule { target_unit_seconds: Some(t), ..Default::default() },
+            ..spec(8, 8, 3, 4, 0)
+        };
+        assert!(matches!(s.submit(bad, files()), Err(Reject::BadJob(e)) if e.contains("target unit seconds")));
+    }
+}
+
+#[test]
+fn adaptive_rounds_are_sized_from_the_speed_so_far() {
+    let (mut s, _clock) = farm(FarmConfig::default());
+    let mut spec = adaptive_spec(64, 32, 4, Some(0.1), None);
+    spec.schedule.target_unit_seconds = Some(1.0);
+    let (_job, _) = submit(&mut s, spec).unwrap();
+    let w = s.register("a", 1);
+    let (mut out, mut rendered) = (Vec::new(), Vec::new());
+    while let Some(l) = s.lease(&w).unwrap() {
+        rendered.push(l.unit.clone());
+        let (mut h, b) = noisy_partial(&s, &w, &l, 1.0, if l.unit.tile.x0 == 0 { 0.0 } else { 1.0 });
+        h.render_seconds = h.samples as f64 / 4096.0;
+        out.push(commit(&mut s, &h, &b).unwrap());
+    }
+    // The first round keeps its 4 spp units; the second: 1 s at 4096 samples/s over
+    // 1024 pixels is 4 spp, sized, not the job's spp_per_unit.
+    assert!(rendered.iter().all(|u| u.samples.end - u.samples.start == 4));
+    let Some(Committed::Round(Advance::Round { units, .. })) = out.last() else { panic!("{out:?}") };
+    assert!(units.iter().all(|u| u.samples.end - u.samples.start <= 4), "{units:?}");
+    assert!(units.len() > 2);
+}
