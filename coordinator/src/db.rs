@@ -134,6 +134,14 @@ impl Db {
         Ok(())
     }
 
+    /// Record a changed job header (a new priority).
+    pub fn update_job(&self, id: &str, spec: &JobSpec, files: &[BundleFile]) -> Result<(), String> {
+        let header = crate::convert::to_submit_header(spec, files);
+        let c = self.conn();
+        c.execute("UPDATE jobs SET header = ?2 WHERE id = ?1", params![id, header.encode_to_vec()]).map_err(err)?;
+        Ok(())
+    }
+
     pub fn set_state(&self, id: &str, state: &str, error: &str) -> Result<(), String> {
         let c = self.conn();
         c.execute("UPDATE jobs SET state = ?2, error = ?3 WHERE id = ?1", params![id, state, error]).map_err(err)?;

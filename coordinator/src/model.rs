@@ -101,3 +101,19 @@ impl JobQuery {
     pub const DEFAULT_LIMIT: u32 = 100;
     pub const MAX_LIMIT: u32 = 1000;
 }
+
+/// A job as the dashboard's job page shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobView {
+    pub status: JobStatus,
+    pub width: u32,
+    pub height: u32,
+    /// Tiles out on lease now.
+    pub leased_tiles: Vec<Rect>,
+    /// Adaptive jobs: (seconds since submission, estimated relative error) per round.
+    pub error_history: Vec<(f64, f64)>,
+    /// Partials merged into its preview (None: no preview yet), and image pixels per
+    /// preview pixel.
+    pub preview_version: Option<u64>,
+    pub preview_scale: u32,
+}

@@ -139,6 +139,12 @@ pub mod auth {
         pub fn as_str(&self) -> &str {
             &self.0
         }
+        /// Whether `presented` is this token, compared in constant time so the
+        /// comparison leaks nothing about the secret.
+        pub fn matches(&self, presented: &[u8]) -> bool {
+            let expected = self.0.as_bytes();
+            presented.len() == expected.len() && bool::from(presented.ct_eq(expected))
+        }
         /// From `--token-file` if given, else the `KESTREL_TOKEN` variable.
         pub fn from_env_or_file(file: Option<&std::path::Path>) -> Result<Option<Self>, String> {
             if let Some(f) = file {
@@ -179,8 +185,7 @@ pub mod auth {
                 return Err(Status::unauthenticated("missing token (set KESTREL_TOKEN or --token-file)"));
             };
             let presented = v.as_bytes().strip_prefix(b"Bearer ").unwrap_or(b"");
-            let expected = self.0 .0.as_bytes();
-            if presented.len() == expected.len() && bool::from(presented.ct_eq(expected)) {
+            if self.0.matches(presented) {
                 Ok(req)
             } else {
                 Err(Status::unauthenticated("wrong token"))

@@ -155,3 +155,67 @@ pub fn same_pixels(a: &Path, b: &Path) -> Result<(), String> {
         _ => Err("one image has an alpha channel, the other none".into()),
     }
 }
+
+/// Start `kestrel-coord serve --http 127.0.0.1:0 EXTRA...`: returns it, its gRPC URL and
+/// the dashboard address it printed (with the token).
+pub fn start_coordinator_with_dashboard(data_dir: &Path, extra: &[&str]) -> (Proc, String, String) {
+    std::fs::create_dir_all(data_dir).unwrap();
+    let token_file = data_dir.join("token");
+    std::fs::write(&token_file, TOKEN).unwrap();
+    let mut child = bin("kestrel-coord")
+        .arg("--token-file")
+        .arg(&token_file)
+        .args(["serve", "--listen", "127.0.0.1:0", "--http", "127.0.0.1:0", "--data-dir"])
+        .arg(data_dir)
+        .args(extra)
+        .env("KESTREL_LOG", "warn")
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("start kestrel-coord");
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).expect("coordinator address");
+    let grpc = format!("http://{}", line.trim().strip_prefix("listening on ").expect("listening on ..."));
+    line.clear();
+    out.read_line(&mut line).expect("dashboard address");
+    let dashboard = line.trim().strip_prefix("dashboard at ").expect("dashboard at ...").to_string();
+    // Keep reading stdout so that the coordinator never writes to a closed pipe.
+    std::thread::spawn(move || std::io::copy(&mut out, &mut std::io::sink()));
+    (Proc(child), grpc, dashboard)
+}
+
+/// A plain HTTP/1.1 GET of `path` at `base` (`http://host:port`) with extra header lines;
+/// returns (status code, body).
+pub fn http_get(base: &str, path: &str, headers: &[&str]) -> (u16, String) {
+    use std::io::{Read, Write};
+    let host = base.strip_prefix("http://").expect("an http:// address").trim_end_matches('/');
+    let mut s = std::net::TcpStream::connect(host).expect("connect");
+    let mut req = format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n");
+    for h in headers {
+        req.push_str(h);
+        req.push_str("\r\n");
+    }
+    req.push_str("\r\n");
+    s.write_all(req.as_bytes()).unwrap();
+    let mut resp = String::new();
+    s.read_to_string(&mut resp).unwrap();
+    let code = resp.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    let body = resp.split_once("\r\n\r\n").map_or("", |(_, b)| b);
+    // Small bodies only: a chunked body comes back with its chunk sizes stripped.
+    let body = if resp.to_ascii_lowercase().contains("transfer-encoding: chunked") {
+        let mut out = String::new();
+        let mut rest = body;
+        while let Some((size, tail)) = rest.split_once("\r\n") {
+            let n = usize::from_str_radix(size.trim(), 16).unwrap_or(0);
+            if n == 0 || tail.len() < n {
+                break;
+            }
+            out.push_str(&tail[..n]);
+            rest = tail[n..].trim_start_matches("\r\n");
+        }
+        out
+    } else {
+        body.to_string()
+    };
+    (code, body)
+}

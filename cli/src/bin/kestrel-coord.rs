@@ -73,6 +73,10 @@ enum Cmd {
         /// Serve plain-HTTP liveness (/healthz) and readiness (/readyz) probes here.
         #[arg(long)]
         health: Option<SocketAddr>,
+        /// Serve the dashboard and Prometheus /metrics here (HTTPS with --tls-cert); the
+        /// address to open, with the token, is printed on stdout.
+        #[arg(long, value_name = "ADDR")]
+        http: Option<SocketAddr>,
         /// Size the units of jobs that set no unit size of their own so each takes about
         /// this many seconds, from the measured speed of the job's first units (the
         /// image is the same bit for bit).
@@ -144,8 +148,8 @@ struct SubmitArgs {
     /// its first units.
     #[arg(long, value_name = "S")]
     target_unit_seconds: Option<f64>,
-    /// Higher runs first; FIFO within a priority.
-    #[arg(long, default_value_t = 0)]
+    /// Higher runs first; FIFO within a priority (negative values too: --priority -1).
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     priority: i32,
     #[arg(long, default_value = "http://127.0.0.1:7878")]
     coordinator: String,
@@ -226,6 +230,7 @@ async fn run(cli: Cli) -> Result<()> {
             tls_cert,
             tls_key,
             health,
+            http,
             target_unit_seconds,
         } => {
             let retain_finished = match retain_hours {
@@ -258,10 +263,21 @@ async fn run(cli: Cli) -> Result<()> {
                 )),
                 _ => None,
             };
-            let (addr, task) =
-                serve(listen, service, token, tls).await.with_context(|| format!("listening on {listen}"))?;
+            let farm = service.farm.clone();
+            let (addr, task) = serve(listen, service, token.clone(), tls.clone())
+                .await
+                .with_context(|| format!("listening on {listen}"))?;
             // The first line on stdout is the address, for scripts and tests.
             println!("listening on {addr}");
+            if let Some(h) = http {
+                let secure = tls.is_some();
+                let bound = kestrel_coordinator::http::serve(h, farm, token.clone(), tls)
+                    .await
+                    .with_context(|| format!("--http {h}"))?;
+                // Like Jupyter: the token signs the browser in, then leaves the address bar.
+                println!("dashboard at {}", kestrel_coordinator::http::dashboard_url(bound, secure, &token));
+                tracing::info!(%bound, "dashboard and /metrics serving");
+            }
             if let Some(h) = health {
                 let ready = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
                 let bound = kestrel_cli::health::serve(h, ready).await.with_context(|| format!("--health {h}"))?;

@@ -60,6 +60,9 @@ pub trait Durable: Send + Sync + 'static {
     fn insert_split(&self, job: &str, unit: u32, at: u64, rest: u32) -> Result<(), String> {
         self.db().insert_split(job, unit, at, rest)
     }
+    fn update_job(&self, id: &str, spec: &JobSpec, files: &[BundleFile]) -> Result<(), String> {
+        self.db().update_job(id, spec, files)
+    }
 }
 
 impl Durable for Db {
@@ -80,7 +83,37 @@ pub struct Farm<D: Durable = Db> {
     /// Held while a job's files are checked and the job admitted, and while unused
     /// files are collected, so no job is admitted with a file being removed.
     files: Mutex<()>,
+    clock: Arc<dyn Clock>,
+    /// The dashboard's previews, fed only once [`Farm::keep_previews`] was called.
+    previews: Mutex<crate::preview::Previews>,
+    previews_on: std::sync::atomic::AtomicBool,
+    /// Bumped whenever a job or worker changes, for the dashboard's pushed updates.
+    pub changed: tokio::sync::watch::Sender<u64>,
+    /// What the state does not count: bytes of partials received, commit latencies,
+    /// and the recent samples committed (for the farm's samples per second).
+    observed: Mutex<Observed>,
 }
+
+struct Observed {
+    partial_bytes: u64,
+    commit_seconds: crate::metrics::Histogram,
+    /// (when, samples committed by then), over the last [`THROUGHPUT_WINDOW`].
+    recent: std::collections::VecDeque<(std::time::Instant, u64)>,
+}
+
+impl Observed {
+    /// Remember the samples committed by `now`, forgetting what is older than the window
+    /// (but for the last two points, so a rare look still has a span).
+    fn note_samples(&mut self, now: std::time::Instant, samples: u64) {
+        self.recent.push_back((now, samples));
+        while self.recent.len() > 2 && self.recent.front().is_some_and(|&(t, _)| now - t > THROUGHPUT_WINDOW) {
+            self.recent.pop_front();
+        }
+    }
+}
+
+/// The span the farm's samples per second are measured over.
+const THROUGHPUT_WINDOW: std::time::Duration = std::time::Duration::from_secs(10);
 
 impl Farm<Db> {
     /// Open the durable state in `data_dir` and restore every job it holds.
@@ -107,7 +140,7 @@ impl<D: Durable> Farm<D> {
         config.validate()?;
         let store = Store::open(data_dir).map_err(|e| format!("{}: {e}", data_dir.display()))?;
         let db = durable.db();
-        let mut state = FarmState::new(config, clock, db.next_boot()?, &db.site()?);
+        let mut state = FarmState::new(config, clock.clone(), db.next_boot()?, &db.site()?);
         for j in db.load()? {
             let id = j.id.clone();
             let alpha = j.spec.alpha;
@@ -121,6 +154,15 @@ impl<D: Durable> Farm<D> {
             work: Notify::new(),
             job_ended: Notify::new(),
             files: Mutex::new(()),
+            clock,
+            previews: Default::default(),
+            previews_on: Default::default(),
+            changed: tokio::sync::watch::Sender::new(0),
+            observed: Mutex::new(Observed {
+                partial_bytes: 0,
+                commit_seconds: crate::metrics::Histogram::new(crate::metrics::COMMIT_SECONDS_BOUNDS),
+                recent: Default::default(),
+            }),
         });
         farm.persist_failures();
         let finishing = farm.state().finishing_jobs();
@@ -139,6 +181,30 @@ impl<D: Durable> Farm<D> {
     /// take every later one down with it.
     fn state(&self) -> std::sync::MutexGuard<'_, FarmState> {
         self.state.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    fn observed(&self) -> std::sync::MutexGuard<'_, Observed> {
+        self.observed.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// Everything `/metrics` reports, at this moment.
+    pub fn metrics(&self) -> crate::metrics::Snapshot {
+        let (gauges, counters) = {
+            let st = self.state();
+            (st.gauges(), st.counters)
+        };
+        let now = self.clock.now();
+        let mut o = self.observed();
+        o.note_samples(now, counters.samples_committed);
+        let (t0, s0) = o.recent[0];
+        let span = (now - t0).as_secs_f64();
+        crate::metrics::Snapshot {
+            gauges,
+            counters,
+            samples_per_second: if span > 0.0 { (counters.samples_committed - s0) as f64 / span } else { 0.0 },
+            partial_bytes_received: o.partial_bytes,
+            commit_seconds: o.commit_seconds.clone(),
+        }
     }
 
     pub fn store(&self) -> &Store {
@@ -179,14 +245,14 @@ impl<D: Durable> Farm<D> {
             return Err(Reject::Storage(format!("cannot record the job: {e}")));
         }
         self.state().activate(&id);
-        self.work.notify_waiters();
+        self.notify_work();
         Ok((id, units))
     }
 
     pub fn register(&self, name: &str, threads: u32) -> String {
         let id = self.state().register(name, threads);
         // A new worker may take units that failed on every other one.
-        self.work.notify_waiters();
+        self.notify_work();
         id
     }
 
@@ -195,7 +261,11 @@ impl<D: Durable> Farm<D> {
     }
 
     pub fn lease(&self, worker: &str) -> Result<Option<LeaseGrant>, Reject> {
-        self.state().lease(worker)
+        let grant = self.state().lease(worker)?;
+        if grant.is_some() {
+            self.touch();
+        }
+        Ok(grant)
     }
 
     /// Check a partial's header before its payload is read; an invalid one is a failed
@@ -203,6 +273,7 @@ impl<D: Durable> Farm<D> {
     pub fn check_partial(&self, h: &PartialMeta) -> Result<Rect, Reject> {
         let checked = self.state().check_header(h);
         if let Err(Reject::Invalid(why)) = &checked {
+            self.state().counters.partials_rejected += 1;
             self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}"));
         }
         checked
@@ -211,10 +282,26 @@ impl<D: Durable> Farm<D> {
     /// Take a unit's partial: decode and check it, make it durable, then count it (and
     /// plan the next round or write the image if it was the last).
     pub fn complete(self: &Arc<Self>, h: &PartialMeta, payload: &[u8]) -> Result<(), Reject> {
+        let arrived = self.clock.now();
+        self.observed().partial_bytes += payload.len() as u64;
+        let committed = self.commit(h, payload)?;
+        let seconds = (self.clock.now() - arrived).as_secs_f64();
+        self.observed().commit_seconds.observe(seconds);
+        match committed {
+            Committed::Unit => {}
+            Committed::JobComplete(job) => self.finish_job(job),
+            Committed::Round(advance) => self.handle_advance(advance),
+        }
+        Ok(())
+    }
+
+    /// [`Self::complete`] up to the unit counting.
+    fn commit(self: &Arc<Self>, h: &PartialMeta, payload: &[u8]) -> Result<Committed, Reject> {
         let rect = self.check_partial(h)?;
         let block = match kestrel_core::film::wire::decode(rect, payload) {
             Ok(b) => b,
             Err(e) => {
+                self.state().counters.partials_rejected += 1;
                 self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {e}"));
                 return Err(Reject::Invalid(e.to_string()));
             }
@@ -229,7 +316,7 @@ impl<D: Durable> Farm<D> {
             if let Err(e) = self.durable.insert_split(&h.job_id, unit, at, rest) {
                 let why = format!("cannot record a drained unit's cut: {e}");
                 self.state().mark_done(&h.job_id, Err(why.clone()));
-                self.job_ended.notify_waiters();
+                self.notify_ended();
                 let _ = self.durable.set_state(&h.job_id, "failed", &why);
                 return Err(Reject::Storage(why));
             }
@@ -239,25 +326,91 @@ impl<D: Durable> Farm<D> {
         self.durable
             .commit_payload(&h.job_id, h.unit_index, rect, payload)
             .map_err(|e| Reject::Storage(format!("cannot store the partial: {e}")))?;
-        let committed = {
+        let (committed, size) = {
             let mut st = self.state();
             if let Some((_, _, rest)) = split {
                 st.activate_units(&h.job_id, rest as usize..rest as usize + 1);
-                self.work.notify_waiters();
+                self.notify_work();
             }
-            st.complete_validated(h, &block)?
+            let committed = st.complete_validated(h, &block)?;
+            (committed, st.job(&h.job_id).map(|j| (j.spec.width, j.spec.height)))
         };
-        match committed {
-            Committed::Unit => {}
-            Committed::JobComplete(job) => self.finish_job(job),
-            Committed::Round(advance) => self.handle_advance(advance),
+        if let (true, Some((w, ht))) = (self.previews_on.load(std::sync::atomic::Ordering::Relaxed), size) {
+            let ended = |id: &str| self.state().job(id).is_none_or(|j| j.state.is_final());
+            self.previews().add(&h.job_id, w, ht, &block, ended);
         }
+        self.touch();
+        Ok(committed)
+    }
+
+    /// A job ended: wake clients waiting on it, and the dashboard.
+    fn notify_ended(&self) {
+        self.job_ended.notify_waiters();
+        self.touch();
+    }
+
+    /// Units may have become leasable: wake waiting workers, and the dashboard.
+    fn notify_work(&self) {
+        self.work.notify_waiters();
+        self.touch();
+    }
+
+    /// Tell the dashboard's pushed updates that something changed.
+    pub fn touch(&self) {
+        self.changed.send_modify(|v| *v += 1);
+    }
+
+    fn previews(&self) -> std::sync::MutexGuard<'_, crate::preview::Previews> {
+        self.previews.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// Keep a preview of every job as its partials arrive (the dashboard is on).
+    pub fn keep_previews(&self) {
+        self.previews_on.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// A job's preview as a PNG at `exposure` stops, with the version it shows (None:
+    /// no partial of it arrived since previews are kept).
+    pub fn preview_png(&self, id: &str, exposure: f32) -> Result<Option<(u64, Vec<u8>)>, Reject> {
+        self.job_state(id)?;
+        // Developed under the lock, encoded outside it: commits keep merging meanwhile.
+        let developed = self.previews().get(id).map(|p| (p.version, p.width, p.height, p.develop(exposure)));
+        let Some((version, w, h, rgb)) = developed else { return Ok(None) };
+        crate::preview::encode_png(w, h, &rgb).map(|png| Some((version, png))).map_err(Reject::Storage)
+    }
+
+    /// What the dashboard's job page shows besides the image.
+    pub fn job_view(&self, id: &str) -> Result<crate::model::JobView, Reject> {
+        let (status, tiles, history, size) = {
+            let st = self.state();
+            let status = st.status(id)?.jobs.remove(0);
+            let job = st.job(id).expect("listed");
+            let history = job.adaptive.as_ref().map_or(Vec::new(), |a| a.history.clone());
+            (status, st.leased_tiles(id), history, (job.spec.width, job.spec.height))
+        };
+        let preview = self.previews().get(id).map(|p| (p.version, p.scale));
+        Ok(crate::model::JobView {
+            status,
+            width: size.0,
+            height: size.1,
+            leased_tiles: tiles,
+            error_history: history,
+            preview_version: preview.map(|p| p.0),
+            preview_scale: preview.map_or(1, |p| p.1),
+        })
+    }
+
+    /// Change a job's priority (it decides which job's units are leased first).
+    pub fn set_priority(&self, id: &str, priority: i32) -> Result<(), Reject> {
+        let (spec, files) = self.state().set_priority(id, priority)?;
+        self.durable.update_job(id, &spec, &files).map_err(Reject::Storage)?;
+        self.touch();
         Ok(())
     }
 
     pub fn fail(&self, worker: &str, lease: u64, error: &str) {
         self.state().fail(worker, lease, error);
-        self.work.notify_waiters();
+        self.notify_work();
         self.persist_failures();
     }
 
@@ -269,7 +422,7 @@ impl<D: Durable> Farm<D> {
     /// A draining worker gives a unit back unrendered.
     pub fn release(&self, worker: &str, lease: u64) {
         self.state().release(worker, lease);
-        self.work.notify_waiters();
+        self.notify_work();
     }
 
     /// Ask a worker to drain (it learns so at its next heartbeat).
@@ -280,14 +433,14 @@ impl<D: Durable> Farm<D> {
     /// A worker's connection broke: its units go back to the queue.
     pub fn drop_worker(&self, worker: &str) -> usize {
         let n = self.state().drop_worker_leases(worker);
-        self.work.notify_waiters();
+        self.notify_work();
         n
     }
 
     pub fn cancel(&self, id: &str) -> Result<bool, Reject> {
         let cancelled = self.state().cancel(id)?;
         if cancelled {
-            self.job_ended.notify_waiters();
+            self.notify_ended();
             self.durable.set_state(id, "cancelled", "").map_err(Reject::Storage)?;
         }
         Ok(cancelled)
@@ -308,8 +461,10 @@ impl<D: Durable> Farm<D> {
         self.cancel(id)?;
         self.durable.db().delete_job(id).map_err(Reject::Storage)?;
         self.state().forget_job(id);
+        self.previews().remove(id);
+        self.touch();
         let _ = std::fs::remove_file(self.store.result_path(id));
-        self.job_ended.notify_waiters();
+        self.notify_ended();
         let _files = self.files.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         let keep: std::collections::HashSet<String> =
             self.state().jobs().flat_map(|j| j.files.iter().map(|f| f.sha256.clone())).collect();
@@ -344,12 +499,13 @@ impl<D: Durable> Farm<D> {
     /// Re-queue expired leases and end the rounds of budgeted jobs whose deadline
     /// passed (the service calls this ten times a second).
     pub fn tick(self: &Arc<Self>) {
-        let (expired, advances) = {
+        let (expired, advances, samples) = {
             let mut st = self.state();
-            (st.expire(), st.enforce_deadlines())
+            (st.expire(), st.enforce_deadlines(), st.counters.samples_committed)
         };
+        self.observed().note_samples(self.clock.now(), samples);
         if expired > 0 {
-            self.work.notify_waiters();
+            self.notify_work();
         }
         for a in advances {
             self.handle_advance(a);
@@ -386,7 +542,7 @@ impl<D: Durable> Farm<D> {
                                 st.finish_planning(planning, Err(kestrel_core::adaptive::StopReason::MaxSpp));
                                 st.mark_done(&job, Err(why.clone()));
                                 drop(st);
-                                self.job_ended.notify_waiters();
+                                self.notify_ended();
                                 let _ = self.durable.set_state(&job, "failed", &why);
                                 return;
                             }
@@ -402,12 +558,12 @@ impl<D: Durable> Farm<D> {
                     let range =
                         units.first().map_or(0, |u| u.index as usize)..units.last().map_or(0, |u| u.index as usize + 1);
                     self.state().activate_units(&job, range);
-                    self.work.notify_waiters();
+                    self.notify_work();
                 }
                 Err(e) => {
                     tracing::error!(job = %job, round, error = %e, "cannot record a round");
                     self.state().mark_done(&job, Err(format!("cannot record round {round}: {e}")));
-                    self.job_ended.notify_waiters();
+                    self.notify_ended();
                     let _ = self.durable.set_state(&job, "failed", &e);
                 }
             },
@@ -418,7 +574,7 @@ impl<D: Durable> Farm<D> {
     fn persist_failures(&self) {
         let failed: Vec<(String, String)> = std::mem::take(&mut self.state().failed_jobs);
         if !failed.is_empty() {
-            self.job_ended.notify_waiters();
+            self.notify_ended();
         }
         for (job, error) in failed {
             if let Err(e) = self.durable.set_state(&job, "failed", &error) {
@@ -462,7 +618,7 @@ impl<D: Durable> Farm<D> {
                 db.drop_partials(&job_id);
             }
             farm.state().mark_done(&job_id, res);
-            farm.job_ended.notify_waiters();
+            farm.notify_ended();
         });
     }
 }

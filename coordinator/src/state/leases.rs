@@ -29,6 +29,7 @@ impl FarmState {
             job.attempts[ui] += 1;
             job.state = JobState::Running;
             self.leases.insert(lease, UnitRef { job: seq, unit: ui });
+            self.counters.leases_granted += 1;
             tracing::info!(job = %job.id, unit = ui, lease, worker, attempt = job.attempts[ui], "unit leased");
             return Ok(Some(LeaseGrant {
                 lease_id: lease,
@@ -97,7 +98,10 @@ impl FarmState {
             block.check_plausible(&bounds).map_err(|e| Reject::Invalid(e.to_string()))
         });
         match &checked {
-            Err(Reject::Invalid(why)) => self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}")),
+            Err(Reject::Invalid(why)) => {
+                self.counters.partials_rejected += 1;
+                self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}"))
+            }
             Err(_) => {}
             Ok(()) => {
                 let r = self.leases[&h.lease_id];
@@ -144,6 +148,8 @@ impl FarmState {
         job.unit_state[r.unit] = UnitState::Done;
         job.units_done += 1;
         job.samples_done += h.samples;
+        self.counters.units_committed += 1;
+        self.counters.samples_committed += h.samples;
         if h.render_seconds.is_finite() && h.render_seconds > 0.0 {
             job.measured.samples += h.samples;
             job.measured.seconds += h.render_seconds;
@@ -196,6 +202,7 @@ impl FarmState {
             self.release_job(r.job);
         } else {
             job.requeue(ui);
+            self.counters.units_retried += 1;
         }
     }
 
@@ -237,6 +244,7 @@ impl FarmState {
             }
             job.requeue(r.unit);
         }
+        self.counters.leases_expired += expired.len() as u64;
         expired.len()
     }
 
@@ -249,6 +257,7 @@ impl FarmState {
             job.requeue(r.unit);
             tracing::warn!(job = %job.id, unit = r.unit, lease = l, worker, "lease dropped with its worker, unit re-queued");
         }
+        self.counters.leases_dropped += held.len() as u64;
         held.len()
     }
 
@@ -261,6 +270,21 @@ impl FarmState {
                 job.requeue(u);
             }
         }
+    }
+
+    /// Change a job's priority; returns its spec and files to record.
+    pub fn set_priority(
+        &mut self,
+        id: &str,
+        priority: i32,
+    ) -> Result<(kestrel_core::job::JobSpec, std::sync::Arc<[crate::model::BundleFile]>), Reject> {
+        let job = self.job_mut(id).ok_or_else(|| Reject::UnknownJob(id.into()))?;
+        if job.state.is_final() {
+            return Err(Reject::BadJob(format!("job {id} is {}", job.state.name())));
+        }
+        std::sync::Arc::make_mut(&mut job.spec).schedule.priority = priority;
+        tracing::info!(job = id, priority, "priority changed");
+        Ok((job.spec.as_ref().clone(), job.files.clone()))
     }
 
     /// Cancel a job; false if it had ended already.

@@ -188,6 +188,8 @@ pub struct FarmState {
     site: String,
     /// Jobs that failed since the last drain, for the durable store: (job, error).
     pub failed_jobs: Vec<(String, String)>,
+    /// Events since start, for `/metrics`.
+    pub counters: crate::metrics::Counters,
 }
 
 impl FarmState {
@@ -205,6 +207,7 @@ impl FarmState {
             boot,
             site: site.to_string(),
             failed_jobs: Vec::new(),
+            counters: Default::default(),
         }
     }
 

@@ -55,6 +55,8 @@ pub struct Adaptive {
     pub samples_at_start: u64,
     /// The deadline passed: no more rounds.
     pub expired: bool,
+    /// (seconds since submission, estimated relative error) after each settled round.
+    pub history: Vec<(f64, f64)>,
 }
 
 /// A round's work as units numbered from `first_index`.
@@ -82,6 +84,7 @@ impl Adaptive {
             expired: false,
             planning: false,
             sums_in_memory: true,
+            history: Vec::new(),
         };
         (a, units)
     }
@@ -137,12 +140,14 @@ impl FarmState {
     /// Put a planned round into its job: its units (not leasable until the round is
     /// durable), or the job's end.
     pub fn finish_planning(&mut self, p: Planning, round: Result<Round, StopReason>) -> Advance {
-        let max_units = self.config.max_units;
+        let (max_units, now) = (self.config.max_units, self.clock.now());
         let Some(job) = self.job_mut(&p.job) else { return Advance::Plan(String::new()) };
         job.accum = p.sums;
+        let since = (now - job.submitted).as_secs_f64();
         let a = job.adaptive.as_mut().expect("adaptive");
         a.planning = false;
         a.planner = p.planner;
+        a.history.push((since, a.planner.estimated_error()));
         if !job.state.is_live() {
             // Cancelled or failed while it was being planned.
             return Advance::Plan(String::new());

@@ -72,6 +72,7 @@ impl FarmState {
             w.failures += 1;
             if w.failures >= limit && !w.quarantined {
                 w.quarantined = true;
+                self.counters.quarantines += 1;
                 tracing::warn!(worker, failures = w.failures, "worker quarantined");
             }
         }
