@@ -21,15 +21,33 @@ impl Drop for LocalFarm {
 
 /// Start it; returns the coordinator's URL and the token it expects.
 pub async fn start(workers: usize) -> anyhow::Result<(String, kestrel_proto::auth::Token, LocalFarm)> {
+    let (url, token, farm, _) = start_with(workers, None, None).await?;
+    Ok((url, token, farm))
+}
+
+/// [`start`] with `threads` in all (default: the allocation's) and, with `dashboard`,
+/// the dashboard served there; returns its address (with the token) too.
+pub async fn start_with(
+    workers: usize,
+    threads: Option<usize>,
+    dashboard: Option<std::net::SocketAddr>,
+) -> anyhow::Result<(String, kestrel_proto::auth::Token, LocalFarm, Option<String>)> {
     let token = kestrel_proto::auth::Token::random();
     let dir = tempfile::Builder::new().prefix("kestrel-local-").tempdir()?;
     let service = FarmService::open(FarmConfig::default(), &dir.path().join("coordinator"), Limits::default())
         .await
         .map_err(anyhow::Error::msg)?;
+    let farm = service.farm.clone();
     let (addr, server) = serve("127.0.0.1:0".parse().unwrap(), service, token.clone(), None).await?;
     let url = format!("http://{addr}");
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    let threads = (cores / workers).max(1);
+    let dashboard = match dashboard {
+        Some(at) => {
+            let bound = kestrel_coordinator::http::serve(at, farm, token.clone(), None).await?;
+            Some(kestrel_coordinator::http::dashboard_url(bound, false, &token))
+        }
+        None => None,
+    };
+    let threads = (threads.unwrap_or_else(crate::default_threads) / workers).max(1);
     let mut tasks = vec![tokio::spawn(async move {
         let _ = server.await;
     })];
@@ -51,5 +69,5 @@ pub async fn start(workers: usize) -> anyhow::Result<(String, kestrel_proto::aut
             }
         }));
     }
-    Ok((url, token, LocalFarm { _dir: dir, tasks }))
+    Ok((url, token, LocalFarm { _dir: dir, tasks }, dashboard))
 }

@@ -185,8 +185,14 @@ pub fn start_coordinator_with_dashboard(data_dir: &Path, extra: &[&str]) -> (Pro
 }
 
 /// A plain HTTP/1.1 GET of `path` at `base` (`http://host:port`) with extra header lines;
-/// returns (status code, body).
+/// returns (status code, body as text).
 pub fn http_get(base: &str, path: &str, headers: &[&str]) -> (u16, String) {
+    let (code, _, body) = http_get_raw(base, path, headers);
+    (code, String::from_utf8_lossy(&body).into_owned())
+}
+
+/// [`http_get`] with the response's header lines and its body's bytes.
+pub fn http_get_raw(base: &str, path: &str, headers: &[&str]) -> (u16, String, Vec<u8>) {
     use std::io::{Read, Write};
     let host = base.strip_prefix("http://").expect("an http:// address").trim_end_matches('/');
     let mut s = std::net::TcpStream::connect(host).expect("connect");
@@ -197,25 +203,23 @@ pub fn http_get(base: &str, path: &str, headers: &[&str]) -> (u16, String) {
     }
     req.push_str("\r\n");
     s.write_all(req.as_bytes()).unwrap();
-    let mut resp = String::new();
-    s.read_to_string(&mut resp).unwrap();
-    let code = resp.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
-    let body = resp.split_once("\r\n\r\n").map_or("", |(_, b)| b);
-    // Small bodies only: a chunked body comes back with its chunk sizes stripped.
-    let body = if resp.to_ascii_lowercase().contains("transfer-encoding: chunked") {
-        let mut out = String::new();
-        let mut rest = body;
-        while let Some((size, tail)) = rest.split_once("\r\n") {
-            let n = usize::from_str_radix(size.trim(), 16).unwrap_or(0);
-            if n == 0 || tail.len() < n {
+    let mut resp = Vec::new();
+    s.read_to_end(&mut resp).unwrap();
+    let split = resp.windows(4).position(|w| w == b"\r\n\r\n").map_or(resp.len(), |i| i + 4);
+    let head = String::from_utf8_lossy(&resp[..split]).into_owned();
+    let code = head.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    let mut body = resp[split..].to_vec();
+    if head.to_ascii_lowercase().contains("transfer-encoding: chunked") {
+        let (mut out, mut rest) = (Vec::new(), &body[..]);
+        while let Some(eol) = rest.windows(2).position(|w| w == b"\r\n") {
+            let n = usize::from_str_radix(String::from_utf8_lossy(&rest[..eol]).trim(), 16).unwrap_or(0);
+            if n == 0 || rest.len() < eol + 2 + n {
                 break;
             }
-            out.push_str(&tail[..n]);
-            rest = tail[n..].trim_start_matches("\r\n");
+            out.extend_from_slice(&rest[eol + 2..eol + 2 + n]);
+            rest = &rest[(eol + 4 + n).min(rest.len())..];
         }
-        out
-    } else {
-        body.to_string()
-    };
-    (code, body)
+        body = out;
+    }
+    (code, head, body)
 }

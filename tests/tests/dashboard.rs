@@ -195,6 +195,13 @@ async fn the_dashboard_follows_a_farm_live_in_a_real_browser() {
     assert_ne!(first_src, later_src);
     assert!(tiles_seen.get() >= 1, "no leased tile was outlined");
     keep_screenshot("dashboard-job-running.png", &c.screenshot().await.unwrap(), dir.path());
+    // Its priority raised from the page.
+    c.find(Locator::Id("priority-up")).await.unwrap().click().await.unwrap();
+    until(20, "the new priority", || async {
+        let p = c.find(Locator::Id("job-priority")).await.ok()?.text().await.ok()?;
+        (p == "1").then_some(())
+    })
+    .await;
 
     // Finishes as done, on the page.
     until(120, "the first job to be done", || async {
@@ -205,6 +212,19 @@ async fn the_dashboard_follows_a_farm_live_in_a_real_browser() {
     // The last partial's preview is on the page once it has loaded.
     tokio::time::sleep(Duration::from_millis(800)).await;
     keep_screenshot("dashboard-job-done.png", &c.screenshot().await.unwrap(), dir.path());
+
+    // An adaptive job's page plots its estimated error against time.
+    let adaptive = submit(&url, &["--target-error", "0.1", "-D", "res=64", "--seed", "1"]);
+    c.goto(&format!("{base}/jobs/{adaptive}")).await.unwrap();
+    let points = until(60, "the error plot", || async {
+        let done = c.find(Locator::Id("job-state")).await.ok()?.text().await.ok()? == "done";
+        let v =
+            js(&c, "const l = document.querySelector('#error-plot polyline'); return l ? l.points.length : 0").await;
+        v.as_u64().filter(|&n| done && n >= 2)
+    })
+    .await;
+    assert!(points >= 2);
+    keep_screenshot("dashboard-adaptive.png", &c.screenshot().await.unwrap(), dir.path());
     c.close().await.unwrap();
 
     // The farm's image is still kestrel's, bit for bit; no session, no page.
@@ -219,4 +239,61 @@ async fn the_dashboard_follows_a_farm_live_in_a_real_browser() {
     }
     let wrong = format!("/?token={}", "x".repeat(TOKEN.len()));
     assert_eq!(http_get(&base, &wrong, &[]).0, 401, "a wrong token signs nobody in");
+}
+
+#[test]
+fn kestrel_preview_serves_the_render_live_and_changes_no_pixel() {
+    use std::io::BufRead;
+    let dir = tempfile::tempdir().unwrap();
+    let scene = workspace().join("data/scenes/cornell/cornell.xml");
+    let render = ["-s", "256", "-D", "res=160", "--seed", "2", "-t", "2"];
+    let out = dir.path().join("preview.exr");
+    let mut child = bin("kestrel")
+        .arg(&scene)
+        .arg("-o")
+        .arg(&out)
+        .args(render)
+        .args(["--preview", "127.0.0.1:0"])
+        .env("KESTREL_LOG", "warn")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.starts_with("preview at ") {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "kestrel ended without a preview address");
+    }
+    std::thread::spawn(move || std::io::copy(&mut err, &mut std::io::sink()));
+    let page = line.trim().strip_prefix("preview at ").unwrap().to_string();
+    let (base, rest) = page.split_at(page.find("/jobs/").expect("the job's page"));
+    let job = rest.trim_start_matches("/jobs/").split('?').next().unwrap().to_string();
+    // Signing in keeps the job's page and drops the token.
+    let (code, head, _) = http_get_raw(base, rest, &[]);
+    assert_eq!(code, 303);
+    assert!(head.to_ascii_lowercase().contains(&format!("location: /jobs/{job}\r\n")), "{head}");
+    let cookie = head
+        .lines()
+        .find_map(|l| l.strip_prefix("set-cookie: "))
+        .and_then(|c| c.split(';').next())
+        .expect("a session cookie")
+        .to_string();
+    let cookie = format!("Cookie: {cookie}");
+    let (code, html) = http_get(base, &format!("/jobs/{job}"), &[&cookie]);
+    assert!(code == 200 && html.contains("id=\"preview\""), "{code} {html}");
+    let t0 = Instant::now();
+    loop {
+        let (code, _, png) = http_get_raw(base, &format!("/api/jobs/{job}/preview.png?ev=1"), &[&cookie]);
+        if code == 200 {
+            assert!(png.starts_with(b"\x89PNG"));
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(30), "no preview while rendering: {code}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(child.wait().unwrap().success());
+    let single = dir.path().join("single.exr");
+    run_ok(bin("kestrel").arg(&scene).arg("-o").arg(&single).args(render));
+    same_pixels(&out, &single).unwrap();
 }

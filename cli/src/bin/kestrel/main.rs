@@ -3,6 +3,7 @@
 
 mod converge;
 mod plot;
+mod preview;
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
@@ -23,6 +24,10 @@ struct Args {
     /// Worker threads (default: all cores).
     #[arg(short = 't', long)]
     threads: Option<usize>,
+    /// Show the render live in a browser: the dashboard's job page is served here (the
+    /// address to open, with its token, is printed on stderr).
+    #[arg(long, value_name = "ADDR")]
+    preview: Option<std::net::SocketAddr>,
     #[command(flatten)]
     job: kestrel_cli::JobArgs,
 }
@@ -54,8 +59,14 @@ fn run() -> Result<()> {
         Some("exr") | Some("png") => {}
         _ => bail!("{}: output must end in .exr or .png", args.output.display()),
     }
-    set_threads(args.threads)?;
     let job = args.job.options()?;
+    if let Some(at) = args.preview {
+        if args.threads == Some(0) {
+            bail!("--threads must be at least 1");
+        }
+        return preview::run(args.scene, args.output, args.threads, job, at);
+    }
+    set_threads(args.threads)?;
     let opts = job.load_options()?;
     let t0 = Instant::now();
     let scene = loader::load_file(&args.scene, &opts)?;
