@@ -204,7 +204,8 @@ pub fn http_get_raw(base: &str, path: &str, headers: &[&str]) -> (u16, String, V
     req.push_str("\r\n");
     s.write_all(req.as_bytes()).unwrap();
     let mut resp = Vec::new();
-    s.read_to_end(&mut resp).unwrap();
+    // A server that drops the connection (a TLS port, say) gives what came before.
+    let _ = s.read_to_end(&mut resp);
     let split = resp.windows(4).position(|w| w == b"\r\n\r\n").map_or(resp.len(), |i| i + 4);
     let head = String::from_utf8_lossy(&resp[..split]).into_owned();
     let code = head.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);

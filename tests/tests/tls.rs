@@ -32,14 +32,28 @@ fn the_farm_runs_over_tls_and_refuses_untrusted_clients() {
         .arg(&cert_pem)
         .arg("--tls-key")
         .arg(&key_pem)
+        .args(["--http", "127.0.0.1:0"])
         .env("KESTREL_LOG", "warn")
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let (mut line, mut dashboard) = (String::new(), String::new());
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    stdout.read_line(&mut line).unwrap();
+    stdout.read_line(&mut dashboard).unwrap();
+    std::thread::spawn(move || std::io::copy(&mut stdout, &mut std::io::sink()));
     let _coord = Proc(child);
     let url = format!("https://{}", line.trim().strip_prefix("listening on ").unwrap());
+    // The dashboard is served over HTTPS too, with the same certificate.
+    let dashboard = dashboard.trim().strip_prefix("dashboard at ").unwrap();
+    assert!(dashboard.starts_with("https://"), "{dashboard}");
+    let host = dashboard.trim_start_matches("https://").split('/').next().unwrap().to_string();
+    let metrics = https_get(&host, "/metrics", &format!("Authorization: Bearer {TOKEN}"), &ca.pem());
+    assert!(metrics.starts_with("HTTP/1.1 200") && metrics.contains("kestrel_jobs{state=\"done\"}"), "{metrics}");
+    let refused = https_get(&host, "/metrics", "X-Nothing: 1", &ca.pem());
+    assert!(refused.starts_with("HTTP/1.1 401"), "{refused}");
+    let (code, _) = http_get(&format!("http://{host}"), "/metrics", &[&format!("Authorization: Bearer {TOKEN}")]);
+    assert_ne!(code, 200, "plain http must not reach the HTTPS dashboard");
     let _worker = Proc(
         bin("kestrel-worker")
             .args(["--coordinator", &url, "--threads", "1", "--tls-ca"])
@@ -77,4 +91,29 @@ fn the_farm_runs_over_tls_and_refuses_untrusted_clients() {
     assert!(!ok && err.to_lowercase().contains("certificate"), "{err}");
     let (ok, _, _) = run(bin("kestrel-coord").args(["status", "--coordinator", &url.replace("https", "http")]));
     assert!(!ok, "plain http must not reach a TLS coordinator");
+}
+
+/// A GET over TLS to `host` (host:port) trusting only `ca_pem`; the whole response.
+fn https_get(host: &str, path: &str, header: &str, ca_pem: &str) -> String {
+    use rustls_pki_types::pem::PemObject;
+    use std::io::{Read, Write};
+    use tokio_rustls::rustls;
+    let mut roots = rustls::RootCertStore::empty();
+    for c in rustls_pki_types::CertificateDer::pem_slice_iter(ca_pem.as_bytes()) {
+        roots.add(c.unwrap()).unwrap();
+    }
+    #[allow(deprecated)]
+    let provider = rustls::crypto::ring::default_provider();
+    let config = rustls::ClientConfig::builder_with_provider(std::sync::Arc::new(provider))
+        .with_safe_default_protocol_versions()
+        .unwrap()
+        .with_root_certificates(roots)
+        .with_no_client_auth();
+    let name = rustls_pki_types::ServerName::try_from("localhost").unwrap();
+    let conn = rustls::ClientConnection::new(std::sync::Arc::new(config), name).unwrap();
+    let mut tls = rustls::StreamOwned::new(conn, std::net::TcpStream::connect(host).unwrap());
+    write!(tls, "GET {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n{header}\r\n\r\n").unwrap();
+    let mut out = Vec::new();
+    let _ = tls.read_to_end(&mut out);
+    String::from_utf8_lossy(&out).into_owned()
 }
