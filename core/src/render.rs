@@ -123,7 +123,30 @@ pub fn render_rect(
     progress: &(dyn Fn(u64) + Sync),
 ) -> (Block, RenderStats) {
     let crop = scene.film.crop;
-    let out = Mutex::new(Block::new(rect.expand_clip(scene.film.filter.margin(), crop.w, crop.h)));
+    let mut out = Block::new(rect.expand_clip(scene.film.filter.margin(), crop.w, crop.h));
+    let stats = render_rect_into(scene, integ, rect, samples, seed, progress, &mut out);
+    (out, stats)
+}
+
+/// [`render_rect`] merging into `out`, which must cover `rect` grown by the filter's
+/// margin (clipped to the image).
+pub fn render_rect_into(
+    scene: &Scene,
+    integ: &dyn Integrator,
+    rect: Rect,
+    samples: Range<u64>,
+    seed: u64,
+    progress: &(dyn Fn(u64) + Sync),
+    out: &mut Block,
+) -> RenderStats {
+    let crop = scene.film.crop;
+    let reach = rect.expand_clip(scene.film.filter.margin(), crop.w, crop.h);
+    let o = out.rect;
+    assert!(
+        o.x0 <= reach.x0 && o.y0 <= reach.y0 && o.x0 + o.w >= reach.x0 + reach.w && o.y0 + o.h >= reach.y0 + reach.h,
+        "the block must hold every splat"
+    );
+    let out = Mutex::new(out);
     let total = Mutex::new(RenderStats::default());
     let done = AtomicU64::new(0);
     tiles(rect, 16).into_par_iter().for_each(|t| {
@@ -134,7 +157,7 @@ pub fn render_rect(
         let d = done.fetch_add(st.samples, Ordering::Relaxed) + st.samples;
         progress(d);
     });
-    (out.into_inner().unwrap(), total.into_inner().unwrap())
+    total.into_inner().unwrap()
 }
 
 /// Sample work per pass of [`render_rect_until`]: small enough that a stop request is
@@ -167,6 +190,86 @@ pub fn render_rect_until(
         at = end;
     }
     (out, stats, at)
+}
+
+/// Pixels of a [`Banded`] render's band (it keeps the sums of two, 112 bytes a pixel:
+/// 448 MiB); images up to this size render as one band, exactly as [`render_image`].
+pub const BAND_PIXELS: u64 = 2 << 20;
+
+/// The whole image rendered a band of rows at a time, for images too large to hold as
+/// sums (a 16k x 16k image's are 30 GB): [`Banded::rows`] hands out the final sums of
+/// rows from the top, rendering the bands they need (their own and, for the filter's
+/// margin, the next), and forgets rows once handed out. The sums are exact, so every
+/// row is bit for bit the one [`render_image`] makes.
+pub struct Banded<'a> {
+    scene: &'a Scene,
+    integ: &'a dyn Integrator,
+    progress: &'a (dyn Fn(u64) + Sync),
+    band_rows: u32,
+    /// Rows whose samples are rendered: [0, rendered).
+    rendered: u32,
+    /// The sums of rows from the first not handed out, full width: two bands and the
+    /// filter's reach above and below (allocated once, shifted up as rows go).
+    open: Block,
+    pub stats: RenderStats,
+}
+
+impl<'a> Banded<'a> {
+    /// Bands of at most `band_pixels` pixels, in whole rows of 64 (an EXR writer's tile
+    /// then straddles at most two bands), at least 64.
+    pub fn new(
+        scene: &'a Scene,
+        integ: &'a dyn Integrator,
+        progress: &'a (dyn Fn(u64) + Sync),
+        band_pixels: u64,
+    ) -> Self {
+        let crop = scene.film.crop;
+        let rows = (band_pixels / crop.w.max(1) as u64).clamp(1, crop.h.max(1) as u64) as u32;
+        let band_rows = if rows >= crop.h { crop.h.max(1) } else { (rows / 64 * 64).max(64).min(crop.h) };
+        // Rows not handed out: at most one hand-out (a band) and the next band rendered
+        // for its margin, with the filter's reach above and below.
+        let span = (2 * band_rows + 2 * scene.film.filter.margin()).min(crop.h);
+        Banded {
+            scene,
+            integ,
+            progress,
+            band_rows,
+            rendered: 0,
+            open: Block::with_alpha(Rect { x0: 0, y0: 0, w: crop.w, h: span }, scene.film.alpha),
+            stats: RenderStats::default(),
+        }
+    }
+
+    pub fn band_rows(&self) -> u32 {
+        self.band_rows
+    }
+
+    /// The image's size (the film's crop).
+    pub fn size(&self) -> (u32, u32) {
+        (self.scene.film.crop.w, self.scene.film.crop.h)
+    }
+
+    /// The final sums of rows [y0, y1), at most a band of them, asked for in order from
+    /// the top (y0 is where the last call ended).
+    pub fn rows(&mut self, y0: u32, y1: u32) -> Block {
+        let crop = self.scene.film.crop;
+        let margin = self.scene.film.filter.margin();
+        assert!(y0 == self.open.rect.y0 && y1 <= crop.h && y0 <= y1, "rows are handed out in order");
+        assert!(y1 - y0 <= self.band_rows, "at most a band at a time");
+        // A row is final once every row its filter reaches from below is rendered.
+        while self.rendered < crop.h && self.rendered < y1.saturating_add(margin).min(crop.h) {
+            let band = Rect { x0: 0, y0: self.rendered, w: crop.w, h: self.band_rows.min(crop.h - self.rendered) };
+            let before = self.stats.samples;
+            let progress = |d: u64| (self.progress)(before + d);
+            let s = self.scene;
+            let st = render_rect_into(s, self.integ, band, 0..s.spp as u64, s.seed, &progress, &mut self.open);
+            self.stats.add(&st);
+            self.rendered = band.y0 + band.h;
+        }
+        let out = self.open.rows(y0, y1);
+        self.open.shift_up(y1 - y0);
+        out
+    }
 }
 
 /// The whole image for the scene's own sample count.

@@ -168,8 +168,14 @@ async fn the_dashboard_follows_a_farm_live_in_a_real_browser() {
     let workers = c.find_all(Locator::Css("#workers tbody tr")).await.unwrap();
     assert_eq!(workers.len(), 2);
 
-    // Cancel the second job from its row.
+    // Raise the second job's priority from its row, then cancel it there.
     let second_row = format!("tr[data-job=\"{second}\"]");
+    c.find(Locator::Css(&format!("{second_row} button.priority-up"))).await.unwrap().click().await.unwrap();
+    until(20, "the second job's new priority", || async {
+        let p = c.find(Locator::Css(&format!("{second_row} .priority"))).await.ok()?.text().await.ok()?;
+        (p == "0").then_some(())
+    })
+    .await;
     c.find(Locator::Css(&format!("{second_row} button.action"))).await.unwrap().click().await.unwrap();
     until(20, "the second job to show cancelled", || async {
         let e = c.find(Locator::Css(&second_row)).await.ok()?;

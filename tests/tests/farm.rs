@@ -156,6 +156,24 @@ fn local_mode_matches_single_process() {
     assert!(same_pixels(&farm, &other).is_err());
 }
 
+/// An image past one band of sums (`render::BAND_PIXELS`) renders and is written band
+/// by band in one process: the same pixels as the farm's, as EXR and as PNG.
+#[test]
+fn large_images_render_in_bands_with_the_farms_pixels() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = workspace().join("data/scenes/cornell/cornell.xml");
+    // 1600 x 1600 = 2.56 Mpx: two bands of 1280 and 320 rows.
+    let args = ["-i", "direct", "-s", "2", "-D", "res=1600", "--seed", "4"];
+    let (banded, farm) = (dir.path().join("banded.exr"), dir.path().join("farm.exr"));
+    single(&scene, &banded, &args);
+    run_ok(bin("kestrel-coord").args(["submit", "--local", "1"]).arg(&scene).arg("-o").arg(&farm).args(args));
+    same_pixels(&banded, &farm).unwrap();
+    let (banded_png, farm_png) = (dir.path().join("banded.png"), dir.path().join("farm.png"));
+    single(&scene, &banded_png, &args);
+    run_ok(bin("kestrel-coord").args(["submit", "--local", "1"]).arg(&scene).arg("-o").arg(&farm_png).args(args));
+    assert_eq!(std::fs::read(&banded_png).unwrap(), std::fs::read(&farm_png).unwrap(), "the same PNG bytes");
+}
+
 #[test]
 fn submit_refuses_a_broken_scene_with_its_location() {
     let dir = tempfile::tempdir().unwrap();

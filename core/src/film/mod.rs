@@ -296,6 +296,42 @@ pub struct Block {
 }
 
 impl Block {
+    /// A full-width block's rows [y0, y1) as a block of their own: rows it holds are
+    /// copied, rows beyond it are zero (so it also grows a block downward).
+    pub fn rows(&self, y0: u32, y1: u32) -> Block {
+        let r = self.rect;
+        let rect = Rect { x0: r.x0, y0, w: r.w, h: y1.saturating_sub(y0) };
+        let mut out = Block::new(rect);
+        if self.alpha.is_some() {
+            out.alpha = Some(vec![0; out.data.len()]);
+        }
+        let (from, to) = (y0.max(r.y0), y1.min(r.y0 + r.h));
+        if from < to {
+            let (w, src, dst) = (r.w as usize, (from - r.y0) as usize, (from - y0) as usize);
+            let n = (to - from) as usize * w;
+            out.data[dst * w..dst * w + n].copy_from_slice(&self.data[src * w..src * w + n]);
+            if let (Some(a), Some(o)) = (self.alpha.as_ref(), out.alpha.as_mut()) {
+                o[dst * w..dst * w + n].copy_from_slice(&a[src * w..src * w + n]);
+            }
+        }
+        out
+    }
+
+    /// Drop a full-width block's first `n` rows: the rest move up, zero rows come in
+    /// below, and the block covers the rows `n` further down (the same height).
+    pub fn shift_up(&mut self, n: u32) {
+        let (w, h) = (self.rect.w as usize, self.rect.h as usize);
+        let k = (n as usize).min(h) * w;
+        self.data.copy_within(k.., 0);
+        let len = self.data.len();
+        self.data[len - k..].fill([0; SUMS]);
+        if let Some(a) = self.alpha.as_mut() {
+            a.copy_within(k.., 0);
+            a[len - k..].fill(0);
+        }
+        self.rect.y0 += n;
+    }
+
     pub fn new(rect: Rect) -> Self {
         Block { rect, data: vec![[0; SUMS]; rect.area() as usize], alpha: None }
     }

@@ -37,6 +37,62 @@ fn main() -> std::process::ExitCode {
     kestrel_cli::exit_code(run())
 }
 
+fn finish(bar: &Option<ProgressBar>) {
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+}
+
+/// An image too large to hold as sums, written as it renders: the EXR writer asks for
+/// rows from the top, and each band is rendered, developed and dropped in turn (the
+/// sums of about two bands are held at once). A PNG is developed whole first (12 bytes
+/// a pixel), since its encoder takes the whole image.
+fn write_banded(
+    out: &std::path::Path,
+    banded: &mut render::Banded,
+    channels: imageio::Channels,
+    alpha: bool,
+) -> Result<()> {
+    let (w, h) = (banded.size().0 as usize, banded.size().1 as usize);
+    let rows = banded.band_rows();
+    let is_exr = out.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    if !is_exr {
+        let mut image = imageio::RgbImage::new(w, h);
+        let mut coverage = alpha.then(|| Vec::with_capacity(w * h));
+        for y0 in (0..h as u32).step_by(rows as usize) {
+            let band = banded.rows(y0, (y0 + rows).min(h as u32)).develop();
+            image.data[y0 as usize * w..y0 as usize * w + band.data.len()].copy_from_slice(&band.data);
+            if let (Some(c), Some(a)) = (coverage.as_mut(), band.alpha) {
+                c.extend(a);
+            }
+        }
+        image.alpha = coverage;
+        return Ok(imageio::write_image_as(out, &image, channels)?);
+    }
+    // The writer's pixel function is Fn + Sync and runs on this thread. It walks the
+    // file's blocks in order, but a block (a tile of 64 rows) can straddle two bands, so
+    // the last two developed bands are kept.
+    let state = std::sync::Mutex::new((banded, Vec::<(usize, imageio::RgbImage)>::new()));
+    let pixel = |x: usize, y: usize| -> (kestrel_core::math::Spectrum, f32) {
+        let mut guard = state.lock().unwrap();
+        let (banded, developed) = &mut *guard;
+        let holds = |(y0, img): &(usize, imageio::RgbImage)| y >= *y0 && y < *y0 + img.height;
+        if !developed.iter().any(holds) {
+            let y0 = developed.last().map_or(0, |(y0, img)| y0 + img.height);
+            assert!(y >= y0, "row {y} asked for after its band was dropped");
+            let y1 = (y0 + rows as usize).min(h);
+            developed.push((y0, banded.rows(y0 as u32, y1 as u32).develop()));
+            if developed.len() > 2 {
+                developed.remove(0);
+            }
+        }
+        let (y0, img) = developed.iter().find(|b| holds(b)).expect("the band holding the row");
+        let i = (y - y0) * img.width + x;
+        (img.data[i], img.alpha.as_ref().map_or(1.0, |a| a[i]))
+    };
+    Ok(imageio::write_exr_as(out, w, h, channels, alpha, pixel)?)
+}
+
 pub(crate) fn set_threads(threads: Option<usize>) -> Result<()> {
     if let Some(t) = threads {
         if t == 0 {
@@ -90,18 +146,29 @@ fn run() -> Result<()> {
             b.set_position(done);
         }
     };
-    let (block, stats, report) = if let Some(controls) = &job.adaptive {
+    // The time reported is the render's; a banded image renders as it is written, so
+    // its time includes the writing.
+    let (stats, report, secs) = if let Some(controls) = &job.adaptive {
         let (b, st, r) = adaptive::render_adaptive(&scene, integ.as_ref(), scene.seed, controls, &progress);
-        (b, st, Some(r))
+        let secs = t1.elapsed().as_secs_f64();
+        finish(&bar);
+        imageio::write_image_as(&args.output, &b.develop(), scene.film.channels)?;
+        (st, Some(r), secs)
     } else {
-        let (b, st) = render::render_image(&scene, integ.as_ref(), &progress);
-        (b, st, None)
+        let mut banded = render::Banded::new(&scene, integ.as_ref(), &progress, render::BAND_PIXELS);
+        let secs = if banded.band_rows() >= crop.h {
+            let b = banded.rows(0, crop.h);
+            let secs = t1.elapsed().as_secs_f64();
+            finish(&bar);
+            imageio::write_image_as(&args.output, &b.develop(), scene.film.channels)?;
+            secs
+        } else {
+            write_banded(&args.output, &mut banded, scene.film.channels, scene.film.alpha)?;
+            finish(&bar);
+            t1.elapsed().as_secs_f64()
+        };
+        (banded.stats, None, secs)
     };
-    let secs = t1.elapsed().as_secs_f64();
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
-    imageio::write_image_as(&args.output, &block.develop(), scene.film.channels)?;
     if stats.nonfinite > 0 {
         eprintln!("warning: {} samples were NaN or infinite and were left out of the image", stats.nonfinite);
     }

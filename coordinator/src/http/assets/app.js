@@ -69,6 +69,15 @@ function jobRow(job) {
   tr.cells[0].appendChild(a);
   tr.cells[3].innerHTML = '<span class="bar"><span></span></span> <span class="pct"></span>';
   for (const i of [4, 5, 6, 7]) tr.cells[i].className = "num";
+  // Priority: the number and a step down or up.
+  tr.cells[7].innerHTML = '<span class="priority"></span> ';
+  for (const [label, step, cls] of [["−", -1, "priority-down"], ["+", 1, "priority-up"]]) {
+    const b = document.createElement("button");
+    b.textContent = label;
+    b.className = cls;
+    b.onclick = () => post("/api/jobs/" + encodeURIComponent(tr.job.id) + "/priority?value=" + (tr.job.priority + step));
+    tr.cells[7].appendChild(b);
+  }
   const act = document.createElement("button");
   act.className = "action";
   act.onclick = () => {
@@ -97,7 +106,8 @@ function updateJobRow(tr, job) {
   tr.cells[4].textContent = fmtNumber(job.samples_done) + " / " + fmtNumber(job.samples_total);
   tr.cells[5].textContent = fmtNumber(job.samples_per_second);
   tr.cells[6].textContent = fmtSeconds(job.eta_seconds);
-  tr.cells[7].textContent = job.priority;
+  tr.cells[7].querySelector(".priority").textContent = job.priority;
+  for (const b of tr.cells[7].querySelectorAll("button")) b.disabled = !LIVE_STATES.includes(job.state);
   tr.cells[8].textContent = job.adaptive ? job.estimated_error.toFixed(4) + " (" + job.rounds + ")" : (job.error || "");
   const act = tr.cells[9].querySelector("button");
   act.textContent = LIVE_STATES.includes(job.state) ? "cancel" : "delete";
