@@ -167,3 +167,84 @@ fn light_selection_by_power_is_unbiased_and_less_noisy() {
     println!("relative variance, uniform / power selection: {ratio:.1}");
     assert!(ratio > 3.0, "power selection should cut the variance several times here: {ratio}");
 }
+
+/// A mesh whose vertex colours are its radiance (`mesh_attribute` on an area light):
+/// light sampling by the attribute's bound per triangle, with the light picked by its
+/// area-weighted mean among others, agrees with BSDF sampling, which only looks the
+/// colours up where rays land. (The other light is large: BSDF sampling must hit it
+/// often enough from every pixel for 8 runs to estimate the variance.)
+fn vertex_coloured_light_scene() -> String {
+    format!(
+        r#"<scene version="3.0.0">
+        <sensor type="perspective"><float name="fov" value="50"/>
+          <transform name="to_world"><lookat origin="0, 1.2, 4" target="0, 0.4, 0" up="0, 1, 0"/></transform>
+          <film type="hdrfilm"><integer name="width" value="40"/><integer name="height" value="30"/><rfilter type="box"/></film></sensor>
+        <shape type="rectangle"><transform name="to_world"><scale value="3"/><rotate x="1" angle="-90"/></transform>
+          <bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf></shape>
+        <shape type="ply"><string name="filename" value="{ply}"/>
+          <transform name="to_world"><scale value="0.8"/><rotate x="1" angle="60"/><translate y="1.3" z="-0.6"/></transform>
+          <emitter type="area"><texture name="radiance" type="mesh_attribute">
+            <string name="name" value="vertex_color"/><float name="scale" value="6"/></texture></emitter></shape>
+        <shape type="sphere"><point name="center" x="1.4" y="1.0" z="0.3"/><float name="radius" value="0.4"/>
+          <emitter type="area"><rgb name="radiance" value="1, 1, 0.7"/></emitter></shape>
+        </scene>"#,
+        ply = workspace().join("data/scenes/geometry/colors.ply").display()
+    )
+}
+
+/// Why a scene is refused (it must be).
+fn refusal(xml: &str) -> String {
+    match kestrel_core::loader::load_str(xml, std::path::Path::new("t.xml"), &opts(&[], None, 1, 0)) {
+        Ok(_) => panic!("the scene should be refused"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn vertex_coloured_lights_agree_by_light_and_by_bsdf_sampling() {
+    let xml = vertex_coloured_light_scene();
+    let light = runs_str(&xml, Some("direct"), 64, 8, 31);
+    let bsdf = runs_str(&xml, Some("direct_bsdf"), 1024, 8, 32);
+    let cmp = compare_runs(&light, &bsdf, 0.01, 1.0);
+    println!("direct vs direct_bsdf: {cmp}");
+    assert!(cmp.passed(), "{cmp}");
+    // MIS (path at depth 2) needs the density of a light sample at any hit to be the
+    // one it was drawn with.
+    let depth_2 = r#"<integrator type="path"><integer name="max_depth" value="2"/></integrator><sensor"#;
+    let mis = runs_str(&xml.replace("<sensor", depth_2), Some("path"), 64, 8, 33);
+    let cmp = compare_runs(&light, &mis, 0.01, 1.0);
+    println!("direct vs path: {cmp}");
+    assert!(cmp.passed(), "{cmp}");
+    // The light's power is its colours' mean (not the 0.5 a texture's mean stands for).
+    let scene = kestrel_core::loader::load_str(&xml, std::path::Path::new("t.xml"), &opts(&[], None, 1, 0)).unwrap();
+    let kestrel_core::emitter::Emitter::Area(a) = &scene.emitters[scene.geometry.shapes[1].emitter.unwrap() as usize]
+    else {
+        panic!()
+    };
+    // (red runs 0.1..0.9 across the grid, mean 0.5; blue is mostly 0.9 but for one
+    // darker corner; 0.5 x 6 = 3 in every channel would be the placeholder.)
+    assert!((a.radiance.x - 3.0).abs() < 0.05 && a.radiance.z > 3.9 && a.radiance.z < 5.4, "{}", a.radiance);
+    // What cannot work is refused by name: an attribute the mesh lacks, a sphere, and a
+    // texture holding an attribute.
+    let ply = format!(
+        r#"<shape type="ply"><string name="filename" value="{}"/>"#,
+        workspace().join("data/scenes/geometry/colors.ply").display()
+    );
+    for (from, to, says) in [
+        ("vertex_color\"/><float", "vertex_glow\"/><float", "lacks (it has: vertex_color"),
+        (ply.as_str(), "<shape type=\"sphere\">", "lacks (it has: none)"),
+    ] {
+        assert!(xml.contains(from));
+        let bad = xml.replace(from, to);
+        let err = refusal(&bad);
+        assert!(err.contains(says), "{err}");
+    }
+    let held = xml.replace(
+        r#"<texture name="radiance" type="mesh_attribute">
+            <string name="name" value="vertex_color"/><float name="scale" value="6"/></texture>"#,
+        r#"<texture name="radiance" type="checkerboard"><texture name="color0" type="mesh_attribute">
+            <string name="name" value="vertex_color"/></texture></texture>"#,
+    );
+    let err = refusal(&held);
+    assert!(err.contains("not a texture holding one"), "{err}");
+}

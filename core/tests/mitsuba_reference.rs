@@ -162,6 +162,15 @@ fn textured_area_lights_match_mitsuba() {
     assert_matches_reference(&scene, &[], 64, "textured_area.exr");
 }
 
+/// An area light whose radiance is its PLY's vertex colours (`mesh_attribute`),
+/// rendered with light and BSDF sampling (MIS) against Mitsuba's BSDF sampling alone
+/// (its light sampling of such a light crashes; see the scene).
+#[test]
+fn vertex_coloured_area_light_matches_mitsuba() {
+    let scene = workspace().join("data/scenes/lights/vertex_colors.xml");
+    assert_matches_reference(&scene, &[("es", "1")], 64, "vertex_colors.exr");
+}
+
 /// A panel showing a sky with a small bright sun as its only light, sampled by its
 /// radiance times area: the sampling changes the noise, not the image.
 #[test]

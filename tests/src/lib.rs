@@ -49,16 +49,20 @@ pub fn start_coordinator(data_dir: &Path, extra: &[&str]) -> (Proc, String) {
     start_coordinator_at(data_dir, "127.0.0.1:0", extra, None)
 }
 
-/// Start `kestrel-coord serve` at `listen`, logging at info level to `log` if given.
-pub fn start_coordinator_at(data_dir: &Path, listen: &str, extra: &[&str], log: Option<&Path>) -> (Proc, String) {
+/// `kestrel-coord --token-file DATA_DIR/token serve --listen LISTEN --data-dir DATA_DIR`,
+/// the token file written first.
+fn serve_command(data_dir: &Path, listen: &str) -> Command {
     std::fs::create_dir_all(data_dir).unwrap();
     let token_file = data_dir.join("token");
     std::fs::write(&token_file, TOKEN).unwrap();
-    let mut child = bin("kestrel-coord")
-        .arg("--token-file")
-        .arg(&token_file)
-        .args(["serve", "--listen", listen, "--data-dir"])
-        .arg(data_dir)
+    let mut c = bin("kestrel-coord");
+    c.arg("--token-file").arg(&token_file).args(["serve", "--listen", listen, "--data-dir"]).arg(data_dir);
+    c
+}
+
+/// Start `kestrel-coord serve` at `listen`, logging at info level to `log` if given.
+pub fn start_coordinator_at(data_dir: &Path, listen: &str, extra: &[&str], log: Option<&Path>) -> (Proc, String) {
+    let mut child = serve_command(data_dir, listen)
         .args(extra)
         .env("KESTREL_LOG", if log.is_some() { "info" } else { "warn" })
         .env("NO_COLOR", "1")
@@ -159,14 +163,8 @@ pub fn same_pixels(a: &Path, b: &Path) -> Result<(), String> {
 /// Start `kestrel-coord serve --http 127.0.0.1:0 EXTRA...`: returns it, its gRPC URL and
 /// the dashboard address it printed (with the token).
 pub fn start_coordinator_with_dashboard(data_dir: &Path, extra: &[&str]) -> (Proc, String, String) {
-    std::fs::create_dir_all(data_dir).unwrap();
-    let token_file = data_dir.join("token");
-    std::fs::write(&token_file, TOKEN).unwrap();
-    let mut child = bin("kestrel-coord")
-        .arg("--token-file")
-        .arg(&token_file)
-        .args(["serve", "--listen", "127.0.0.1:0", "--http", "127.0.0.1:0", "--data-dir"])
-        .arg(data_dir)
+    let mut child = serve_command(data_dir, "127.0.0.1:0")
+        .args(["--http", "127.0.0.1:0"])
         .args(extra)
         .env("KESTREL_LOG", "warn")
         .stdout(Stdio::piped())

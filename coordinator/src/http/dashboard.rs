@@ -273,21 +273,25 @@ async fn preview(State(http): State<Arc<Http>>, Path(id): Path<String>, Query(q)
     }
 }
 
-async fn cancel(State(http): State<Arc<Http>>, Path(id): Path<String>) -> Response {
-    match on_farm(&http, move |f| f.cancel(&id)).await {
-        Ok(Ok(true)) => text(StatusCode::OK, "cancelled\n"),
-        Ok(Ok(false)) => text(StatusCode::OK, "already finished\n"),
+/// Run an action on the farm and answer with `done(its result)` or its refusal.
+async fn act<T: Send + 'static>(
+    http: &Arc<Http>,
+    f: impl FnOnce(&crate::app::Farm) -> Result<T, Reject> + Send + 'static,
+    done: impl FnOnce(T) -> &'static str,
+) -> Response {
+    match on_farm(http, f).await {
+        Ok(Ok(v)) => text(StatusCode::OK, done(v)),
         Ok(Err(e)) => reject(e),
         Err(r) => r,
     }
 }
 
+async fn cancel(State(http): State<Arc<Http>>, Path(id): Path<String>) -> Response {
+    act(&http, move |f| f.cancel(&id), |c| if c { "cancelled\n" } else { "already finished\n" }).await
+}
+
 async fn delete(State(http): State<Arc<Http>>, Path(id): Path<String>) -> Response {
-    match on_farm(&http, move |f| f.delete(&id)).await {
-        Ok(Ok(())) => text(StatusCode::OK, "deleted\n"),
-        Ok(Err(e)) => reject(e),
-        Err(r) => r,
-    }
+    act(&http, move |f| f.delete(&id), |()| "deleted\n").await
 }
 
 #[derive(serde::Deserialize)]
@@ -296,17 +300,9 @@ struct Priority {
 }
 
 async fn priority(State(http): State<Arc<Http>>, Path(id): Path<String>, Query(p): Query<Priority>) -> Response {
-    match on_farm(&http, move |f| f.set_priority(&id, p.value)).await {
-        Ok(Ok(())) => text(StatusCode::OK, "priority set\n"),
-        Ok(Err(e)) => reject(e),
-        Err(r) => r,
-    }
+    act(&http, move |f| f.set_priority(&id, p.value), |()| "priority set\n").await
 }
 
 async fn drain(State(http): State<Arc<Http>>, Path(id): Path<String>) -> Response {
-    match on_farm(&http, move |f| f.drain(&id)).await {
-        Ok(Ok(())) => text(StatusCode::OK, "draining\n"),
-        Ok(Err(e)) => reject(e),
-        Err(r) => r,
-    }
+    act(&http, move |f| f.drain(&id), |()| "draining\n").await
 }

@@ -10,11 +10,15 @@
 //! A textured radiance is looked up at the uv a hit at the point would have, and points
 //! are sampled by the texture's luminance times area ([`super::emission_pieces`]) on
 //! meshes, disks and cylinders; a sphere keeps sampling the solid angle of its visible
-//! cap, which does better there.
+//! cap, which does better there. On a mesh the radiance can be one of its attributes
+//! (`<texture name="radiance" type="mesh_attribute">`, vertex colours say): looked up
+//! by the triangle and barycentrics, sampled by the attribute's bound over each
+//! triangle, its area-weighted mean as the light's power.
 
 use super::LightSample;
 use crate::math::{Spectrum, Vec2, Vec3};
-use crate::shape::{Geometry, Hit};
+use crate::shape::{Geometry, Hit, ShapeGeom};
+use crate::texture::Texture;
 
 #[derive(Debug, Clone)]
 pub struct AreaLight {
@@ -33,6 +37,9 @@ impl AreaLight {
     /// Cut a textured light into pieces for sampling by its texture (a no-op for
     /// untextured lights), once its shape is built.
     pub fn prepare(&mut self, shape: &crate::shape::Shape) {
+        if let (Some(Texture::MeshAttribute(t)), ShapeGeom::Mesh(mesh)) = (&self.texture, &shape.geom) {
+            self.radiance = attribute_mean(mesh, &t.name) * t.scale;
+        }
         if let Some(t) = &self.texture {
             if let Some(pieces) = super::emission_pieces::EmissionPieces::build(&shape.geom, t) {
                 tracing::debug!(pieces = pieces.len(), "textured area light cut for sampling");
@@ -43,13 +50,15 @@ impl AreaLight {
 
     pub fn sample(&self, geom: &Geometry, r: Vec3, u: Vec2) -> Option<LightSample> {
         let shape = &geom.shapes[self.shape as usize];
-        let (p, n, pdf, uv) = match (&self.texture, &self.pieces) {
-            (None, _) => shape.sample_direction(r, u).map(|(p, n, pdf)| (p, n, pdf, Vec2::ZERO))?,
+        let (p, n, pdf, uv, on) = match (&self.texture, &self.pieces) {
+            (None, _) => shape.sample_direction(r, u).map(|(p, n, pdf)| (p, n, pdf, Vec2::ZERO, (0, Vec2::ZERO)))?,
             (Some(_), Some(pieces)) => {
-                let (p, n, uv, pdf_area) = pieces.sample(&shape.geom, u)?;
-                (p, n, solid_angle(pdf_area, r, p, n), uv)
+                let s = pieces.sample(&shape.geom, u)?;
+                (s.p, s.n, solid_angle(s.pdf_area, r, s.p, s.n), s.uv, (s.prim, s.bary))
             }
-            (Some(_), None) => shape.sample_direction_uv(r, u)?,
+            (Some(_), None) => {
+                shape.sample_direction_uv(r, u).map(|(p, n, pdf, uv)| (p, n, pdf, uv, (0, Vec2::ZERO)))?
+            }
         };
         let to = p - r;
         let dist = to.length();
@@ -61,18 +70,28 @@ impl AreaLight {
         if n.dot(-wi) <= 0.0 {
             return None;
         }
-        Some(LightSample { p, n: Some(n), wi, dist, value: self.radiance_at(uv), pdf, delta: false })
+        let value = self.radiance_at(geom, uv, on);
+        Some(LightSample { p, n: Some(n), wi, dist, value, pdf, delta: false })
     }
+
+    /// The radiance at a point of the light: by its uv, or on a mesh by its triangle
+    /// and barycentrics `(prim, bary)` (for a mesh attribute).
     #[inline]
-    fn radiance_at(&self, uv: Vec2) -> Spectrum {
+    fn radiance_at(&self, geom: &Geometry, uv: Vec2, (prim, bary): (u32, Vec2)) -> Spectrum {
         match &self.texture {
             None => self.radiance,
-            Some(t) => t.eval(&crate::bsdf::ShadingCtx::at_uv(uv)).max(Spectrum::ZERO),
+            Some(t) => {
+                let mut ctx = crate::bsdf::ShadingCtx::at_uv(uv);
+                if let ShapeGeom::Mesh(m) = &geom.shapes[self.shape as usize].geom {
+                    (ctx.mesh, ctx.prim, ctx.bary) = (Some(m), prim, bary);
+                }
+                t.eval(&ctx).max(Spectrum::ZERO)
+            }
         }
     }
-    pub fn eval(&self, hit: &Hit, toward: Vec3) -> Spectrum {
+    pub fn eval(&self, geom: &Geometry, hit: &Hit, toward: Vec3) -> Spectrum {
         if hit.ns.dot(toward) > 0.0 {
-            self.radiance_at(hit.uv)
+            self.radiance_at(geom, hit.uv, (hit.prim, hit.bary))
         } else {
             Spectrum::ZERO
         }
@@ -82,6 +101,25 @@ impl AreaLight {
             None => geom.shapes[self.shape as usize].pdf_direction(r, hit.p, hit.ng),
             Some(pieces) => solid_angle(pieces.pdf_area(hit.prim as usize, hit.bary, hit.uv), r, hit.p, hit.ng),
         }
+    }
+}
+
+/// The area-weighted mean of a mesh attribute (each channel at least 0), the power a
+/// light of that radiance is picked by.
+fn attribute_mean(mesh: &crate::shape::mesh::Mesh, name: &str) -> Spectrum {
+    let Some(a) = mesh.attributes.iter().find(|a| a.name == name) else { return Spectrum::ZERO };
+    let (mut sum, mut area) = (glam::DVec3::ZERO, 0.0f64);
+    for (t, &v) in mesh.indices.iter().enumerate() {
+        // A linear function's mean over a triangle is its corners' mean.
+        let corners = [Vec2::ZERO, Vec2::X, Vec2::Y].map(|b| a.at(t, v, b).max(Spectrum::ZERO));
+        let w = mesh.tri_area(t) as f64;
+        sum += (corners[0] + corners[1] + corners[2]).as_dvec3() * (w / 3.0);
+        area += w;
+    }
+    if area > 0.0 {
+        (sum / area).as_vec3()
+    } else {
+        Spectrum::ZERO
     }
 }
 
@@ -108,9 +146,13 @@ pub fn load<'a>(
         Some(TexSource::Constant(c, _)) => (c, None),
         Some(src @ TexSource::Node(t)) => {
             let tex = b.texture(src, false)?;
-            if !tex.mesh_attributes().is_empty() {
-                return Err(crate::Error::at(&t.loc, "an area light's radiance cannot be a mesh_attribute yet"));
+            if !matches!(tex, Texture::MeshAttribute(_)) && !tex.mesh_attributes().is_empty() {
+                return Err(crate::Error::at(
+                    &t.loc,
+                    "an area light's radiance can be a mesh_attribute, not a texture holding one",
+                ));
             }
+            // A mesh attribute's mean is set once the mesh is known (`prepare`).
             (Spectrum::splat(tex.mean()), Some(tex))
         }
         None => return Err(p.err("needs a 'radiance'")),

@@ -87,6 +87,18 @@ fn piece_of(k: u32, b: Vec2) -> u32 {
     row_start(k, j) + 2 * i + u32::from(down)
 }
 
+/// A point drawn by [`EmissionPieces::sample`]: position, normal, uv, its density per
+/// unit area, and on a mesh its triangle and barycentrics (else 0 and zero).
+#[derive(Debug, Clone, Copy)]
+pub struct PieceSample {
+    pub p: Vec3,
+    pub n: Vec3,
+    pub uv: Vec2,
+    pub pdf_area: f32,
+    pub prim: u32,
+    pub bary: Vec2,
+}
+
 impl EmissionPieces {
     /// The pieces of a textured light on `geom`, or None where sampling as an
     /// untextured light does better: a sphere is sampled by the solid angle of its
@@ -163,7 +175,10 @@ impl EmissionPieces {
             for local in 0..kt * kt {
                 let c = piece_corners(kt, local);
                 let at = |b: Vec2| uv[0] * (1.0 - b.x - b.y) + uv[1] * b.x + uv[2] * b.y;
-                let m = texture.luminance_bound(&[at(c[0]), at(c[1]), at(c[2])]).unwrap_or(global);
+                let m = texture
+                    .luminance_bound_on(mesh, t)
+                    .or_else(|| texture.luminance_bound(&[at(c[0]), at(c[1]), at(c[2])]))
+                    .unwrap_or(global);
                 bound.push(m);
                 areas.push(piece_area);
             }
@@ -227,16 +242,18 @@ impl EmissionPieces {
         (self.bound[piece] as f64 / self.total) as f32
     }
 
-    /// A point of the light's shape drawn by radiance times area: its position, normal,
-    /// uv and density per unit area.
-    pub fn sample(&self, geom: &ShapeGeom, u: Vec2) -> Option<(Vec3, Vec3, Vec2, f32)> {
+    /// A point of the light's shape drawn by radiance times area.
+    pub fn sample(&self, geom: &ShapeGeom, u: Vec2) -> Option<PieceSample> {
         let (p, u) = self.pick(u)?;
+        let mut on = (0, Vec2::ZERO);
         let (pos, n, uv) = match (&self.layout, geom) {
             (Layout::Mesh { first, k }, ShapeGeom::Mesh(m)) => {
                 let t = first.partition_point(|&f| f as usize <= p) - 1;
                 let c = piece_corners(k[t], p as u32 - first[t]);
                 let b = warp::square_to_uniform_triangle(u);
-                m.surface_at::<true>(t, c[0] * (1.0 - b.x - b.y) + c[1] * b.x + c[2] * b.y)
+                let bary = c[0] * (1.0 - b.x - b.y) + c[1] * b.x + c[2] * b.y;
+                on = (t as u32, bary);
+                m.surface_at::<true>(t, bary)
             }
             (Layout::Grid { nu, nv }, g) => {
                 let cell = grid_cell(*nu, *nv, p as u32);
@@ -249,7 +266,7 @@ impl EmissionPieces {
             }
             _ => return None,
         };
-        Some((pos, n, uv, self.density(p)))
+        Some(PieceSample { p: pos, n, uv, pdf_area: self.density(p), prim: on.0, bary: on.1 })
     }
 
     /// The density per unit area of [`Self::sample`] at a hit: by its triangle and

@@ -67,9 +67,9 @@ impl Emitter {
         }
     }
     /// Radiance leaving a hit point of this (area) light towards `toward` (unit, world).
-    pub fn eval_hit(&self, hit: &Hit, toward: Vec3) -> Spectrum {
+    pub fn eval_hit(&self, geom: &Geometry, hit: &Hit, toward: Vec3) -> Spectrum {
         match self {
-            Emitter::Area(a) => a.eval(hit, toward),
+            Emitter::Area(a) => a.eval(geom, hit, toward),
             _ => Spectrum::ZERO,
         }
     }

@@ -47,7 +47,7 @@ impl Integrator for DirectIntegrator {
         };
         if !self.hide_emitters {
             if let Some(em) = scene.emitter_of(&hit) {
-                radiance += em.eval_hit(&hit, -ray.d);
+                radiance += em.eval_hit(&scene.geometry, &hit, -ray.d);
             }
         }
         let sp = ShadingPoint::new(scene, hit, ray.d);
@@ -95,7 +95,7 @@ impl Integrator for DirectIntegrator {
             match scene.intersect(&next) {
                 Some(h2) => {
                     let Some(em) = scene.emitter_of(&h2) else { continue };
-                    let le = em.eval_hit(&h2, -wo);
+                    let le = em.eval_hit(&scene.geometry, &h2, -wo);
                     if is_black(le) {
                         continue;
                     }

@@ -63,7 +63,7 @@ impl LastScatter {
     /// `beta` times the radiance the area light at `hit` sends back along `d`, weighted.
     pub fn emitted(&self, scene: &Scene, hit: &Hit, d: Vec3, beta: Spectrum) -> Spectrum {
         let Some(em) = scene.emitter_of(hit) else { return Spectrum::ZERO };
-        let le = em.eval_hit(hit, -d);
+        let le = em.eval_hit(&scene.geometry, hit, -d);
         if crate::math::is_black(le) {
             return Spectrum::ZERO;
         }

@@ -4,6 +4,7 @@
 
 use super::{Builder, Registry};
 use crate::bsdf::{Bsdf, Diffuse};
+use crate::emitter::Emitter;
 use crate::error::Result;
 use crate::math::{DMat4, Spectrum};
 use crate::shape::{self, mesh::Mesh, Geometry, Shape, ShapeGeom};
@@ -132,27 +133,9 @@ impl<'a> Builder<'a> {
         p.finish()?;
         // A mesh attribute the BSDF reads must be on the shape (Mitsuba would stop
         // mid-render; here it is an error naming the shape and the attribute).
-        for name in self.bsdfs[bsdf as usize].textures().iter().flat_map(|t| t.mesh_attributes()) {
-            let has = match &geom {
-                shape::ShapeGeom::Mesh(m) => m.attributes.iter().any(|a| a.name == name),
-                _ => false,
-            };
-            if !has {
-                let found = match &geom {
-                    shape::ShapeGeom::Mesh(m) if !m.attributes.is_empty() => {
-                        m.attributes.iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(", ")
-                    }
-                    _ => "none".into(),
-                };
-                return Err(crate::Error::at(
-                    &n.loc,
-                    format!(
-                        "{}: its BSDF reads the mesh attribute '{name}', which this shape lacks (it has: {found})",
-                        n.describe()
-                    ),
-                ));
-            }
-        }
+        let read: Vec<String> =
+            self.bsdfs[bsdf as usize].textures().iter().flat_map(|t| t.mesh_attributes()).map(str::to_string).collect();
+        require_attributes(n, &geom, &read, "its BSDF")?;
         let emitter = match (emitter_node, scene_index) {
             (Some(en), Some(i)) => self.emitter(en, Some(i))?,
             (Some(en), None) => {
@@ -160,6 +143,10 @@ impl<'a> Builder<'a> {
             }
             (None, _) => None,
         };
+        if let Some(Emitter::Area(a)) = emitter.map(|e| &self.emitters[e as usize]) {
+            let read: Vec<String> = a.texture.iter().flat_map(|t| t.mesh_attributes()).map(str::to_string).collect();
+            require_attributes(n, &geom, &read, "its area light")?;
+        }
         let mut shape = Shape::new(geom, bsdf, emitter);
         shape.id = n.attr("id").map(str::to_string);
         (shape.interior, shape.exterior) = (interior, exterior);
@@ -201,5 +188,25 @@ impl<'a> Builder<'a> {
         let g = Arc::new(Geometry::build(shapes));
         self.groups.insert(super::node_key(n), g.clone());
         Ok(g)
+    }
+}
+
+/// Every mesh attribute in `read` is on the shape `n` built as `geom`, else an error
+/// naming the shape, the attribute, `whose` reads it and what the shape has.
+fn require_attributes(n: &Node, geom: &shape::ShapeGeom, read: &[String], whose: &str) -> Result<()> {
+    let have: Vec<&str> = match geom {
+        shape::ShapeGeom::Mesh(m) => m.attributes.iter().map(|a| a.name.as_str()).collect(),
+        _ => Vec::new(),
+    };
+    match read.iter().find(|name| !have.contains(&name.as_str())) {
+        None => Ok(()),
+        Some(name) => Err(crate::Error::at(
+            &n.loc,
+            format!(
+                "{}: {whose} reads the mesh attribute '{name}', which this shape lacks (it has: {})",
+                n.describe(),
+                if have.is_empty() { "none".to_string() } else { have.join(", ") }
+            ),
+        )),
     }
 }

@@ -106,6 +106,17 @@ impl Texture {
         }
     }
 
+    /// An upper bound of the (non-negative) luminance over triangle `tri` of `mesh`,
+    /// for textures that depend on the triangle rather than the uv: a mesh attribute,
+    /// linear over the triangle, is bounded by its corners' channel-wise maximum.
+    pub fn luminance_bound_on(&self, mesh: &crate::shape::mesh::Mesh, tri: usize) -> Option<f32> {
+        let Texture::MeshAttribute(m) = self else { return None };
+        let a = mesh.attributes.iter().find(|a| a.name == m.name)?;
+        let v = *mesh.indices.get(tri)?;
+        let corners = [Vec2::ZERO, Vec2::X, Vec2::Y].map(|b| (a.at(tri, v, b) * m.scale).max(Spectrum::ZERO));
+        Some(crate::math::luminance(corners[0].max(corners[1]).max(corners[2])))
+    }
+
     /// An upper bound of the luminance over a uv triangle, if the texture can give a
     /// useful one cheaply (else the caller uses [`Self::max_luminance`]).
     pub fn luminance_bound(&self, uv: &[Vec2; 3]) -> Option<f32> {
