@@ -50,44 +50,38 @@ impl AreaLight {
 
     pub fn sample(&self, geom: &Geometry, r: Vec3, u: Vec2) -> Option<LightSample> {
         let shape = &geom.shapes[self.shape as usize];
-        let (p, n, pdf, uv, on) = match (&self.texture, &self.pieces) {
-            (None, _) => shape.sample_direction(r, u).map(|(p, n, pdf)| (p, n, pdf, Vec2::ZERO, (0, Vec2::ZERO)))?,
-            (Some(_), Some(pieces)) => {
+        let Some(texture) = &self.texture else {
+            // The common case, kept lean: a constant radiance.
+            let (p, n, pdf) = shape.sample_direction(r, u)?;
+            return leaving(r, p, n, pdf, self.radiance);
+        };
+        let (p, n, pdf, uv, on) = match &self.pieces {
+            Some(pieces) => {
                 let s = pieces.sample(&shape.geom, u)?;
                 (s.p, s.n, solid_angle(s.pdf_area, r, s.p, s.n), s.uv, (s.prim, s.bary))
             }
-            (Some(_), None) => {
-                shape.sample_direction_uv(r, u).map(|(p, n, pdf, uv)| (p, n, pdf, uv, (0, Vec2::ZERO)))?
-            }
+            None => shape.sample_direction_uv(r, u).map(|(p, n, pdf, uv)| (p, n, pdf, uv, (0, Vec2::ZERO)))?,
         };
-        let to = p - r;
-        let dist = to.length();
-        if !(dist > 0.0) || !(pdf > 0.0) || !pdf.is_finite() {
-            return None;
-        }
-        let wi = to / dist;
-        // One-sided: light leaves only along the normal's side.
-        if n.dot(-wi) <= 0.0 {
-            return None;
-        }
-        let value = self.radiance_at(geom, uv, on);
-        Some(LightSample { p, n: Some(n), wi, dist, value, pdf, delta: false })
+        leaving(r, p, n, pdf, self.textured(texture, geom, uv, on))
     }
 
     /// The radiance at a point of the light: by its uv, or on a mesh by its triangle
     /// and barycentrics `(prim, bary)` (for a mesh attribute).
     #[inline]
-    fn radiance_at(&self, geom: &Geometry, uv: Vec2, (prim, bary): (u32, Vec2)) -> Spectrum {
+    fn radiance_at(&self, geom: &Geometry, uv: Vec2, on: (u32, Vec2)) -> Spectrum {
         match &self.texture {
             None => self.radiance,
-            Some(t) => {
-                let mut ctx = crate::bsdf::ShadingCtx::at_uv(uv);
-                if let ShapeGeom::Mesh(m) = &geom.shapes[self.shape as usize].geom {
-                    (ctx.mesh, ctx.prim, ctx.bary) = (Some(m), prim, bary);
-                }
-                t.eval(&ctx).max(Spectrum::ZERO)
-            }
+            Some(t) => self.textured(t, geom, uv, on),
         }
+    }
+
+    #[inline(never)]
+    fn textured(&self, t: &Texture, geom: &Geometry, uv: Vec2, (prim, bary): (u32, Vec2)) -> Spectrum {
+        let mut ctx = crate::bsdf::ShadingCtx::at_uv(uv);
+        if let ShapeGeom::Mesh(m) = &geom.shapes[self.shape as usize].geom {
+            (ctx.mesh, ctx.prim, ctx.bary) = (Some(m), prim, bary);
+        }
+        t.eval(&ctx).max(Spectrum::ZERO)
     }
     pub fn eval(&self, geom: &Geometry, hit: &Hit, toward: Vec3) -> Spectrum {
         if hit.ns.dot(toward) > 0.0 {
@@ -121,6 +115,22 @@ fn attribute_mean(mesh: &crate::shape::mesh::Mesh, name: &str) -> Spectrum {
     } else {
         Spectrum::ZERO
     }
+}
+
+/// The light sample at `p` (normal `n`) seen from `r` with density `pdf` per solid
+/// angle, if light leaves toward `r` (one-sided: along the normal's side).
+#[inline]
+fn leaving(r: Vec3, p: Vec3, n: Vec3, pdf: f32, value: Spectrum) -> Option<LightSample> {
+    let to = p - r;
+    let dist = to.length();
+    if !(dist > 0.0) || !(pdf > 0.0) || !pdf.is_finite() {
+        return None;
+    }
+    let wi = to / dist;
+    if n.dot(-wi) <= 0.0 {
+        return None;
+    }
+    Some(LightSample { p, n: Some(n), wi, dist, value, pdf, delta: false })
 }
 
 /// A density per unit area at `p` (normal `n`) as seen from `r`, per solid angle.
