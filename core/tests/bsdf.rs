@@ -309,17 +309,36 @@ fn known_albedos() {
     assert!((blend - (0.7 + 0.3 * a1)).abs() < 5e-3, "{blend} vs {}", 0.7 + 0.3 * a1);
 }
 
+/// A blend holding a null is the mask of its other BSDF (Mitsuba's rule for a drawn
+/// delta lobe gives the null crossing weight 1): the same eval and pdf everywhere, the
+/// same share of null crossings, each with the mask's weight and pdf.
 #[test]
-fn blends_of_masks_and_nulls_are_refused_with_a_reason() {
-    for nested in
-        [r#"<bsdf type="null"/>"#, r#"<bsdf type="mask"><bsdf type="twosided"><bsdf type="diffuse"/></bsdf></bsdf>"#]
-    {
-        let scene = format!(
-            r#"<scene version="3.0.0"><shape type="sphere"><bsdf type="blendbsdf"><bsdf type="diffuse"/>{nested}</bsdf></shape></scene>"#
-        );
-        let err = load_str(&scene, Path::new("b.xml"), &LoadOptions::default()).unwrap_err().to_string();
-        assert!(err.contains("b.xml:1:") && err.contains("mask or null"), "{err}");
+fn a_blend_with_null_is_a_mask() {
+    let diffuse = r#"<bsdf type="roughplastic"><float name="alpha" value="0.3"/></bsdf>"#;
+    let blend = bsdf(&format!(
+        r#"<bsdf type="blendbsdf"><float name="weight" value="0.7"/><bsdf type="null"/>{diffuse}</bsdf>"#
+    ));
+    let mask = bsdf(&format!(r#"<bsdf type="mask"><float name="opacity" value="0.7"/>{diffuse}</bsdf>"#));
+    for (ci, co, phi) in [(0.9, 0.4, 1.0), (0.3, 0.8, 2.5), (0.6, -0.5, 0.3)] {
+        let (wi, wo) = (dir(ci, 0.2), dir(co, phi));
+        let (a, b) = (blend.eval(&CTX, wi, wo), mask.eval(&CTX, wi, wo));
+        assert!((a - b).abs().max_element() < 1e-6 * (1.0 + b.max_element()), "{a} vs {b}");
+        assert!((blend.pdf(&CTX, wi, wo) - mask.pdf(&CTX, wi, wo)).abs() < 1e-5);
     }
+    let wi = dir(0.6, 1.1);
+    let (mut crossed, n) = (0, 10_000);
+    for i in 0..n {
+        let mut s = SampleStream::new(98, 0, i);
+        // (A rough plastic's sample can miss the hemisphere: then there is none.)
+        let Some(bs) = blend.sample(&CTX, wi, s.next_1d(), s.next_2d()) else { continue };
+        if bs.null {
+            crossed += 1;
+            assert!(
+                bs.wo == -wi && (bs.weight - Spectrum::ONE).abs().max_element() < 1e-6 && (bs.pdf - 0.3).abs() < 1e-5
+            );
+        }
+    }
+    assert!((crossed as f64 / n as f64 - 0.3).abs() < 0.02, "{crossed}");
 }
 
 #[test]

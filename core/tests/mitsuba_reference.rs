@@ -112,6 +112,14 @@ fn mask_scene_matches_mitsuba() {
     assert_matches_reference(&scene, &[], 64, "mask.exr");
 }
 
+/// The cut-outs of `mask.xml` written as blends holding null and mask: a drawn null
+/// lobe is weighed by the blend's rule for delta lobes and still crosses the surface.
+#[test]
+fn blends_of_null_and_mask_match_mitsuba() {
+    let scene = workspace().join("data/scenes/materials/blend_null.xml");
+    assert_matches_reference(&scene, &[], 64, "blend_null.exr");
+}
+
 /// `bumpmap` (bitmap height fields on spheres, with and without the shadowing term) and
 /// `normalmap` (an 8-bit raw normal map on a rough-plastic floor and under an anisotropic
 /// rough metal in `twosided`).

@@ -71,14 +71,6 @@ impl BlendBsdf {
     }
 }
 
-/// Whether a BSDF can cross the surface unchanged (a mask or null lobe).
-fn has_null_lobe(b: &Bsdf) -> bool {
-    match b {
-        Bsdf::Mask(_) | Bsdf::Null(_) => true,
-        other => other.children().iter().any(has_null_lobe),
-    }
-}
-
 /// `type="blendbsdf"`: `weight` (float or texture, default 0.5) and two nested BSDFs.
 pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugin<'a>) -> crate::Result<Bsdf> {
     let weight = b.texture_param(p, "weight", 0.5, true)?;
@@ -88,8 +80,5 @@ pub fn load<'a>(b: &mut crate::loader::Builder<'a>, p: &crate::xml::props::Plugi
     };
     let (first, second) = (b.bsdf(first)?, b.bsdf(second)?);
     let nested = [first, second].map(|i| b.bsdfs[i as usize].clone());
-    if nested.iter().any(has_null_lobe) {
-        return Err(p.err("a blendbsdf of a mask or null is not supported yet (put the mask around the blend)"));
-    }
     Ok(Bsdf::Blend(BlendBsdf { weight, nested: Box::new(nested) }))
 }
