@@ -142,7 +142,7 @@ fn text(code: StatusCode, body: impl Into<String>) -> Response {
         .expect("a valid response")
 }
 
-/// The request's path and query, for the login redirect.
+/// The request's `token` query parameter, as sent (percent-encoded).
 fn query_token(req: &Request) -> Option<String> {
     let q = req.uri().query()?;
     q.split('&').find_map(|kv| kv.strip_prefix("token=")).map(|t| t.to_string())
