@@ -127,10 +127,31 @@ async fn metrics_text(State(http): State<Arc<Http>>) -> Response {
     }
 }
 
-/// The address an operator opens: it signs the browser in (see the module's doc).
+/// The address an operator opens: it signs the browser in (see the module's doc). A
+/// coordinator serving on every interface (0.0.0.0, ::) is named by its host name.
 pub fn dashboard_url(addr: SocketAddr, tls: bool, token: &Token) -> String {
     let scheme = if tls { "https" } else { "http" };
-    format!("{scheme}://{addr}/?token={}", auth::percent_encode(token.as_str()))
+    let host = if addr.ip().is_unspecified() {
+        let name = std::fs::read_to_string("/proc/sys/kernel/hostname").ok().or_else(|| std::env::var("HOSTNAME").ok());
+        format!("{}:{}", name.as_deref().map(str::trim).filter(|n| !n.is_empty()).unwrap_or("localhost"), addr.port())
+    } else {
+        addr.to_string()
+    };
+    format!("{scheme}://{host}/?token={}", auth::percent_encode(token.as_str()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_printed_address_names_a_host_one_can_open() {
+        let token = Token::new("0123456789abcdef+/=").unwrap();
+        let local = dashboard_url("127.0.0.1:8443".parse().unwrap(), false, &token);
+        assert_eq!(local, "http://127.0.0.1:8443/?token=0123456789abcdef%2B%2F%3D");
+        let any = dashboard_url("0.0.0.0:8443".parse().unwrap(), true, &token);
+        assert!(any.starts_with("https://") && !any.contains("0.0.0.0") && any.contains(":8443/?token="), "{any}");
+    }
 }
 
 /// A plain-text response.
