@@ -140,20 +140,6 @@ pub fn dashboard_url(addr: SocketAddr, tls: bool, token: &Token) -> String {
     format!("{scheme}://{host}/?token={}", auth::percent_encode(token.as_str()))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_printed_address_names_a_host_one_can_open() {
-        let token = Token::new("0123456789abcdef+/=").unwrap();
-        let local = dashboard_url("127.0.0.1:8443".parse().unwrap(), false, &token);
-        assert_eq!(local, "http://127.0.0.1:8443/?token=0123456789abcdef%2B%2F%3D");
-        let any = dashboard_url("0.0.0.0:8443".parse().unwrap(), true, &token);
-        assert!(any.starts_with("https://") && !any.contains("0.0.0.0") && any.contains(":8443/?token="), "{any}");
-    }
-}
-
 /// A plain-text response.
 fn text(code: StatusCode, body: impl Into<String>) -> Response {
     Response::builder()
@@ -167,4 +153,18 @@ fn text(code: StatusCode, body: impl Into<String>) -> Response {
 fn query_token(req: &Request) -> Option<String> {
     let q = req.uri().query()?;
     q.split('&').find_map(|kv| kv.strip_prefix("token=")).map(|t| t.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_printed_address_names_a_host_one_can_open() {
+        let token = Token::new("0123456789abcdef+/=").unwrap();
+        let local = dashboard_url("127.0.0.1:8443".parse().unwrap(), false, &token);
+        assert_eq!(local, "http://127.0.0.1:8443/?token=0123456789abcdef%2B%2F%3D");
+        let any = dashboard_url("0.0.0.0:8443".parse().unwrap(), true, &token);
+        assert!(any.starts_with("https://") && !any.contains("0.0.0.0") && any.contains(":8443/?token="), "{any}");
+    }
 }
