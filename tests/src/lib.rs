@@ -191,16 +191,22 @@ pub fn http_get(base: &str, path: &str, headers: &[&str]) -> (u16, String) {
 
 /// [`http_get`] with the response's header lines and its body's bytes.
 pub fn http_get_raw(base: &str, path: &str, headers: &[&str]) -> (u16, String, Vec<u8>) {
+    try_http_get(base, path, headers).expect("connect")
+}
+
+/// [`http_get_raw`], or None when nothing listens there yet (for polling a server
+/// that is starting).
+pub fn try_http_get(base: &str, path: &str, headers: &[&str]) -> Option<(u16, String, Vec<u8>)> {
     use std::io::{Read, Write};
     let host = base.strip_prefix("http://").expect("an http:// address").trim_end_matches('/');
-    let mut s = std::net::TcpStream::connect(host).expect("connect");
+    let mut s = std::net::TcpStream::connect(host).ok()?;
     let mut req = format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n");
     for h in headers {
         req.push_str(h);
         req.push_str("\r\n");
     }
     req.push_str("\r\n");
-    s.write_all(req.as_bytes()).unwrap();
+    s.write_all(req.as_bytes()).ok()?;
     let mut resp = Vec::new();
     // A server that drops the connection (a TLS port, say) gives what came before.
     let _ = s.read_to_end(&mut resp);
@@ -220,5 +226,5 @@ pub fn http_get_raw(base: &str, path: &str, headers: &[&str]) -> (u16, String, V
         }
         body = out;
     }
-    (code, head, body)
+    Some((code, head, body))
 }

@@ -110,18 +110,12 @@ fn worker_threads_follow_the_allocation() {
 #[test]
 fn coordinator_and_worker_serve_health_probes() {
     let port = || std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    let get = |port: u16, path: &str| -> Option<String> {
-        use std::io::{Read, Write};
-        let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).ok()?;
-        s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n\r\n").as_bytes()).ok()?;
-        let mut out = String::new();
-        s.read_to_string(&mut out).ok()?;
-        out.lines().next().map(str::to_string)
-    };
-    let wait_for = |port: u16, path: &str, want: &str| {
+    // The status code, or None while nothing listens.
+    let get = |port: u16, path: &str| try_http_get(&format!("http://127.0.0.1:{port}"), path, &[]).map(|r| r.0);
+    let wait_for = |port: u16, path: &str, want: u16| {
         let t0 = Instant::now();
         loop {
-            if get(port, path).is_some_and(|l| l.contains(want)) {
+            if get(port, path) == Some(want) {
                 return;
             }
             assert!(
@@ -136,9 +130,9 @@ fn coordinator_and_worker_serve_health_probes() {
     let cp = port();
     let health = format!("127.0.0.1:{cp}");
     let (_coord, url) = start_coordinator(&dir.path().join("coord"), &["--health", &health]);
-    wait_for(cp, "/healthz", "200");
-    wait_for(cp, "/readyz", "200");
-    assert!(get(cp, "/status").unwrap().contains("404"));
+    wait_for(cp, "/healthz", 200);
+    wait_for(cp, "/readyz", 200);
+    assert_eq!(get(cp, "/status"), Some(404));
     let wp = port();
     let _w = Proc(
         bin("kestrel-worker")
@@ -150,8 +144,8 @@ fn coordinator_and_worker_serve_health_probes() {
             .spawn()
             .unwrap(),
     );
-    wait_for(wp, "/healthz", "200");
-    wait_for(wp, "/readyz", "200");
+    wait_for(wp, "/healthz", 200);
+    wait_for(wp, "/readyz", 200);
     let status = run_ok(bin("kestrel-coord").args(["status", "--coordinator", &url]));
     assert!(status.contains("probed"), "{status}");
 }
