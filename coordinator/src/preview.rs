@@ -59,11 +59,6 @@ impl Preview {
         }
         out
     }
-
-    /// The image as a PNG.
-    pub fn png(&self, exposure: f32) -> Result<Vec<u8>, String> {
-        encode_png(self.width, self.height, &self.develop(exposure))
-    }
 }
 
 /// 8-bit RGB pixels as a PNG.
@@ -119,7 +114,7 @@ mod tests {
         assert_eq!(px[3], 255);
         // One stop down halves the linear value.
         assert_eq!(p.develop(-1.0)[3], to_srgb8(0.5));
-        assert!(p.png(0.0).unwrap().starts_with(b"\x89PNG"));
+        assert!(encode_png(p.width, p.height, &p.develop(0.0)).unwrap().starts_with(b"\x89PNG"));
     }
 }
 

@@ -369,14 +369,14 @@ impl<D: Durable> Farm<D> {
         self.previews_on.store(true, std::sync::atomic::Ordering::Relaxed);
     }
 
-    /// A job's preview as a PNG at `exposure` stops, with the version it shows (None:
-    /// no partial of it arrived since previews are kept).
-    pub fn preview_png(&self, id: &str, exposure: f32) -> Result<Option<(u64, Vec<u8>)>, Reject> {
+    /// A job's preview as a PNG at `exposure` stops (None: no partial of it arrived
+    /// since previews are kept).
+    pub fn preview_png(&self, id: &str, exposure: f32) -> Result<Option<Vec<u8>>, Reject> {
         self.job_state(id)?;
         // Developed under the lock, encoded outside it: commits keep merging meanwhile.
-        let developed = self.previews().get(id).map(|p| (p.version, p.width, p.height, p.develop(exposure)));
-        let Some((version, w, h, rgb)) = developed else { return Ok(None) };
-        crate::preview::encode_png(w, h, &rgb).map(|png| Some((version, png))).map_err(Reject::Storage)
+        let developed = self.previews().get(id).map(|p| (p.width, p.height, p.develop(exposure)));
+        let Some((w, h, rgb)) = developed else { return Ok(None) };
+        crate::preview::encode_png(w, h, &rgb).map(Some).map_err(Reject::Storage)
     }
 
     /// What the dashboard's job page shows besides the image.

@@ -257,7 +257,7 @@ async fn preview(State(http): State<Arc<Http>>, Path(id): Path<String>, Query(q)
     }
     let job = id.clone();
     match on_farm(&http, move |f| f.preview_png(&job, ev)).await {
-        Ok(Ok(Some((_version, bytes)))) => {
+        Ok(Ok(Some(bytes))) => {
             let bytes = Arc::new(bytes);
             let mut cache = http.previews.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
             // Jobs deleted meanwhile leave entries behind: bounded by dropping all.

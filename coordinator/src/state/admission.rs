@@ -22,14 +22,17 @@ impl FarmState {
                 spec.width, spec.height, self.config.max_samples
             ))
         })?;
+        // A job without a unit size of its own takes the coordinator's target, which
+        // decides how it is planned (and sized below).
+        let s = &mut spec.schedule;
+        if s.target_unit_seconds.is_none() && s.spp_per_unit == 0 {
+            s.target_unit_seconds = self.config.target_unit_seconds;
+        }
         self.check_size(&spec)?;
         if !files.iter().any(|f| f.path == spec.scene_path) {
             return Err(Reject::BadJob(format!("the bundle does not contain the scene file {}", spec.scene_path)));
         }
         let s = &mut spec.schedule;
-        if s.target_unit_seconds.is_none() && s.spp_per_unit == 0 {
-            s.target_unit_seconds = self.config.target_unit_seconds;
-        }
         if s.tile_size == 0 {
             s.tile_size = self.config.default_tile;
         }
@@ -54,7 +57,8 @@ impl FarmState {
     }
 
     /// Refuse a job whose plan or memory would be over this coordinator's limits,
-    /// computed (with checked arithmetic) before anything is allocated.
+    /// computed (with checked arithmetic) before anything is allocated. Its unit-size
+    /// target is already the one it will be planned with.
     fn check_size(&self, spec: &JobSpec) -> Result<(), Reject> {
         let c = &self.config;
         let tiles_of = |edge: u64| {
@@ -63,8 +67,7 @@ impl FarmState {
         };
         // A sized job's units are kept within the limits when they are sized; at least
         // one unit per tile (plus the pilot) is what it asks for here.
-        let sized = spec.schedule.target_unit_seconds.is_some()
-            || (spec.schedule.spp_per_unit == 0 && c.target_unit_seconds.is_some());
+        let sized = spec.schedule.target_unit_seconds.is_some();
         let per_unit = match spec.schedule.spp_per_unit {
             _ if sized => spec.adaptive().map_or(spec.spp as u64, |a| a.max_spp),
             0 => c.default_spp_per_unit as u64,
