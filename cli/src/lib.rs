@@ -81,7 +81,7 @@ impl AdaptiveArgs {
 /// What to render of a scene, shared by `kestrel` and `kestrel-coord submit`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct JobArgs {
-    /// Integrator: path, volpath, direct or direct_bsdf (replaces the scene's).
+    /// Integrator: path, volpath, guided, direct or direct_bsdf (replaces the scene's).
     #[arg(short, long)]
     pub integrator: Option<String>,
     /// Samples per pixel (replaces the scene's sample_count).

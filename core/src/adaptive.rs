@@ -427,6 +427,7 @@ pub fn render_adaptive(
     let total = Mutex::new(RenderStats::default());
     let done = AtomicU64::new(0);
     let mut round = Some(planner.first_round());
+    let mut learned: Option<Box<dyn Integrator>> = None;
     let stopped = loop {
         let r = match round.take() {
             Some(r) => r,
@@ -447,6 +448,7 @@ pub fn render_adaptive(
         };
         let skipped = AtomicBool::new(false);
         let first_round = r.number == 1;
+        let integ = learned.as_deref().unwrap_or(integ);
         r.units(UNIT_SPP).into_par_iter().for_each(|(tile, range)| {
             // The first round always completes, so every pixel has a sample.
             if !first_round && deadline.is_some_and(|d| Instant::now() >= d) {
@@ -462,6 +464,10 @@ pub fn render_adaptive(
         if skipped.into_inner() {
             planner.estimate(&block.lock().unwrap());
             break StopReason::TimeBudget;
+        }
+        // A learning integrator's next round is guided by what this one recorded.
+        if integ.learns() {
+            learned = integ.next_round();
         }
     };
     let block = block.into_inner().unwrap();

@@ -27,6 +27,23 @@ pub enum JobError {
     /// The scene a worker loaded is not the scene the job was resolved from.
     #[error("the scene loads with {field} {scene}, the job says {job}")]
     Mismatch { field: &'static str, scene: String, job: String },
+    /// The scene asks for something only a single `kestrel` process renders.
+    #[error("{0}")]
+    SingleProcessOnly(String),
+}
+
+/// Refuse, for the farm, what only a single process renders yet: the `guided`
+/// integrator learns in rounds that the farm does not run (a worker alone would learn
+/// from its own units only, and the image would depend on the split).
+pub fn farm_renders(scene: &Scene) -> Result<(), JobError> {
+    if scene.integrator.kind == crate::scene::IntegratorKind::Guided {
+        return Err(JobError::SingleProcessOnly(
+            "the guided integrator renders in one process only (`kestrel -i guided`); the farm does not run \
+             its learning rounds yet"
+                .into(),
+        ));
+    }
+    Ok(())
 }
 
 /// What the user asks for.
@@ -189,6 +206,7 @@ impl JobSpec {
 
     /// Whether `scene` (a worker's load of the job's files) is this job, field by field.
     pub fn check_loaded(&self, scene: &Scene) -> Result<(), JobError> {
+        farm_renders(scene)?;
         let loaded = JobSpec::resolve(scene, self.scene_path.clone(), self.options.clone(), self.schedule.clone());
         let fields: [(&'static str, String, String); 9] = [
             ("width", loaded.width.to_string(), self.width.to_string()),

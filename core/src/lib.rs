@@ -14,6 +14,7 @@ pub mod converge;
 pub mod emitter;
 pub mod error;
 pub mod film;
+pub mod guiding;
 pub mod imageio;
 pub mod integrator;
 pub mod job;

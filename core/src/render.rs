@@ -225,7 +225,9 @@ impl<'a> Banded<'a> {
     ) -> Self {
         let crop = scene.film.crop;
         let rows = (band_pixels / crop.w.max(1) as u64).clamp(1, crop.h.max(1) as u64) as u32;
-        let band_rows = if rows >= crop.h { crop.h.max(1) } else { (rows / 64 * 64).max(64).min(crop.h) };
+        // A learning integrator's rounds span the whole image: one band.
+        let band_rows =
+            if rows >= crop.h || integ.learns() { crop.h.max(1) } else { (rows / 64 * 64).max(64).min(crop.h) };
         // Rows not handed out: at most one hand-out (a band) and the next band rendered
         // for its margin, with the filter's reach above and below.
         let span = (2 * band_rows + 2 * scene.film.filter.margin()).min(crop.h);
@@ -262,7 +264,7 @@ impl<'a> Banded<'a> {
             let before = self.stats.samples;
             let progress = |d: u64| (self.progress)(before + d);
             let s = self.scene;
-            let st = render_rect_into(s, self.integ, band, 0..s.spp as u64, s.seed, &progress, &mut self.open);
+            let st = render_rounds_into(s, self.integ, band, s.spp as u64, s.seed, &progress, &mut self.open);
             self.stats.add(&st);
             self.rendered = band.y0 + band.h;
         }
@@ -272,8 +274,53 @@ impl<'a> Banded<'a> {
     }
 }
 
+/// The sample ranges of a learning integrator's rounds for `spp` samples per pixel:
+/// 1, 2, 4, ... samples, the last round taking what is left once that is less than two
+/// rounds' worth (so it is one to four times the one before it).
+pub fn learning_rounds(spp: u64) -> Vec<Range<u64>> {
+    let mut out = Vec::new();
+    let (mut at, mut len) = (0u64, 1u64);
+    while at < spp {
+        let end = if spp - at < 2 * len { spp } else { at + len };
+        out.push(at..end);
+        at = end;
+        len *= 2;
+    }
+    out
+}
+
+/// Samples `0..spp` of `rect` merged into `out` ([`render_rect_into`]); for a learning
+/// integrator, round by round ([`learning_rounds`]), each round's integrator built from
+/// what the round before it learned (`rect` must then be the whole image).
+pub fn render_rounds_into(
+    scene: &Scene,
+    integ: &dyn Integrator,
+    rect: Rect,
+    spp: u64,
+    seed: u64,
+    progress: &(dyn Fn(u64) + Sync),
+    out: &mut Block,
+) -> RenderStats {
+    if !integ.learns() {
+        return render_rect_into(scene, integ, rect, 0..spp, seed, progress, out);
+    }
+    let mut stats = RenderStats::default();
+    let mut next: Option<Box<dyn Integrator>> = None;
+    for range in learning_rounds(spp) {
+        let current = next.as_deref().unwrap_or(integ);
+        let before = stats.samples;
+        let st = render_rect_into(scene, current, rect, range, seed, &|d| progress(before + d), out);
+        stats.add(&st);
+        next = current.next_round();
+    }
+    stats
+}
+
 /// The whole image for the scene's own sample count.
 pub fn render_image(scene: &Scene, integ: &dyn Integrator, progress: &(dyn Fn(u64) + Sync)) -> (Block, RenderStats) {
     let crop = scene.film.crop;
-    render_rect(scene, integ, Rect { x0: 0, y0: 0, w: crop.w, h: crop.h }, 0..scene.spp as u64, scene.seed, progress)
+    let image = Rect { x0: 0, y0: 0, w: crop.w, h: crop.h };
+    let mut out = Block::with_alpha(image, scene.film.alpha);
+    let stats = render_rounds_into(scene, integ, image, scene.spp as u64, scene.seed, progress, &mut out);
+    (out, stats)
 }

@@ -29,6 +29,8 @@ pub struct FilmSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum IntegratorKind {
     Path,
+    /// `path` with path guiding, learned in rounds.
+    Guided,
     /// `path` through participating media.
     VolPath,
     Direct,
@@ -59,6 +61,8 @@ pub struct IntegratorSpec {
     /// `path`: `<string name="light_selection" value="power|uniform"/>` (a kestrel
     /// parameter; default power).
     pub light_selection: LightSelection,
+    /// `guided`: the share of BSDF sampling where the guide has learned something.
+    pub bsdf_fraction: f32,
 }
 
 pub struct Scene {

@@ -35,7 +35,7 @@ fn white_furnace_every_integrator() {
     let cube = r#"<shape type="cube"><transform name="to_world"><rotate y="1" angle="30"/><rotate x="1" angle="20"/></transform>
                   <bsdf type="twosided"><bsdf type="diffuse"><rgb name="reflectance" value="1"/></bsdf></bsdf></shape>"#;
     for shape in [sphere, cube] {
-        for integ in ["path", "direct", "direct_bsdf"] {
+        for integ in ["path", "guided", "direct", "direct_bsdf"] {
             let (m, v) = render_runs_str(&furnace_scene(integ, shape), None, 16, 8);
             let cmp = compare((&m, &v, 8), (&reference, &zero, 1_000_000), 0.01, 1.0);
             println!("furnace {integ}: {cmp}");

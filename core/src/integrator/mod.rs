@@ -3,6 +3,7 @@
 //! They are few and called once per camera sample, so a trait object is fine.
 
 pub mod direct;
+pub mod guided;
 pub mod path;
 pub mod volpath;
 
@@ -26,6 +27,20 @@ pub struct Counters {
 pub trait Integrator: Send + Sync {
     /// Radiance along `ray`. May return a non-finite value; the caller discards it.
     fn li(&self, scene: &Scene, ray: Ray, s: &mut SampleStream, c: &mut Counters) -> Spectrum;
+
+    /// For an integrator that learns as it renders (`guided`), the integrator for the
+    /// next round, built from what this one learned over the samples it rendered; None
+    /// for one that does not learn (its samples may then be rendered in any grouping).
+    fn next_round(&self) -> Option<Box<dyn Integrator>> {
+        None
+    }
+
+    /// Whether it learns in rounds ([`Integrator::next_round`] gives Some): its samples
+    /// must then be rendered round by round over the whole image
+    /// ([`crate::render::learning_rounds`]).
+    fn learns(&self) -> bool {
+        false
+    }
 }
 
 pub fn create(scene: &Scene) -> Box<dyn Integrator> {
@@ -36,6 +51,10 @@ pub fn create(scene: &Scene) -> Box<dyn Integrator> {
             rr_depth: spec.rr_depth,
             hide_emitters: spec.hide_emitters,
         }),
+        IntegratorKind::Guided => Box::new(guided::GuidedIntegrator::new(
+            scene,
+            std::sync::Arc::new(crate::guiding::Guide::initial(scene.geometry.bounds_min, scene.geometry.bounds_max)),
+        )),
         IntegratorKind::VolPath => Box::new(volpath::VolPathIntegrator {
             max_depth: spec.max_depth,
             rr_depth: spec.rr_depth,

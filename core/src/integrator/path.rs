@@ -73,28 +73,7 @@ impl Integrator for PathIntegrator {
             let (p, ng) = (hit.p, hit.ng);
 
             if sp.bsdf.has_smooth() {
-                // Point lights: every one, weight 1.
-                for &li in &scene.delta_lights {
-                    let u = s.next_2d();
-                    if let Some(ls) = scene.emitters[li as usize].sample(&scene.geometry, p, u) {
-                        radiance += beta * self.shade_light(scene, &sp, &ls, 1.0, c);
-                    }
-                }
-                // One area light, picked by the scene's light selection.
-                let u_sel = s.next_1d();
-                let u = s.next_2d();
-                if let Some((e, prob)) = scene.pick_area_light(u_sel) {
-                    if let Some(ls) = scene.emitters[e as usize].sample(&scene.geometry, p, u) {
-                        radiance += beta * self.shade_light(scene, &sp, &ls, prob, c);
-                    }
-                }
-                // The environment.
-                let u = s.next_2d();
-                if let Some(env) = scene.environment {
-                    if let Some(ls) = scene.emitters[env as usize].sample(&scene.geometry, p, u) {
-                        radiance += beta * self.shade_light(scene, &sp, &ls, 1.0, c);
-                    }
-                }
+                radiance += beta * light_samples(scene, &sp, s, c, |wo| sp.bsdf.pdf(&sp.ctx, sp.wi, wo));
             }
 
             let u1 = s.next_1d();
@@ -128,34 +107,72 @@ impl Integrator for PathIntegrator {
     }
 }
 
-impl PathIntegrator {
-    /// Contribution of one light sample: f * Le / (selection * pdf), MIS-weighted
-    /// against BSDF sampling unless the light is a delta.
-    fn shade_light(
-        &self,
-        scene: &Scene,
-        sp: &ShadingPoint,
-        ls: &crate::emitter::LightSample,
-        selection: f32,
-        c: &mut Counters,
-    ) -> Spectrum {
-        if is_black(ls.value) {
-            return Spectrum::ZERO;
+/// Next-event estimation at a vertex, as `path` does it (see the module's doc): the
+/// sum of every point light's, one area light's and the environment's contribution,
+/// each MIS-weighted against `continuation_pdf`, the density (per solid angle, local
+/// direction) with which the path's own continuation would have drawn that direction.
+#[inline]
+pub(super) fn light_samples(
+    scene: &Scene,
+    sp: &ShadingPoint,
+    s: &mut SampleStream,
+    c: &mut Counters,
+    continuation_pdf: impl Fn(crate::math::Vec3) -> f32,
+) -> Spectrum {
+    let p = sp.hit.p;
+    let mut radiance = Spectrum::ZERO;
+    // Point lights: every one, weight 1.
+    for &li in &scene.delta_lights {
+        let u = s.next_2d();
+        if let Some(ls) = scene.emitters[li as usize].sample(&scene.geometry, p, u) {
+            radiance += shade_light(scene, sp, &ls, 1.0, c, &continuation_pdf);
         }
-        let wo = sp.frame.to_local(ls.wi);
-        let f = sp.bsdf.eval(&sp.ctx, sp.wi, wo);
-        if is_black(f) {
-            return Spectrum::ZERO;
-        }
-        c.shadow_rays += 1;
-        if !scene.visible(sp.hit.p, sp.hit.ng, ls) {
-            return Spectrum::ZERO;
-        }
-        if ls.delta {
-            return f * ls.value;
-        }
-        let pdf_light = ls.pdf * selection;
-        let w = power_heuristic(pdf_light, sp.bsdf.pdf(&sp.ctx, sp.wi, wo));
-        f * ls.value * (w / pdf_light)
     }
+    // One area light, picked by the scene's light selection.
+    let u_sel = s.next_1d();
+    let u = s.next_2d();
+    if let Some((e, prob)) = scene.pick_area_light(u_sel) {
+        if let Some(ls) = scene.emitters[e as usize].sample(&scene.geometry, p, u) {
+            radiance += shade_light(scene, sp, &ls, prob, c, &continuation_pdf);
+        }
+    }
+    // The environment.
+    let u = s.next_2d();
+    if let Some(env) = scene.environment {
+        if let Some(ls) = scene.emitters[env as usize].sample(&scene.geometry, p, u) {
+            radiance += shade_light(scene, sp, &ls, 1.0, c, &continuation_pdf);
+        }
+    }
+    radiance
+}
+
+/// Contribution of one light sample: f * Le / (selection * pdf), MIS-weighted against
+/// the continuation's density unless the light is a delta.
+#[inline]
+fn shade_light(
+    scene: &Scene,
+    sp: &ShadingPoint,
+    ls: &crate::emitter::LightSample,
+    selection: f32,
+    c: &mut Counters,
+    continuation_pdf: &impl Fn(crate::math::Vec3) -> f32,
+) -> Spectrum {
+    if is_black(ls.value) {
+        return Spectrum::ZERO;
+    }
+    let wo = sp.frame.to_local(ls.wi);
+    let f = sp.bsdf.eval(&sp.ctx, sp.wi, wo);
+    if is_black(f) {
+        return Spectrum::ZERO;
+    }
+    c.shadow_rays += 1;
+    if !scene.visible(sp.hit.p, sp.hit.ng, ls) {
+        return Spectrum::ZERO;
+    }
+    if ls.delta {
+        return f * ls.value;
+    }
+    let pdf_light = ls.pdf * selection;
+    let w = power_heuristic(pdf_light, continuation_pdf(wo));
+    f * ls.value * (w / pdf_light)
 }

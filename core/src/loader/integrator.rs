@@ -1,12 +1,12 @@
 //! The integrator: `path`, `volpath`, `direct` and `direct_bsdf` with Mitsuba's
-//! parameters, and `-i NAME` replacing the file's choice.
+//! parameters, kestrel's `guided`, and `-i NAME` replacing the file's choice.
 
 use crate::error::{Error, Loc, Result};
 use crate::scene::{IntegratorKind, IntegratorSpec, LightSelection};
 use crate::xml::props::{Ids, Plugin};
 use crate::xml::Node;
 
-pub const INTEGRATORS: &[&str] = &["path", "volpath", "direct", "direct_bsdf"];
+pub const INTEGRATORS: &[&str] = &["path", "volpath", "guided", "direct", "direct_bsdf"];
 pub const MAX_DEPTH_CAP: u32 = 64;
 
 pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -> Result<IntegratorSpec> {
@@ -44,11 +44,21 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
         bsdf_samples: 0,
         name: name.clone(),
         light_selection: LightSelection::Power,
+        bsdf_fraction: 0.5,
     };
     match name.as_str() {
-        "path" | "volpath" => {
-            if name == "volpath" {
-                spec.kind = IntegratorKind::VolPath;
+        "path" | "volpath" | "guided" => {
+            spec.kind = match name.as_str() {
+                "volpath" => IntegratorKind::VolPath,
+                "guided" => IntegratorKind::Guided,
+                _ => IntegratorKind::Path,
+            };
+            if name == "guided" {
+                let f = p.float_or("bsdf_fraction", 0.5)?;
+                if !(f > 0.0 && f <= 1.0) {
+                    return Err(p.err(format!("bsdf_fraction must be in (0, 1], got {f}")));
+                }
+                spec.bsdf_fraction = f;
             }
             let md = p.int_or("max_depth", -1)?;
             if md < -1 {
@@ -102,7 +112,12 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
             for c in &node.children {
                 if let Some(n) = c.attr("name") {
                     let known = match name.as_str() {
-                        "path" => ["max_depth", "rr_depth", "hide_emitters", "light_selection"].contains(&n),
+                        "path" | "volpath" => {
+                            ["max_depth", "rr_depth", "hide_emitters", "light_selection"].contains(&n)
+                        }
+                        "guided" => {
+                            ["max_depth", "rr_depth", "hide_emitters", "light_selection", "bsdf_fraction"].contains(&n)
+                        }
                         _ => ["emitter_samples", "bsdf_samples", "shading_samples", "hide_emitters"].contains(&n),
                     };
                     if !known {

@@ -67,6 +67,24 @@ pub fn runs_str(xml: &str, integrator: Option<&str>, spp: u32, runs: u64, stream
     Runs { mean, var, seeds }
 }
 
+/// Renders of a scene file from seed stream `stream`.
+pub fn runs_file(
+    file: &Path,
+    params: &[(&str, &str)],
+    integrator: Option<&str>,
+    spp: u32,
+    runs: u64,
+    stream: u64,
+) -> Runs {
+    let seeds = seeds(stream, runs);
+    let imgs: Vec<RgbImage> = seeds
+        .iter()
+        .map(|&seed| render_scene(&loader::load_file(file, &opts(params, integrator, spp, seed)).expect("scene loads")))
+        .collect();
+    let (mean, var) = mean_and_variance(&imgs);
+    Runs { mean, var, seeds }
+}
+
 /// The noise-aware comparison of two sets of kestrel renders. It assumes their noise is
 /// independent, so renders that share a seed are refused: the same samples in both
 /// would make the test far more lenient than its false-alarm rate says.
@@ -124,7 +142,18 @@ pub fn render_runs_str(xml: &str, integrator: Option<&str>, spp: u32, runs: u64)
 /// brighter must not: the calibration that shows the test could see such a bias at
 /// this size and spp. Returns the renders' mean and variance, for further checks.
 pub fn assert_matches_reference(scene: &Path, params: &[(&str, &str)], spp: u32, name: &str) -> (RgbImage, RgbImage) {
-    let (mean, var) = render_runs(scene, params, None, spp, 8);
+    assert_matches_reference_with(scene, params, None, spp, name)
+}
+
+/// [`assert_matches_reference`] rendered with `integrator` (`-i`) instead of the file's.
+pub fn assert_matches_reference_with(
+    scene: &Path,
+    params: &[(&str, &str)],
+    integrator: Option<&str>,
+    spp: u32,
+    name: &str,
+) -> (RgbImage, RgbImage) {
+    let (mean, var) = render_runs(scene, params, integrator, spp, 8);
     let reference = workspace().join("data/references").join(name);
     let cmp = against_reference(&mean, &var, 8, &reference);
     println!("{cmp}");

@@ -73,7 +73,7 @@ fn sampler_name(k: SamplerKind) -> &'static str {
 
 /// Render `spp_steps` progressively (each step adds the samples up to it), measuring
 /// after each. The image at each step equals a fresh render at that spp: samples are
-/// seeded by their index.
+/// seeded by their index. (A learning integrator renders each step afresh.)
 fn measure_curve(
     scene: &kestrel_core::scene::Scene,
     spp_steps: &[u64],
@@ -89,9 +89,18 @@ fn measure_curve(
     let mut points = Vec::new();
     for &spp in spp_steps {
         let t = Instant::now();
-        let (b, _) = render::render_rect(scene, integ.as_ref(), image, done..spp, scene.seed, &|_| {});
-        block.merge(&b);
-        seconds += t.elapsed().as_secs_f64();
+        if integ.learns() {
+            // A learning integrator's image at N spp is its own render of N spp (its
+            // rounds depend on N), so each step is a fresh render, timed from scratch.
+            let fresh = integrator::create(scene);
+            block = Block::new(image);
+            render::render_rounds_into(scene, fresh.as_ref(), image, spp, scene.seed, &|_| {}, &mut block);
+            seconds = t.elapsed().as_secs_f64();
+        } else {
+            let (b, _) = render::render_rect(scene, integ.as_ref(), image, done..spp, scene.seed, &|_| {});
+            block.merge(&b);
+            seconds += t.elapsed().as_secs_f64();
+        }
         done = spp;
         let m = converge::measure(&block, factor, reference, regions);
         eprintln!(

@@ -1,4 +1,4 @@
-//! `kestrel scene.xml -o out.exr [-i path|volpath|direct|direct_bsdf] [-s SPP] [-D key=value]`
+//! `kestrel scene.xml -o out.exr [-i path|volpath|guided|direct|direct_bsdf] [-s SPP] [-D key=value]`
 //! and `kestrel converge scene.xml -o PREFIX ...`.
 
 mod converge;

@@ -1,0 +1,234 @@
+//! `guided`: `path` with path guiding (kestrel's own; Mitsuba 3 has no guiding).
+//!
+//! Everything is as in `path` (next-event estimation, MIS, Russian roulette, null
+//! crossings, validity, `hide_emitters`), except how a vertex with a non-delta lobe
+//! picks its continuation: with probability `bsdf_fraction` by sampling the BSDF,
+//! otherwise from the guide's distribution of incident radiance at that place
+//! ([`crate::guiding`]; uniform over the sphere where nothing is learned yet). The
+//! direction is weighted by the mixture's density (one-sample MIS, balance heuristic),
+//! and next-event estimation weighs its light samples against that same density, so
+//! the estimate is unbiased whatever was learned: guiding changes the noise, never the
+//! expected image.
+//!
+//! It learns in rounds (see [`crate::guiding`]): a render of N samples per pixel runs
+//! rounds of 1, 2, 4, ... samples, each guided by what the rounds before it recorded,
+//! and every sample of every round is kept in the image. Each vertex of a path that
+//! could be guided records the radiance its continuation brought back (the emitter it
+//! reached counted in full, not MIS-weighted) over the density it was drawn with.
+//!
+//! ```xml
+//! <integrator type="guided">
+//!     <integer name="max_depth" value="-1"/>       <!-- as path -->
+//!     <integer name="rr_depth" value="3"/>         <!-- as path -->
+//!     <boolean name="hide_emitters" value="false"/>
+//!     <string name="light_selection" value="power"/>
+//!     <float name="bsdf_fraction" value="0.5"/>    <!-- share of BSDF sampling once guided, in (0, 1] -->
+//! </integrator>
+//! ```
+
+use super::path::light_samples;
+use super::{Counters, Integrator, LastScatter, ShadingPoint};
+use crate::guiding::{Guide, Recorder};
+use crate::math::{is_black, max_component, Spectrum, Vec3};
+use crate::sampler::SampleStream;
+use crate::scene::Scene;
+use crate::shape::Ray;
+use std::sync::Arc;
+
+/// Vertices of a path that record (deeper ones add little to learning).
+const MAX_RECORDED: usize = 16;
+
+pub struct GuidedIntegrator {
+    pub max_depth: u32,
+    pub rr_depth: u32,
+    pub hide_emitters: bool,
+    pub bsdf_fraction: f32,
+    pub guide: Arc<Guide>,
+    pub recorder: Recorder,
+}
+
+/// A vertex waiting for the radiance its continuation brings back.
+#[derive(Debug, Clone, Copy, Default)]
+struct Vertex {
+    leaf: u32,
+    /// The continuation's world direction and the density it was drawn with.
+    d: Vec3,
+    pdf: f32,
+    /// Throughput after this vertex's scattering: later contributions over it are the
+    /// radiance arriving along `d`.
+    beta: Spectrum,
+    /// The path's radiance when the vertex was made (what came before is not its).
+    before: Spectrum,
+    /// What MIS took off the emitter its continuation reached, given back to learning.
+    extra: Spectrum,
+}
+
+impl GuidedIntegrator {
+    pub fn new(scene: &Scene, guide: Arc<Guide>) -> Self {
+        let spec = &scene.integrator;
+        GuidedIntegrator {
+            max_depth: spec.max_depth,
+            rr_depth: spec.rr_depth,
+            hide_emitters: spec.hide_emitters,
+            bsdf_fraction: spec.bsdf_fraction,
+            recorder: Recorder::new(&guide),
+            guide,
+        }
+    }
+
+    /// The same integrator guided by `guide`, with an empty recorder.
+    pub fn with_guide(&self, guide: Arc<Guide>) -> Self {
+        GuidedIntegrator { recorder: Recorder::new(&guide), guide, ..*self }
+    }
+
+    fn commit(&self, verts: &[Vertex], radiance: Spectrum) {
+        for v in verts {
+            let l = radiance - v.before + v.extra;
+            let inv = Spectrum::select(v.beta.cmpgt(Spectrum::ZERO), v.beta.recip(), Spectrum::ZERO);
+            let incident = (l * inv).max(Spectrum::ZERO);
+            let value = (incident.x + incident.y + incident.z) / 3.0 / v.pdf;
+            self.recorder.record(&self.guide, v.leaf, v.d, value);
+        }
+    }
+}
+
+impl Integrator for GuidedIntegrator {
+    fn li(&self, scene: &Scene, mut ray: Ray, s: &mut SampleStream, c: &mut Counters) -> Spectrum {
+        let mut radiance = Spectrum::ZERO;
+        let mut beta = Spectrum::ONE;
+        let mut depth = 0u32;
+        let mut last = LastScatter { p: ray.o, pdf: 0.0, delta: true };
+        let mut valid = scene.environment.is_some() && !self.hide_emitters;
+        let mut verts = [Vertex::default(); MAX_RECORDED];
+        let mut nv = 0usize;
+        // Whether the last scattering made a vertex (so the light its continuation
+        // reaches is given back to it in full).
+        let mut recording = false;
+        loop {
+            let hit = if depth == 0 {
+                scene.intersect_camera(&ray, self.hide_emitters, &mut c.rays)
+            } else {
+                c.rays += 1;
+                scene.intersect(&ray)
+            };
+            let hidden = self.hide_emitters && depth == 0;
+            let Some(hit) = hit else {
+                if !hidden {
+                    let le = last.environment(scene, ray.d, beta);
+                    radiance += le;
+                    if recording {
+                        let full = LastScatter { delta: true, ..last }.environment(scene, ray.d, beta);
+                        verts[nv - 1].extra += full - le;
+                    }
+                }
+                break;
+            };
+            if !hidden {
+                let le = last.emitted(scene, &hit, ray.d, beta);
+                radiance += le;
+                if recording && !is_black(le) {
+                    let full = LastScatter { delta: true, ..last }.emitted(scene, &hit, ray.d, beta);
+                    verts[nv - 1].extra += full - le;
+                }
+            }
+            recording = false;
+            if depth + 1 >= self.max_depth {
+                valid |= !self.hide_emitters && scene.emitter_of(&hit).is_some();
+                break;
+            }
+            let sp = ShadingPoint::new(scene, hit, ray.d);
+            let (p, ng) = (hit.p, hit.ng);
+            let smooth = sp.bsdf.has_smooth();
+            let guided = if smooth { Some(self.guide.leaf_of(p)) } else { None };
+            let alpha = if guided.is_some() { self.bsdf_fraction } else { 1.0 };
+            // Density of the continuation in local direction `wo` (its non-delta part).
+            let mixture_pdf = |wo: Vec3| {
+                let pb = sp.bsdf.pdf(&sp.ctx, sp.wi, wo);
+                match guided {
+                    Some(l) => alpha * pb + (1.0 - alpha) * self.guide.pdf(l, sp.frame.to_world(wo)),
+                    None => pb,
+                }
+            };
+
+            if smooth {
+                radiance += beta * light_samples(scene, &sp, s, c, mixture_pdf);
+            }
+
+            let u_pick = s.next_1d();
+            let u1 = s.next_1d();
+            let u2 = s.next_2d();
+            // (world direction, weight, density, delta)
+            let drawn = match guided {
+                Some(l) if u_pick >= alpha => {
+                    let (d, _) = self.guide.sample(l, u2);
+                    let wo = sp.frame.to_local(d);
+                    let pdf = mixture_pdf(wo);
+                    Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, wo) / pdf, pdf, false))
+                }
+                _ => match sp.bsdf.sample(&sp.ctx, sp.wi, u1, u2) {
+                    None => {
+                        valid = true; // as path: only a null crossing leaves it unset
+                        None
+                    }
+                    Some(bs) => {
+                        valid |= !bs.null;
+                        let d = sp.frame.to_world(bs.wo);
+                        if bs.delta {
+                            Some((d, bs.weight / alpha, bs.pdf, true))
+                        } else if guided.is_some() {
+                            let pdf = mixture_pdf(bs.wo);
+                            Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, bs.wo) / pdf, pdf, false))
+                        } else {
+                            Some((d, bs.weight, bs.pdf, false))
+                        }
+                    }
+                },
+            };
+            if guided.is_some() && u_pick >= alpha {
+                valid = true;
+            }
+            let Some((wo, weight, pdf, delta)) = drawn else { break };
+            if is_black(weight) || !(pdf > 0.0) || !weight.is_finite() {
+                break;
+            }
+            beta *= weight;
+            if let (Some(l), false) = (guided, delta) {
+                if nv < MAX_RECORDED {
+                    verts[nv] = Vertex { leaf: l, d: wo, pdf, beta, before: radiance, extra: Spectrum::ZERO };
+                    nv += 1;
+                    recording = true;
+                }
+            }
+            last = LastScatter { p, pdf, delta };
+            ray = scene.geometry.spawn_ray(p, ng, wo);
+            depth += 1;
+
+            if depth >= self.rr_depth {
+                let q = max_component(beta).min(0.95);
+                if !(s.next_1d() < q) {
+                    break;
+                }
+                beta /= q;
+            }
+        }
+        self.commit(&verts[..nv], radiance);
+        c.valid = valid;
+        if valid {
+            radiance
+        } else {
+            Spectrum::ZERO
+        }
+    }
+
+    fn learns(&self) -> bool {
+        true
+    }
+
+    fn next_round(&self) -> Option<Box<dyn Integrator>> {
+        let stats = self.recorder.stats();
+        let next = self.guide.next(&stats);
+        let records: u64 = stats.counts.iter().sum();
+        tracing::debug!(round = next.round, records, leaves = next.leaves(), slots = next.slots(), "guide learned");
+        Some(Box::new(self.with_guide(Arc::new(next))))
+    }
+}

@@ -1,0 +1,192 @@
+//! The `guided` integrator: it renders the same expected image as `path` (it only
+//! changes where directions are drawn, weighted by their density), its learning makes a
+//! difference where light arrives from a narrow band of directions, and its image does
+//! not depend on threads or tiling (learning is from exact sums, in rounds).
+
+mod common;
+use common::*;
+use kestrel_core::compare::{compare, constant_image};
+use kestrel_core::math::Spectrum;
+use kestrel_core::{integrator, loader, render};
+use std::path::Path;
+
+fn scene_text(rel: &str, defines: &[(&str, &str)]) -> String {
+    let mut xml = std::fs::read_to_string(workspace().join(rel)).unwrap();
+    for (k, v) in defines {
+        xml = xml.replace(&format!("${k}"), v);
+    }
+    xml
+}
+
+fn gap(res: u32) -> String {
+    scene_text("data/scenes/guiding/gap.xml", &[("res", &res.to_string())])
+}
+
+/// Eight guided renders against eight path renders (independent seed streams), at
+/// sample counts where guiding has learned for several rounds.
+fn assert_guided_agrees_with_path(name: &str, xml: &str, spp: u32, footprint: f64, streams: (u64, u64)) {
+    let p = runs_str(xml, Some("path"), spp, 8, streams.0);
+    let g = runs_str(xml, Some("guided"), spp, 8, streams.1);
+    let cmp = compare_runs(&p, &g, 0.01, footprint);
+    println!("{name}, path vs guided: {cmp}");
+    assert!(cmp.passed(), "{name}, path vs guided: {cmp}");
+}
+
+#[test]
+fn the_comparison_sees_a_small_bias_of_guided_renders() {
+    calibrate(&scene_text("data/scenes/cornell/cornell.xml", &[("res", "48")]), Some("guided"), 64, 9.0);
+}
+
+#[test]
+fn guided_agrees_with_path_on_several_scenes() {
+    assert_guided_agrees_with_path("gap", &gap(24), 64, 1.0, (200, 201));
+    let cornell = scene_text("data/scenes/cornell/cornell.xml", &[("res", "48")]);
+    assert_guided_agrees_with_path("cornell box", &cornell, 64, 9.0, (202, 203));
+    // Glass, rough and smooth metal, plastic (a delta and a smooth lobe), textures.
+    let materials = workspace().join("data/scenes/materials/materials.xml");
+    let defines = [("resx", "48"), ("resy", "24")];
+    let p = runs_file(&materials, &defines, Some("path"), 64, 8, 204);
+    let g = runs_file(&materials, &defines, Some("guided"), 64, 8, 205);
+    let cmp = compare_runs(&p, &g, 0.01, 9.0);
+    println!("materials, path vs guided: {cmp}");
+    assert!(cmp.passed(), "materials, path vs guided: {cmp}");
+}
+
+/// Against Mitsuba 3's `path` (committed references): the shared veach-bidir scene,
+/// whose light arrives by hard paths, and the project's Cornell box.
+#[test]
+fn guided_matches_mitsuba_references() {
+    let cornell = workspace().join("data/scenes/cornell/cornell.xml");
+    assert_matches_reference_with(&cornell, &[("res", "128")], Some("guided"), 64, "cornell_128.exr");
+    let Some(shared) = shared_dir() else { return };
+    let scene = shared.join("scenes/veach-bidir/scene.xml");
+    let params = [("integrator", "path"), ("resx", "128"), ("resy", "128")];
+    assert_matches_reference_with(&scene, &params, Some("guided"), 128, "veach-bidir_128.exr");
+}
+
+/// Inside a closed sphere that emits Le and reflects with albedo rho, the radiance is
+/// Le / (1 - rho) everywhere: paths of every length, all of them guided.
+#[test]
+fn closed_emissive_furnace_is_le_over_one_minus_rho() {
+    let xml = r#"<scene version="3.0.0">
+        <integrator type="guided"/>
+        <sensor type="perspective"><float name="fov" value="60"/>
+          <transform name="to_world"><lookat origin="0.2, -0.1, 0.3" target="1, 0.4, 0" up="0, 0, 1"/></transform>
+          <film type="hdrfilm"><integer name="width" value="16"/><integer name="height" value="16"/><rfilter type="box"/></film></sensor>
+        <shape type="sphere"><boolean name="flip_normals" value="true"/>
+          <bsdf type="diffuse"><rgb name="reflectance" value="0.8"/></bsdf>
+          <emitter type="area"><rgb name="radiance" value="0.2, 0.1, 0.3"/></emitter></shape>
+        </scene>"#;
+    let expected = Spectrum::new(0.2, 0.1, 0.3) / (1.0 - 0.8);
+    let reference = constant_image(16, 16, expected);
+    let zero = constant_image(16, 16, Spectrum::ZERO);
+    let r = runs_str(xml, None, 32, 8, 210);
+    let cmp = compare((&r.mean, &r.var, 8), (&reference, &zero, 1_000_000), 0.01, 1.0);
+    println!("closed furnace: {cmp}");
+    assert!(cmp.passed(), "{cmp}");
+    let wrong = constant_image(16, 16, expected * 1.03);
+    assert!(!compare((&r.mean, &r.var, 8), (&wrong, &zero, 1_000_000), 0.01, 1.0).passed(), "3% off must fail");
+}
+
+/// Relative variance summed over the image (as relMSE weighs error: over mean^2 + eps,
+/// eps from the image's mean), against `reference`'s mean.
+fn relative_variance(r: &Runs, reference: &Runs) -> f64 {
+    let lum = |c: Spectrum| (c.x + c.y + c.z) as f64 / 3.0;
+    let m = &reference.mean.data;
+    let eps = (0.1 * m.iter().map(|&c| lum(c)).sum::<f64>() / m.len() as f64).powi(2);
+    r.var.data.iter().zip(m).map(|(&v, &m)| lum(v) / (lum(m).powi(2) + eps)).sum()
+}
+
+/// Where path tracing's light arrives by rare paths (the shared veach-bidir lamp: a
+/// light inside a glass bulb in a metal shade, lighting the room off the shade and the
+/// ceiling), what guiding learned cuts the variance at the same sample count.
+#[test]
+fn guiding_cuts_the_variance_of_hard_indirect_light() {
+    let Some(shared) = shared_dir() else { return };
+    let scene = shared.join("scenes/veach-bidir/scene.xml");
+    let defines = [("resx", "48"), ("resy", "48"), ("integrator", "path")];
+    let p = runs_file(&scene, &defines, Some("path"), 64, 8, 220);
+    let g = runs_file(&scene, &defines, Some("guided"), 64, 8, 221);
+    let ratio = relative_variance(&p, &g) / relative_variance(&g, &g);
+    println!("relative variance, path / guided at 64 spp: {ratio:.2}");
+    assert!(ratio > 2.0, "guiding should lower the variance here: path / guided = {ratio:.2}");
+}
+
+/// The same bits on one thread and on three, and through the banded writer's path.
+#[test]
+fn a_guided_render_is_the_same_bits_on_any_number_of_threads() {
+    let xml = gap(24);
+    let scene = loader::load_str(&xml, Path::new("gap.xml"), &opts(&[], Some("guided"), 24, 5)).unwrap();
+    let render_on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| render::render_image(&scene, integrator::create(&scene).as_ref(), &|_| {}).0)
+    };
+    let one = render_on(1);
+    let three = render_on(3);
+    assert!(one.data == three.data, "1 and 3 threads differ");
+    let integ = integrator::create(&scene);
+    let mut banded = render::Banded::new(&scene, integ.as_ref(), &|_| {}, 64);
+    let h = scene.film.crop.h;
+    assert_eq!(banded.band_rows(), h, "a learning integrator renders one band");
+    assert!(banded.rows(0, h).data == one.data, "banded differs");
+    // ...and learning mattered: path's image from the same seed differs.
+    let path = loader::load_str(&xml, Path::new("gap.xml"), &opts(&[], Some("path"), 24, 5)).unwrap();
+    assert!(render::render_image(&path, integrator::create(&path).as_ref(), &|_| {}).0.data != one.data);
+}
+
+/// Adaptive rounds train the guide too, and the result is still the same bits on any
+/// number of threads.
+#[test]
+fn a_guided_render_to_an_error_target_is_the_same_bits_on_any_number_of_threads() {
+    let xml = gap(24);
+    let scene = loader::load_str(&xml, Path::new("gap.xml"), &opts(&[], Some("guided"), 24, 6)).unwrap();
+    let controls = kestrel_core::adaptive::Controls { target_error: Some(0.3), time_budget: None, max_spp: 256 };
+    let render_on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let integ = integrator::create(&scene);
+            kestrel_core::adaptive::render_adaptive(&scene, integ.as_ref(), 6, &controls, &|_| {})
+        })
+    };
+    let (a, _, ra) = render_on(1);
+    let (b, _, rb) = render_on(3);
+    assert!(ra.rounds >= 3, "{} rounds", ra.rounds);
+    assert_eq!(ra.rounds, rb.rounds);
+    assert!(a.data == b.data, "1 and 3 threads differ");
+}
+
+#[test]
+fn the_farm_refuses_a_guided_job_with_a_reason() {
+    let scene = loader::load_str(&gap(8), Path::new("gap.xml"), &opts(&[], Some("guided"), 4, 1)).unwrap();
+    let err = kestrel_core::job::farm_renders(&scene).unwrap_err().to_string();
+    assert!(err.contains("guided") && err.contains("one process"), "{err}");
+    let path = loader::load_str(&gap(8), Path::new("gap.xml"), &opts(&[], Some("path"), 4, 1)).unwrap();
+    assert!(kestrel_core::job::farm_renders(&path).is_ok());
+}
+
+#[test]
+fn learning_rounds_double_and_cover_the_samples_once() {
+    for spp in [1u64, 2, 3, 4, 7, 8, 64, 100, 1000] {
+        let rounds = render::learning_rounds(spp);
+        assert_eq!(rounds[0].start, 0);
+        assert_eq!(rounds.last().unwrap().end, spp);
+        for w in rounds.windows(2) {
+            assert_eq!(w[0].end, w[1].start);
+            let (a, b) = (w[0].end - w[0].start, w[1].end - w[1].start);
+            assert!(b >= a && b < 4 * a, "{spp}: {:?}", rounds);
+        }
+    }
+    assert_eq!(render::learning_rounds(64).len(), 6);
+}
+
+#[test]
+fn bad_guided_parameters_are_refused_with_their_place() {
+    for bad in ["0", "1.5", "nan"] {
+        let xml = format!(
+            r#"<scene version="3.0.0"><integrator type="guided"><float name="bsdf_fraction" value="{bad}"/></integrator>
+            <sensor type="perspective"/><shape type="sphere"/></scene>"#
+        );
+        let err = loader::load_str(&xml, Path::new("g.xml"), &Default::default()).unwrap_err().to_string();
+        assert!(err.contains("bsdf_fraction") && err.contains("g.xml:1:"), "{bad}: {err}");
+    }
+}
