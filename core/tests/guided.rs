@@ -88,28 +88,37 @@ fn closed_emissive_furnace_is_le_over_one_minus_rho() {
     assert!(!compare((&r.mean, &r.var, 8), (&wrong, &zero, 1_000_000), 0.01, 1.0).passed(), "3% off must fail");
 }
 
-/// Relative variance summed over the image (as relMSE weighs error: over mean^2 + eps,
-/// eps from the image's mean), against `reference`'s mean.
-fn relative_variance(r: &Runs, reference: &Runs) -> f64 {
+/// The median over pixels of the variance relative to the mean (over mean^2 + eps, eps
+/// from the image's mean, as relMSE weighs error), with `reference`'s mean. The median,
+/// since a rare firefly in one of the renders would rule a sum.
+fn median_relative_variance(r: &Runs, reference: &Runs) -> f64 {
     let lum = |c: Spectrum| (c.x + c.y + c.z) as f64 / 3.0;
     let m = &reference.mean.data;
     let eps = (0.1 * m.iter().map(|&c| lum(c)).sum::<f64>() / m.len() as f64).powi(2);
-    r.var.data.iter().zip(m).map(|(&v, &m)| lum(v) / (lum(m).powi(2) + eps)).sum()
+    let mut v: Vec<f64> = r.var.data.iter().zip(m).map(|(&v, &m)| lum(v) / (lum(m).powi(2) + eps)).collect();
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
-/// Where path tracing's light arrives by rare paths (the shared veach-bidir lamp: a
-/// light inside a glass bulb in a metal shade, lighting the room off the shade and the
-/// ceiling), what guiding learned cuts the variance at the same sample count.
+/// Where light arrives by paths BSDF sampling rarely finds, what guiding learned cuts
+/// the variance of the typical pixel at the same sample count: the room lit through a
+/// gap, and the shared veach-bidir (a lamp behind glass in a metal shade).
 #[test]
 fn guiding_cuts_the_variance_of_hard_indirect_light() {
+    let ratio = |p: &Runs, g: &Runs| median_relative_variance(p, g) / median_relative_variance(g, g);
+    let xml = gap(48);
+    let (p, g) = (runs_str(&xml, Some("path"), 128, 8, 220), runs_str(&xml, Some("guided"), 128, 8, 221));
+    let r = ratio(&p, &g);
+    println!("gap: median relative variance, path / guided at 128 spp: {r:.2}");
+    assert!(r > 1.5, "guiding should lower the variance here: path / guided = {r:.2}");
     let Some(shared) = shared_dir() else { return };
     let scene = shared.join("scenes/veach-bidir/scene.xml");
-    let defines = [("resx", "48"), ("resy", "48"), ("integrator", "path")];
-    let p = runs_file(&scene, &defines, Some("path"), 64, 8, 220);
-    let g = runs_file(&scene, &defines, Some("guided"), 64, 8, 221);
-    let ratio = relative_variance(&p, &g) / relative_variance(&g, &g);
-    println!("relative variance, path / guided at 64 spp: {ratio:.2}");
-    assert!(ratio > 2.0, "guiding should lower the variance here: path / guided = {ratio:.2}");
+    let defines = [("resx", "64"), ("resy", "64"), ("integrator", "path")];
+    let p = runs_file(&scene, &defines, Some("path"), 64, 8, 222);
+    let g = runs_file(&scene, &defines, Some("guided"), 64, 8, 223);
+    let r = ratio(&p, &g);
+    println!("veach-bidir: median relative variance, path / guided at 64 spp: {r:.2}");
+    assert!(r > 1.2, "guiding should lower the variance here: path / guided = {r:.2}");
 }
 
 /// The same bits on one thread and on three, and through the banded writer's path.

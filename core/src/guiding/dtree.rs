@@ -17,6 +17,18 @@ pub const SPLIT_SHARE: f64 = 0.01;
 /// density near zero, and its one record then swamps what was learned.
 pub const UNIFORM_SHARE: f32 = 0.1;
 
+/// Where a direction falls in a tree.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Lookup {
+    /// The density [`DTree::sample`] draws it with (per steradian).
+    pub pdf: f32,
+    /// The learned part of that density, before the uniform share is mixed in (0 while
+    /// nothing is learned).
+    pub tree: f32,
+    /// The record slot of its leaf.
+    pub slot: u32,
+}
+
 #[derive(Debug, Clone, Copy, Default)]
 struct Node {
     /// Energy of each quadrant (`q = qx + 2 qy`).
@@ -36,6 +48,9 @@ pub struct DTree {
     /// Number of leaf quadrants, which are the tree's record slots `0..leaves`.
     leaves: u32,
     total: f64,
+    /// The mean of the records that built it: an estimate of the radiance arriving
+    /// over the whole sphere, integrated (W/m^2-like units of radiance x sr).
+    mean: f64,
 }
 
 /// Where a direction falls in the square, and back.
@@ -71,7 +86,7 @@ impl DTree {
     /// below the uniform share, as it would with the BSDF's alone at grazing angles,
     /// where a record over a tiny density would swamp what was learned).
     pub fn empty() -> Self {
-        DTree { nodes: vec![Node { slot: [0, 1, 2, 3], ..Node::default() }], leaves: 4, total: 0.0 }
+        DTree { nodes: vec![Node { slot: [0, 1, 2, 3], ..Node::default() }], leaves: 4, total: 0.0, mean: 0.0 }
     }
 
     pub fn slots(&self) -> u32 {
@@ -83,46 +98,8 @@ impl DTree {
         self.total > 0.0
     }
 
-    /// The record slot of the leaf holding direction `d`.
-    pub fn slot_of(&self, d: Vec3) -> u32 {
-        let s = to_square(d);
-        let mut p = (s.x as f64, s.y as f64);
-        let mut n = 0usize;
-        loop {
-            let q = quadrant(&mut p);
-            let node = &self.nodes[n];
-            if node.child[q] == 0 {
-                return node.slot[q];
-            }
-            n = node.child[q] as usize;
-        }
-    }
-
-    /// Density (per steradian) of [`DTree::sample`] at direction `d`.
-    pub fn pdf(&self, d: Vec3) -> f32 {
-        if !self.learned() {
-            return INV_FOUR_PI;
-        }
-        (1.0 - UNIFORM_SHARE) * self.tree_pdf(d) + UNIFORM_SHARE * INV_FOUR_PI
-    }
-
-    /// A direction drawn from the learned energies mixed with [`UNIFORM_SHARE`] of the
-    /// uniform density, and its density ([`DTree::pdf`]).
-    pub fn sample(&self, u: Vec2) -> (Vec3, f32) {
-        if !self.learned() {
-            return (from_square(u), INV_FOUR_PI);
-        }
-        // The x number picks uniform or learned and is rescaled for the choice made.
-        let d = if u.x < UNIFORM_SHARE {
-            from_square(Vec2::new((u.x / UNIFORM_SHARE).min(1.0 - f32::EPSILON), u.y))
-        } else {
-            let x = ((u.x - UNIFORM_SHARE) / (1.0 - UNIFORM_SHARE)).min(1.0 - f32::EPSILON);
-            self.tree_sample(Vec2::new(x, u.y)).0
-        };
-        (d, self.pdf(d))
-    }
-
-    fn tree_pdf(&self, d: Vec3) -> f32 {
+    /// Where direction `d` falls: its density, the learned part of it, its slot.
+    pub fn locate(&self, d: Vec3) -> Lookup {
         let s = to_square(d);
         let mut p = (s.x as f64, s.y as f64);
         let mut n = 0usize;
@@ -131,15 +108,60 @@ impl DTree {
             let q = quadrant(&mut p);
             let node = &self.nodes[n];
             density *= node.factor[q];
-            if node.child[q] == 0 || density == 0.0 {
-                return density;
+            if node.child[q] == 0 {
+                return self.lookup(density, node.slot[q]);
             }
             n = node.child[q] as usize;
         }
     }
 
-    /// A direction drawn by the learned energies alone, with its density under them.
-    pub fn tree_sample(&self, u: Vec2) -> (Vec3, f32) {
+    fn lookup(&self, tree: f32, slot: u32) -> Lookup {
+        if !self.learned() {
+            return Lookup { pdf: INV_FOUR_PI, tree: 0.0, slot };
+        }
+        Lookup { pdf: (1.0 - UNIFORM_SHARE) * tree + UNIFORM_SHARE * INV_FOUR_PI, tree, slot }
+    }
+
+    /// Density (per steradian) of [`DTree::sample`] at direction `d`.
+    pub fn pdf(&self, d: Vec3) -> f32 {
+        if !self.learned() {
+            return INV_FOUR_PI;
+        }
+        self.locate(d).pdf
+    }
+
+    /// A direction drawn from the learned energies mixed with [`UNIFORM_SHARE`] of the
+    /// uniform density (uniform alone while nothing is learned), and where it falls.
+    pub fn sample(&self, u: Vec2) -> (Vec3, Lookup) {
+        if !self.learned() {
+            let d = from_square(u);
+            return (d, self.locate(d));
+        }
+        // The x number picks uniform or learned and is rescaled for the choice made.
+        if u.x < UNIFORM_SHARE {
+            let d = from_square(Vec2::new((u.x / UNIFORM_SHARE).min(1.0 - f32::EPSILON), u.y));
+            (d, self.locate(d))
+        } else {
+            let x = ((u.x - UNIFORM_SHARE) / (1.0 - UNIFORM_SHARE)).min(1.0 - f32::EPSILON);
+            let (d, tree, slot) = self.tree_sample(Vec2::new(x, u.y));
+            (d, self.lookup(tree, slot))
+        }
+    }
+
+    /// The learned radiance arriving from a direction (0 where nothing was learned):
+    /// the learned density there times the integral it was normalised by.
+    pub fn incident(&self, at: &Lookup) -> f32 {
+        (at.tree as f64 * self.mean) as f32
+    }
+
+    /// The learned radiance averaged over the sphere.
+    pub fn mean_incident(&self) -> f32 {
+        (self.mean * INV_FOUR_PI as f64) as f32
+    }
+
+    /// A direction drawn by the learned energies alone, with its density under them and
+    /// its leaf's slot.
+    pub fn tree_sample(&self, u: Vec2) -> (Vec3, f32, u32) {
         let mut u = (u.x as f64, u.y as f64);
         let (mut origin, mut size) = ((0.0f64, 0.0f64), 1.0f64);
         let mut n = 0usize;
@@ -174,7 +196,7 @@ impl DTree {
             if node.child[q] == 0 {
                 let p = Vec2::new((origin.0 + u.0 * size) as f32, (origin.1 + u.1 * size) as f32);
                 let p = p.clamp(Vec2::ZERO, Vec2::splat(1.0 - f32::EPSILON));
-                return (from_square(p), density);
+                return (from_square(p), density, node.slot[q]);
             }
             n = node.child[q] as usize;
         }
@@ -186,7 +208,7 @@ impl DTree {
     /// that hold less merged back into leaves. Pure arithmetic on the sums in a fixed order,
     /// so every process that has the same sums builds the same tree.
     #[allow(clippy::needless_range_loop)] // q indexes the quadrants of several arrays
-    pub fn rebuild(&self, energy: &[f64]) -> DTree {
+    pub fn rebuild(&self, energy: &[f64], records: u64) -> DTree {
         debug_assert_eq!(energy.len(), self.leaves as usize);
         // Each quadrant's energy: leaves from the sums, nodes as the sum of theirs.
         let mut sums = vec![[0.0f64; 4]; self.nodes.len()];
@@ -204,7 +226,8 @@ impl DTree {
         if !(total > 0.0) || !total.is_finite() {
             return DTree::empty();
         }
-        let mut out = DTree { nodes: vec![Node::default()], leaves: 0, total };
+        let mean = total / records.max(1) as f64;
+        let mut out = DTree { nodes: vec![Node::default()], leaves: 0, total, mean };
         // (the old node at this place, or None inside an old leaf; the new node; depth)
         let mut stack = vec![(Some(0usize), 0usize, 1u32)];
         while let Some((old, new, depth)) = stack.pop() {

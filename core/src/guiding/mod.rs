@@ -12,6 +12,12 @@
 //! [`GuideStats`] as one process's, so the guide of every round, and the image, are the
 //! same bits in one process and on the farm.
 //!
+//! The spatial tree has six roots, one per orientation of the surface (the axis and
+//! sign its normal is closest to, on the side the path arrived from): a floor and the
+//! wall beside it, or the two sides of a thin partition, see the light from different
+//! hemispheres, and a distribution learned from both would send half its samples
+//! where the surface cannot scatter.
+//!
 //! A round's guide serves both purposes: its energies (from the previous round) are
 //! the distribution sampled, and its leaves are where this round's records go. A
 //! quadrant split for the next round shares its energy evenly among its children and a
@@ -20,7 +26,7 @@
 
 pub mod dtree;
 
-pub use dtree::DTree;
+pub use dtree::{DTree, Lookup};
 
 use crate::math::{Vec2, Vec3};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -37,6 +43,8 @@ const SPLIT_FACTOR: f64 = 7.0;
 const MIN_SPLIT_RECORDS: u64 = 256;
 /// Cap on the guide's record slots (16 bytes each in the recorder) and so on its size.
 const MAX_SLOTS: usize = 1 << 21;
+/// Roots of the spatial tree: one per orientation class (see the module's doc).
+pub const ORIENTATIONS: usize = 6;
 /// Depth cap of the spatial tree (a leaf is then 1/2^(MAX_SPATIAL_DEPTH/3) of the cube).
 const MAX_SPATIAL_DEPTH: u32 = 48;
 
@@ -100,15 +108,15 @@ impl Recorder {
     }
 
     /// Record `value` (incident radiance over the density it was sampled with) arriving
-    /// at spatial leaf `leaf` from direction `d`.
-    pub fn record(&self, guide: &Guide, leaf: u32, d: Vec3, value: f32) {
+    /// at spatial leaf `leaf` through its tree's slot `slot` ([`Lookup::slot`]).
+    pub fn record(&self, guide: &Guide, leaf: u32, slot: u32, value: f32) {
         self.counts[leaf as usize].fetch_add(1, Ordering::Relaxed);
         let v = value as f64;
         if !(v > 0.0) {
             return; // zero, negative (cannot be) or NaN: counted, adds nothing
         }
         let fixed = (v.min(MAX_RECORD) * FIXED_ONE) as u64;
-        let slot = guide.offsets[leaf as usize] + guide.dtrees[leaf as usize].slot_of(d);
+        let slot = guide.offsets[leaf as usize] + slot;
         let [lo, hi] = &self.sums[slot as usize];
         // A 128-bit add from two atomic words: each wrap of the low word is seen by
         // exactly the add that caused it, so the carries are exact in any order.
@@ -132,23 +140,17 @@ impl Recorder {
 }
 
 impl Guide {
-    /// The first round's guide over the scene's bounds: one leaf, nothing learned.
+    /// The first round's guide over the scene's bounds: a leaf per orientation, nothing
+    /// learned.
     pub fn initial(bounds_min: Vec3, bounds_max: Vec3) -> Self {
         let ok = bounds_min.is_finite() && bounds_max.is_finite() && bounds_max.cmpge(bounds_min).all();
         let (lo, hi) = if ok { (bounds_min, bounds_max) } else { (Vec3::ZERO, Vec3::ONE) };
         // A cube a little larger than the bounds, so every surface point is inside.
         let size = (hi - lo).max_element().max(1e-6) * 1.01;
         let origin = (lo + hi) * 0.5 - Vec3::splat(size * 0.5);
-        let dtrees = vec![DTree::empty()];
-        let mut g = Guide {
-            origin,
-            size,
-            nodes: vec![SNode { axis: 0, child: 0, leaf: 0 }],
-            dtrees,
-            offsets: vec![],
-            slots: 0,
-            round: 0,
-        };
+        let dtrees = vec![DTree::empty(); ORIENTATIONS];
+        let nodes = (0..ORIENTATIONS as u32).map(|leaf| SNode { axis: 0, child: 0, leaf }).collect();
+        let mut g = Guide { origin, size, nodes, dtrees, offsets: vec![], slots: 0, round: 0 };
         g.lay_out_slots();
         g
     }
@@ -171,10 +173,20 @@ impl Guide {
         self.slots
     }
 
-    /// The spatial leaf holding `p` (points outside the cube go to the nearest leaf).
-    pub fn leaf_of(&self, p: Vec3) -> u32 {
+    /// The spatial leaf holding `p` on a surface whose normal, turned to the side the
+    /// path arrived from, is `n` (points outside the cube go to the nearest leaf).
+    pub fn leaf_of(&self, p: Vec3, n: Vec3) -> u32 {
+        let a = n.abs();
+        let axis = if a.x >= a.y && a.x >= a.z {
+            0
+        } else if a.y >= a.z {
+            1
+        } else {
+            2
+        };
+        let root = 2 * axis + (n[axis] < 0.0) as usize;
         let mut q = ((p - self.origin) / self.size).clamp(Vec3::ZERO, Vec3::splat(1.0 - f32::EPSILON));
-        let mut n = 0usize;
+        let mut n = root;
         loop {
             let node = self.nodes[n];
             if node.child == 0 {
@@ -192,7 +204,7 @@ impl Guide {
     }
 
     /// Sample a direction at spatial leaf `leaf` (uniformly if it has learned nothing).
-    pub fn sample(&self, leaf: u32, u: Vec2) -> (Vec3, f32) {
+    pub fn sample(&self, leaf: u32, u: Vec2) -> (Vec3, Lookup) {
         self.dtrees[leaf as usize].sample(u)
     }
 
@@ -207,12 +219,13 @@ impl Guide {
             .dtrees
             .iter()
             .zip(&self.offsets)
-            .map(|(t, &off)| {
+            .zip(&stats.counts)
+            .map(|((t, &off), &records)| {
                 let energy: Vec<f64> = stats.sums[off as usize..off as usize + t.slots() as usize]
                     .iter()
                     .map(|&s| s as f64 / FIXED_ONE)
                     .collect();
-                t.rebuild(&energy)
+                t.rebuild(&energy, records)
             })
             .collect();
         let total: u64 = stats.counts.iter().fold(0u64, |a, &c| a.saturating_add(c));
@@ -229,9 +242,10 @@ impl Guide {
         };
         // Breadth first over the old tree, so that the slot cap, if it binds, stops the
         // splits evenly across the scene rather than in whichever part came first.
-        out.nodes.push(SNode { axis: 0, child: 0, leaf: 0 });
+        out.nodes.extend((0..ORIENTATIONS).map(|_| SNode { axis: 0, child: 0, leaf: 0 }));
         // (old node or None for a new split, new node, depth, records it stands for, its leaf's tree)
-        let mut queue = std::collections::VecDeque::from([(Some(0usize), 0usize, 0u32, 0f64, 0usize)]);
+        let mut queue: std::collections::VecDeque<_> =
+            (0..ORIENTATIONS).map(|r| (Some(r), r, 0u32, 0f64, 0usize)).collect();
         while let Some((old, new, depth, records, tree)) = queue.pop_front() {
             let (axis, old_children, records, tree) = match old {
                 Some(o) => {

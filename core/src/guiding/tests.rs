@@ -20,11 +20,11 @@ fn learned(rounds: u32, per_round: u64) -> Guide {
     let mut guide = Guide::initial(Vec3::ZERO, Vec3::ONE);
     for round in 0..rounds {
         let rec = Recorder::new(&guide);
-        let leaf = guide.leaf_of(Vec3::splat(0.5));
+        let leaf = guide.leaf_of(Vec3::splat(0.5), Vec3::Z);
         for i in 0..per_round {
             let mut s = SampleStream::new(round as u64, 0, i);
-            let (d, pdf) = guide.sample(leaf, s.next_2d());
-            rec.record(&guide, leaf, d, (radiance(d) / pdf as f64) as f32);
+            let (d, at) = guide.sample(leaf, s.next_2d());
+            rec.record(&guide, leaf, at.slot, (radiance(d) / at.pdf as f64) as f32);
         }
         guide = guide.next(&rec.stats());
     }
@@ -46,7 +46,7 @@ fn the_square_maps_to_the_sphere_and_back() {
 #[test]
 fn the_learned_distribution_integrates_to_one_and_follows_the_radiance() {
     let guide = learned(6, 20_000);
-    let leaf = guide.leaf_of(Vec3::splat(0.5));
+    let leaf = guide.leaf_of(Vec3::splat(0.5), Vec3::Z);
     let t = guide.dtree(leaf);
     assert!(t.learned() && t.slots() > 16, "it refined: {} slots", t.slots());
     // Integral over the sphere by a fine grid of the square (4pi per unit area).
@@ -77,17 +77,18 @@ fn the_learned_distribution_integrates_to_one_and_follows_the_radiance() {
 #[test]
 fn the_learned_distribution_samples_its_own_density() {
     let guide = learned(5, 20_000);
-    let t = guide.dtree(guide.leaf_of(Vec3::splat(0.5)));
+    let t = guide.dtree(guide.leaf_of(Vec3::splat(0.5), Vec3::Z));
     let (bx, by, sub) = (32usize, 64usize, 8usize);
     let samples = 400_000u64;
     let mut observed = vec![0f64; bx * by];
     let mut mismatched = 0;
     for i in 0..samples {
         let mut s = SampleStream::new(99, 1, i);
-        let (d, pdf) = t.sample(s.next_2d());
+        let (d, at) = t.sample(s.next_2d());
+        let pdf = at.pdf;
         // The density a sample reports is the density at its direction, but for points
         // within rounding of a leaf's edge (the direction's f32 trigonometry).
-        if (pdf - t.pdf(d)).abs() > 1e-3 * pdf {
+        if (pdf - t.pdf(d)).abs() > 1e-3 * pdf || at.slot != t.locate(d).slot {
             mismatched += 1;
         }
         let p = dtree::to_square(d);
@@ -144,10 +145,11 @@ fn records_sum_exactly_in_any_order_and_split() {
             (dtree::from_square(s.next_2d()), v)
         })
         .collect();
-    let leaf = guide.leaf_of(Vec3::splat(0.5));
+    let leaf = guide.leaf_of(Vec3::splat(0.5), Vec3::Z);
     let one = Recorder::new(&guide);
+    let slot = |d: Vec3| guide.dtree(leaf).locate(d).slot;
     for &(d, v) in &values {
-        one.record(&guide, leaf, d, v);
+        one.record(&guide, leaf, slot(d), v);
     }
     // Two halves in reverse order, on four threads, merged.
     let (a, b) = (Recorder::new(&guide), Recorder::new(&guide));
@@ -155,13 +157,14 @@ fn records_sum_exactly_in_any_order_and_split() {
         for part in values.chunks(values.len() / 4) {
             let r = if part.as_ptr() < values[values.len() / 2..].as_ptr() { &a } else { &b };
             let g = &guide;
-            sc.spawn(move || part.iter().rev().for_each(|&(d, v)| r.record(g, leaf, d, v)));
+            let slot = &slot;
+            sc.spawn(move || part.iter().rev().for_each(|&(d, v)| r.record(g, leaf, slot(d), v)));
         }
     });
     let mut merged = a.stats();
     merged.merge(&b.stats());
     assert_eq!(merged, one.stats());
-    assert_eq!(guide.next(&merged).dtree(0).slots(), guide.next(&one.stats()).dtree(0).slots());
+    assert_eq!(guide.next(&merged).dtree(leaf).slots(), guide.next(&one.stats()).dtree(leaf).slots());
     // The low words wrapped (3e9 in 2^-32 units is above 2^63), so the carries counted.
     assert!(one.stats().sums.iter().any(|&s| s > u64::MAX as u128));
 }
@@ -175,11 +178,12 @@ fn a_busy_region_splits_in_space_and_each_half_keeps_what_was_learned() {
         let mut s = SampleStream::new(3, 3, i);
         let d = dtree::from_square(s.next_2d());
         let (p, bright) = if i % 2 == 0 { (Vec3::splat(0.2), d.x > 0.5) } else { (Vec3::splat(1.8), d.x < -0.5) };
-        rec.record(&guide, guide.leaf_of(p), d, if bright { 10.0 } else { 0.1 });
+        let leaf = guide.leaf_of(p, Vec3::Z);
+        rec.record(&guide, leaf, guide.dtree(leaf).locate(d).slot, if bright { 10.0 } else { 0.1 });
     }
     let next = guide.next(&rec.stats());
     assert!(next.leaves() >= 8, "{} leaves", next.leaves());
-    let (a, b) = (next.leaf_of(Vec3::splat(0.2)), next.leaf_of(Vec3::splat(1.8)));
+    let (a, b) = (next.leaf_of(Vec3::splat(0.2), Vec3::Z), next.leaf_of(Vec3::splat(1.8), Vec3::Z));
     assert_ne!(a, b);
     // Both learned from the one leaf they came from: the same tree.
     let (x, mx) = (Vec3::X, -Vec3::X);
@@ -191,10 +195,11 @@ fn a_busy_region_splits_in_space_and_each_half_keeps_what_was_learned() {
         let mut s = SampleStream::new(4, 3, i);
         let d = dtree::from_square(s.next_2d());
         let (p, bright) = if i % 2 == 0 { (Vec3::splat(0.2), d.x > 0.5) } else { (Vec3::splat(1.8), d.x < -0.5) };
-        rec.record(&next, next.leaf_of(p), d, (if bright { 10.0 } else { 0.1 }) * 4.0 * PI);
+        let leaf = next.leaf_of(p, Vec3::Z);
+        rec.record(&next, leaf, next.dtree(leaf).locate(d).slot, (if bright { 10.0 } else { 0.1 }) * 4.0 * PI);
     }
     let third = next.next(&rec.stats());
-    let (a, b) = (third.leaf_of(Vec3::splat(0.2)), third.leaf_of(Vec3::splat(1.8)));
+    let (a, b) = (third.leaf_of(Vec3::splat(0.2), Vec3::Z), third.leaf_of(Vec3::splat(1.8), Vec3::Z));
     assert!(third.pdf(a, x) > 20.0 * third.pdf(a, mx), "{} {}", third.pdf(a, x), third.pdf(a, mx));
     assert!(third.pdf(b, mx) > 20.0 * third.pdf(b, x), "{} {}", third.pdf(b, mx), third.pdf(b, x));
 }

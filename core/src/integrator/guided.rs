@@ -28,8 +28,8 @@
 
 use super::path::light_samples;
 use super::{Counters, Integrator, LastScatter, ShadingPoint};
-use crate::guiding::{Guide, Recorder};
-use crate::math::{is_black, max_component, Spectrum, Vec3};
+use crate::guiding::{Guide, Lookup, Recorder};
+use crate::math::{is_black, luminance, max_component, Spectrum, Vec3};
 use crate::sampler::SampleStream;
 use crate::scene::Scene;
 use crate::shape::Ray;
@@ -51,11 +51,11 @@ pub struct GuidedIntegrator {
 #[derive(Debug, Clone, Copy, Default)]
 struct Vertex {
     leaf: u32,
-    /// The continuation's world direction and the density it was drawn with.
-    d: Vec3,
+    /// The continuation's slot in the leaf's tree and the density it was drawn with.
+    slot: u32,
     pdf: f32,
     /// Throughput after this vertex's scattering: later contributions over it are the
-    /// radiance arriving along `d`.
+    /// radiance arriving along the continuation.
     beta: Spectrum,
     /// The path's radiance when the vertex was made (what came before is not its).
     before: Spectrum,
@@ -87,7 +87,7 @@ impl GuidedIntegrator {
             let inv = Spectrum::select(v.beta.cmpgt(Spectrum::ZERO), v.beta.recip(), Spectrum::ZERO);
             let incident = (l * inv).max(Spectrum::ZERO);
             let value = (incident.x + incident.y + incident.z) / 3.0 / v.pdf;
-            self.recorder.record(&self.guide, v.leaf, v.d, value);
+            self.recorder.record(&self.guide, v.leaf, v.slot, value);
         }
     }
 }
@@ -104,6 +104,8 @@ impl Integrator for GuidedIntegrator {
         // Whether the last scattering made a vertex (so the light its continuation
         // reaches is given back to it in full).
         let mut recording = false;
+        // The expected contribution Russian roulette measures against (see there).
+        let mut reference: Option<f32> = None;
         loop {
             let hit = if depth == 0 {
                 scene.intersect_camera(&ray, self.hide_emitters, &mut c.rays)
@@ -139,7 +141,9 @@ impl Integrator for GuidedIntegrator {
             let sp = ShadingPoint::new(scene, hit, ray.d);
             let (p, ng) = (hit.p, hit.ng);
             let smooth = sp.bsdf.has_smooth();
-            let guided = if smooth { Some(self.guide.leaf_of(p)) } else { None };
+            // The normal on the side the path arrived from (wi is local: z is the normal).
+            let facing = if sp.wi.z < 0.0 { -sp.frame.n } else { sp.frame.n };
+            let guided = if smooth { Some(self.guide.leaf_of(p, facing)) } else { None };
             let alpha = if guided.is_some() { self.bsdf_fraction } else { 1.0 };
             // Density of the continuation in local direction `wo` (its non-delta part).
             let mixture_pdf = |wo: Vec3| {
@@ -157,13 +161,15 @@ impl Integrator for GuidedIntegrator {
             let u_pick = s.next_1d();
             let u1 = s.next_1d();
             let u2 = s.next_2d();
-            // (world direction, weight, density, delta)
+            // Density of the mixture for a direction the guide's tree locates.
+            let mix = |wo: Vec3, at: &Lookup| alpha * sp.bsdf.pdf(&sp.ctx, sp.wi, wo) + (1.0 - alpha) * at.pdf;
+            // (world direction, weight, density, delta, where the guide's tree has it)
             let drawn = match guided {
                 Some(l) if u_pick >= alpha => {
-                    let (d, _) = self.guide.sample(l, u2);
+                    let (d, at) = self.guide.sample(l, u2);
                     let wo = sp.frame.to_local(d);
-                    let pdf = mixture_pdf(wo);
-                    Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, wo) / pdf, pdf, false))
+                    let pdf = mix(wo, &at);
+                    Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, wo) / pdf, pdf, false, Some(at)))
                 }
                 _ => match sp.bsdf.sample(&sp.ctx, sp.wi, u1, u2) {
                     None => {
@@ -173,13 +179,14 @@ impl Integrator for GuidedIntegrator {
                     Some(bs) => {
                         valid |= !bs.null;
                         let d = sp.frame.to_world(bs.wo);
-                        if bs.delta {
-                            Some((d, bs.weight / alpha, bs.pdf, true))
-                        } else if guided.is_some() {
-                            let pdf = mixture_pdf(bs.wo);
-                            Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, bs.wo) / pdf, pdf, false))
-                        } else {
-                            Some((d, bs.weight, bs.pdf, false))
+                        match guided {
+                            _ if bs.delta => Some((d, bs.weight / alpha, bs.pdf, true, None)),
+                            Some(l) => {
+                                let at = self.guide.dtree(l).locate(d);
+                                let pdf = mix(bs.wo, &at);
+                                Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, bs.wo) / pdf, pdf, false, Some(at)))
+                            }
+                            None => Some((d, bs.weight, bs.pdf, false, None)),
                         }
                     }
                 },
@@ -187,14 +194,21 @@ impl Integrator for GuidedIntegrator {
             if guided.is_some() && u_pick >= alpha {
                 valid = true;
             }
-            let Some((wo, weight, pdf, delta)) = drawn else { break };
+            let Some((wo, weight, pdf, delta, at)) = drawn else { break };
             if is_black(weight) || !(pdf > 0.0) || !weight.is_finite() {
                 break;
             }
             beta *= weight;
-            if let (Some(l), false) = (guided, delta) {
+            if reference.is_none() {
+                if let (Some(l), false) = (guided, delta) {
+                    let r = luminance(beta) * self.guide.dtree(l).mean_incident();
+                    reference = (r > 0.0 && r.is_finite()).then_some(r);
+                }
+            }
+            if let (Some(l), Some(at)) = (guided, at) {
                 if nv < MAX_RECORDED {
-                    verts[nv] = Vertex { leaf: l, d: wo, pdf, beta, before: radiance, extra: Spectrum::ZERO };
+                    let slot = at.slot;
+                    verts[nv] = Vertex { leaf: l, slot, pdf, beta, before: radiance, extra: Spectrum::ZERO };
                     nv += 1;
                     recording = true;
                 }
@@ -204,7 +218,24 @@ impl Integrator for GuidedIntegrator {
             depth += 1;
 
             if depth >= self.rr_depth {
-                let q = max_component(beta).min(0.95);
+                // Russian roulette that also weighs the contribution expected from here
+                // on, as adjoint-driven RR does (Vorba and Krivanek 2016): the throughput
+                // times the learned radiance along the continuation, over the path's
+                // reference (its first vertex's throughput times the mean radiance
+                // learned there). A guided continuation towards bright light has a small
+                // throughput, and path's rule (survival = throughput) would kill it. A
+                // path survives by whichever rule keeps it likelier, so no survivor
+                // weighs more than under path's rule (an underestimate cannot make a
+                // firefly).
+                let expected = match (reference, guided, at) {
+                    (Some(r), Some(l), Some(at)) => Some(luminance(beta) * self.guide.dtree(l).incident(&at) / r),
+                    _ => None,
+                };
+                let by_throughput = max_component(beta).min(0.95);
+                let q = match expected {
+                    Some(e) if e.is_finite() => e.min(0.95).max(by_throughput),
+                    _ => by_throughput,
+                };
                 if !(s.next_1d() < q) {
                     break;
                 }
