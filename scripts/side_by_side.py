@@ -6,9 +6,11 @@ resolution, spp, max_depth and thread count, and compare their speed and efficie
     cargo build --release --bin kestrel
     python3 scripts/side_by_side.py data/scenes/cornell/cornell.xml --spp 64 --res 256 \
         [-D key=value ...] [--max-depth 8] [--threads 2] [--ref-spp 1024] [--sampler sobol]
+        [--integrator guided] [--reference REF.exr]
 
 Prints, for each renderer: wall time, paths/s (one path per sample), and relMSE against
-a common reference (Mitsuba at --ref-spp); then the ratio of paths/s and the ratio of
+a common reference (Mitsuba at --ref-spp, or --reference: an EXR of the same size,
+e.g. one `kestrel converge` wrote); then the ratio of paths/s and the ratio of
 time to reach equal error, taking error to fall as 1/time: (t_m * e_m) / (t_k * e_k).
 """
 import argparse, os, subprocess, sys, tempfile, time
@@ -23,6 +25,8 @@ def main():
     ap.add_argument("--ref-spp", type=int, default=1024)
     ap.add_argument("-D", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--sampler", help="kestrel's sampler (independent or sobol; default: the scene's)")
+    ap.add_argument("--integrator", help="kestrel's integrator (-i; default: the scene's, which Mitsuba renders)")
+    ap.add_argument("--reference", help="reference EXR instead of a Mitsuba render at --ref-spp")
     ap.add_argument("--kestrel", default=os.path.join(os.path.dirname(__file__), "..", "target", "release", "kestrel"))
     a = ap.parse_args()
 
@@ -53,12 +57,17 @@ def main():
                 cmd += ["-D", f"{k}={v}"]
             if a.sampler:
                 cmd += ["--sampler", a.sampler]
+            if a.integrator:
+                cmd += ["-i", a.integrator]
             t = time.time()
             subprocess.run(cmd, check=True, capture_output=True)
             dt = time.time() - t
             return np.array(mi.Bitmap(out), dtype=np.float64)[..., :3], dt
 
-    ref, tref = mitsuba(a.ref_spp, 12345)
+    if a.reference:
+        ref, tref = np.array(mi.Bitmap(a.reference), dtype=np.float64)[..., :3], 0.0
+    else:
+        ref, tref = mitsuba(a.ref_spp, 12345)
     den = ref * ref + 1e-4
     rel = lambda x: float(np.mean((x - ref) ** 2 / den))
     h, w = ref.shape[:2]
@@ -66,9 +75,10 @@ def main():
     mi_img, t_m = mitsuba(a.spp, 1)
     k_img, t_k = kestrel(a.spp, 1)
     e_m, e_k = rel(mi_img), rel(k_img)
-    print(f"{a.scene}: {w}x{h}, {a.spp} spp, {a.threads} threads (reference: Mitsuba, {a.ref_spp} spp, {tref:.1f} s)")
+    what = a.reference or f"Mitsuba, {a.ref_spp} spp, {tref:.1f} s"
+    print(f"{a.scene}: {w}x{h}, {a.spp} spp, {a.threads} threads (reference: {what})")
     print(f"  mitsuba {t_m:7.2f} s  {paths / t_m / 1e6:7.3f} Mpaths/s  relMSE {e_m:.4e}")
-    print(f"  kestrel {t_k:7.2f} s  {paths / t_k / 1e6:7.3f} Mpaths/s  relMSE {e_k:.4e}  (wall time, scene loading included)")
+    print(f"  kestrel {t_k:7.2f} s  {paths / t_k / 1e6:7.3f} Mpaths/s  relMSE {e_k:.4e}  (wall time, scene loading included{', ' + a.integrator if a.integrator else ''})")
     print(f"  paths/s ratio (kestrel / mitsuba): {t_m / t_k:.2f}")
     print(f"  time to equal error ratio (mitsuba / kestrel): {(t_m * e_m) / (t_k * e_k):.2f}")
 

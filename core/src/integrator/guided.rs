@@ -107,12 +107,7 @@ impl Integrator for GuidedIntegrator {
         // The expected contribution Russian roulette measures against (see there).
         let mut reference: Option<f32> = None;
         loop {
-            let hit = if depth == 0 {
-                scene.intersect_camera(&ray, self.hide_emitters, &mut c.rays)
-            } else {
-                c.rays += 1;
-                scene.intersect(&ray)
-            };
+            let hit = super::next_hit(scene, &ray, depth == 0, self.hide_emitters, c);
             let hidden = self.hide_emitters && depth == 0;
             let Some(hit) = hit else {
                 if !hidden {

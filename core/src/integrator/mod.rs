@@ -68,6 +68,18 @@ pub fn create(scene: &Scene) -> Box<dyn Integrator> {
     }
 }
 
+/// The next surface along a path's `ray`: for the camera ray (`camera`), past hidden
+/// emitters as [`Scene::intersect_camera`] goes; otherwise the closest hit. Counts the ray.
+#[inline]
+pub fn next_hit(scene: &Scene, ray: &Ray, camera: bool, hide_emitters: bool, c: &mut Counters) -> Option<Hit> {
+    if camera {
+        scene.intersect_camera(ray, hide_emitters, &mut c.rays)
+    } else {
+        c.rays += 1;
+        scene.intersect(ray)
+    }
+}
+
 /// The last scattering of a path: where it was, and the density (or delta-ness) of the
 /// direction it drew, so that the emitter its continuation reaches is weighted against
 /// sampling that emitter from there (power heuristic; weight 1 after a delta lobe).

@@ -49,12 +49,7 @@ impl Integrator for PathIntegrator {
         let mut last = LastScatter { p: ray.o, pdf: 0.0, delta: true };
         let mut valid = scene.environment.is_some() && !self.hide_emitters;
         loop {
-            let hit = if depth == 0 {
-                scene.intersect_camera(&ray, self.hide_emitters, &mut c.rays)
-            } else {
-                c.rays += 1;
-                scene.intersect(&ray)
-            };
+            let hit = super::next_hit(scene, &ray, depth == 0, self.hide_emitters, c);
             let hidden = self.hide_emitters && depth == 0;
             let Some(hit) = hit else {
                 if !hidden {

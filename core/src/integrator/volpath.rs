@@ -219,12 +219,7 @@ impl Integrator for VolPathIntegrator {
             if depth >= self.max_depth || is_black(beta) {
                 break;
             }
-            let hit = if first {
-                scene.intersect_camera(&ray, self.hide_emitters, &mut c.rays)
-            } else {
-                c.rays += 1;
-                scene.intersect(&ray)
-            };
+            let hit = super::next_hit(scene, &ray, first, self.hide_emitters, c);
             let hidden = first && self.hide_emitters;
             first = false;
 
