@@ -441,7 +441,14 @@ pub fn render_adaptive(
                     ),
                 };
                 match planner.next_round(&block.lock().unwrap(), budget) {
-                    Ok(r) => r,
+                    Ok(r) => {
+                        // A learning integrator's next round is guided by what the rounds
+                        // before it recorded.
+                        if integ.learns() {
+                            learned = learned.as_deref().unwrap_or(integ).next_round();
+                        }
+                        r
+                    }
                     Err(why) => break why,
                 }
             }
@@ -464,10 +471,6 @@ pub fn render_adaptive(
         if skipped.into_inner() {
             planner.estimate(&block.lock().unwrap());
             break StopReason::TimeBudget;
-        }
-        // A learning integrator's next round is guided by what this one recorded.
-        if integ.learns() {
-            learned = integ.next_round();
         }
     };
     let block = block.into_inner().unwrap();

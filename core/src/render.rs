@@ -305,13 +305,17 @@ pub fn render_rounds_into(
         return render_rect_into(scene, integ, rect, 0..spp, seed, progress, out);
     }
     let mut stats = RenderStats::default();
-    let mut next: Option<Box<dyn Integrator>> = None;
-    for range in learning_rounds(spp) {
-        let current = next.as_deref().unwrap_or(integ);
+    let mut learned: Option<Box<dyn Integrator>> = None;
+    for (i, range) in learning_rounds(spp).into_iter().enumerate() {
+        // The next round's integrator from what the rounds before learned (none is
+        // built after the last).
+        if i > 0 {
+            learned = learned.as_deref().unwrap_or(integ).next_round();
+        }
+        let current = learned.as_deref().unwrap_or(integ);
         let before = stats.samples;
         let st = render_rect_into(scene, current, rect, range, seed, &|d| progress(before + d), out);
         stats.add(&st);
-        next = current.next_round();
     }
     stats
 }

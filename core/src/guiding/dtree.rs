@@ -124,9 +124,6 @@ impl DTree {
 
     /// Density (per steradian) of [`DTree::sample`] at direction `d`.
     pub fn pdf(&self, d: Vec3) -> f32 {
-        if !self.learned() {
-            return INV_FOUR_PI;
-        }
         self.locate(d).pdf
     }
 

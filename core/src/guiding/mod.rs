@@ -68,7 +68,7 @@ pub struct Guide {
     dtrees: Vec<DTree>,
     offsets: Vec<u32>,
     slots: usize,
-    /// Rounds learned so far (0: nothing, no guiding yet).
+    /// Rounds learned so far (0: nothing yet, so every tree is uniform).
     pub round: u32,
 }
 
@@ -206,10 +206,6 @@ impl Guide {
     /// Sample a direction at spatial leaf `leaf` (uniformly if it has learned nothing).
     pub fn sample(&self, leaf: u32, u: Vec2) -> (Vec3, Lookup) {
         self.dtrees[leaf as usize].sample(u)
-    }
-
-    pub fn pdf(&self, leaf: u32, d: Vec3) -> f32 {
-        self.dtrees[leaf as usize].pdf(d)
     }
 
     /// The next round's guide from this round's `stats` (see the module's doc).

@@ -169,37 +169,35 @@ fn records_sum_exactly_in_any_order_and_split() {
     assert!(one.stats().sums.iter().any(|&s| s > u64::MAX as u128));
 }
 
-#[test]
-fn a_busy_region_splits_in_space_and_each_half_keeps_what_was_learned() {
-    let guide = Guide::initial(Vec3::ZERO, Vec3::splat(2.0));
-    let rec = Recorder::new(&guide);
-    // Many records at two far points, each seeing light from its own side.
+/// One round of records at two far points, each seeing light (`scale` x 10, against
+/// `scale` x 0.1 elsewhere) from its own side: +x at (0.2, 0.2, 0.2), -x at 1.8.
+fn two_points_learned(guide: &Guide, stream: u64, scale: f32) -> Guide {
+    let rec = Recorder::new(guide);
     for i in 0..40_000u64 {
-        let mut s = SampleStream::new(3, 3, i);
+        let mut s = SampleStream::new(stream, 3, i);
         let d = dtree::from_square(s.next_2d());
         let (p, bright) = if i % 2 == 0 { (Vec3::splat(0.2), d.x > 0.5) } else { (Vec3::splat(1.8), d.x < -0.5) };
         let leaf = guide.leaf_of(p, Vec3::Z);
-        rec.record(&guide, leaf, guide.dtree(leaf).locate(d).slot, if bright { 10.0 } else { 0.1 });
+        rec.record(guide, leaf, guide.dtree(leaf).locate(d).slot, (if bright { 10.0 } else { 0.1 }) * scale);
     }
-    let next = guide.next(&rec.stats());
+    guide.next(&rec.stats())
+}
+
+#[test]
+fn a_busy_region_splits_in_space_and_each_half_keeps_what_was_learned() {
+    let pdf = |g: &Guide, leaf: u32, d: Vec3| g.dtree(leaf).pdf(d);
+    let next = two_points_learned(&Guide::initial(Vec3::ZERO, Vec3::splat(2.0)), 3, 1.0);
     assert!(next.leaves() >= 8, "{} leaves", next.leaves());
     let (a, b) = (next.leaf_of(Vec3::splat(0.2), Vec3::Z), next.leaf_of(Vec3::splat(1.8), Vec3::Z));
     assert_ne!(a, b);
     // Both learned from the one leaf they came from: the same tree.
     let (x, mx) = (Vec3::X, -Vec3::X);
-    assert_eq!(next.pdf(a, x), next.pdf(b, x));
-    assert!(next.pdf(a, x) > 0.0);
-    // The round after, each half learns its own side.
-    let rec = Recorder::new(&next);
-    for i in 0..40_000u64 {
-        let mut s = SampleStream::new(4, 3, i);
-        let d = dtree::from_square(s.next_2d());
-        let (p, bright) = if i % 2 == 0 { (Vec3::splat(0.2), d.x > 0.5) } else { (Vec3::splat(1.8), d.x < -0.5) };
-        let leaf = next.leaf_of(p, Vec3::Z);
-        rec.record(&next, leaf, next.dtree(leaf).locate(d).slot, (if bright { 10.0 } else { 0.1 }) * 4.0 * PI);
-    }
-    let third = next.next(&rec.stats());
+    assert_eq!(pdf(&next, a, x), pdf(&next, b, x));
+    assert!(pdf(&next, a, x) > 0.0);
+    // The round after (its records drawn uniformly: over 1 / 4pi), each half learns its
+    // own side.
+    let third = two_points_learned(&next, 4, 4.0 * PI);
     let (a, b) = (third.leaf_of(Vec3::splat(0.2), Vec3::Z), third.leaf_of(Vec3::splat(1.8), Vec3::Z));
-    assert!(third.pdf(a, x) > 20.0 * third.pdf(a, mx), "{} {}", third.pdf(a, x), third.pdf(a, mx));
-    assert!(third.pdf(b, mx) > 20.0 * third.pdf(b, x), "{} {}", third.pdf(b, mx), third.pdf(b, x));
+    assert!(pdf(&third, a, x) > 20.0 * pdf(&third, a, mx), "{} {}", pdf(&third, a, x), pdf(&third, a, mx));
+    assert!(pdf(&third, b, mx) > 20.0 * pdf(&third, b, x), "{} {}", pdf(&third, b, mx), pdf(&third, b, x));
 }

@@ -140,13 +140,13 @@ impl Integrator for GuidedIntegrator {
             let facing = if sp.wi.z < 0.0 { -sp.frame.n } else { sp.frame.n };
             let guided = if smooth { Some(self.guide.leaf_of(p, facing)) } else { None };
             let alpha = if guided.is_some() { self.bsdf_fraction } else { 1.0 };
-            // Density of the continuation in local direction `wo` (its non-delta part).
-            let mixture_pdf = |wo: Vec3| {
-                let pb = sp.bsdf.pdf(&sp.ctx, sp.wi, wo);
-                match guided {
-                    Some(l) => alpha * pb + (1.0 - alpha) * self.guide.pdf(l, sp.frame.to_world(wo)),
-                    None => pb,
-                }
+            // Density of the mixture in local direction `wo` (its non-delta part), given
+            // where the guide's tree has it.
+            let mix = |wo: Vec3, at: &Lookup| alpha * sp.bsdf.pdf(&sp.ctx, sp.wi, wo) + (1.0 - alpha) * at.pdf;
+            // ...and for any direction: the density of the continuation.
+            let mixture_pdf = |wo: Vec3| match guided {
+                Some(l) => mix(wo, &self.guide.dtree(l).locate(sp.frame.to_world(wo))),
+                None => sp.bsdf.pdf(&sp.ctx, sp.wi, wo),
             };
 
             if smooth {
@@ -156,11 +156,10 @@ impl Integrator for GuidedIntegrator {
             let u_pick = s.next_1d();
             let u1 = s.next_1d();
             let u2 = s.next_2d();
-            // Density of the mixture for a direction the guide's tree locates.
-            let mix = |wo: Vec3, at: &Lookup| alpha * sp.bsdf.pdf(&sp.ctx, sp.wi, wo) + (1.0 - alpha) * at.pdf;
             // (world direction, weight, density, delta, where the guide's tree has it)
             let drawn = match guided {
                 Some(l) if u_pick >= alpha => {
+                    valid = true; // it scattered at a surface
                     let (d, at) = self.guide.sample(l, u2);
                     let wo = sp.frame.to_local(d);
                     let pdf = mix(wo, &at);
@@ -186,9 +185,6 @@ impl Integrator for GuidedIntegrator {
                     }
                 },
             };
-            if guided.is_some() && u_pick >= alpha {
-                valid = true;
-            }
             let Some((wo, weight, pdf, delta, at)) = drawn else { break };
             if is_black(weight) || !(pdf > 0.0) || !weight.is_finite() {
                 break;

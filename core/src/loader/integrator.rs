@@ -111,13 +111,10 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
         if finish.is_err() {
             for c in &node.children {
                 if let Some(n) = c.attr("name") {
+                    let path_like = ["max_depth", "rr_depth", "hide_emitters", "light_selection"].contains(&n);
                     let known = match name.as_str() {
-                        "path" | "volpath" => {
-                            ["max_depth", "rr_depth", "hide_emitters", "light_selection"].contains(&n)
-                        }
-                        "guided" => {
-                            ["max_depth", "rr_depth", "hide_emitters", "light_selection", "bsdf_fraction"].contains(&n)
-                        }
+                        "path" | "volpath" => path_like,
+                        "guided" => path_like || n == "bsdf_fraction",
                         _ => ["emitter_samples", "bsdf_samples", "shading_samples", "hide_emitters"].contains(&n),
                     };
                     if !known {

@@ -52,19 +52,18 @@ pub fn seeds(stream: u64, runs: u64) -> Vec<u64> {
     (0..runs).map(|i| 1 + stream * 1000 + i).map(|s| s * 104_729).collect()
 }
 
-/// Renders of scene text from seed stream `stream`.
-pub fn runs_str(xml: &str, integrator: Option<&str>, spp: u32, runs: u64, stream: u64) -> Runs {
-    let seeds = seeds(stream, runs);
-    let imgs: Vec<RgbImage> = seeds
-        .iter()
-        .map(|&seed| {
-            let scene =
-                loader::load_str(xml, Path::new("test.xml"), &opts(&[], integrator, spp, seed)).expect("scene loads");
-            render_scene(&scene)
-        })
-        .collect();
+/// One render per seed of the scene `load` gives for it: their mean and variance.
+fn runs_of(seeds: Vec<u64>, load: impl Fn(u64) -> kestrel_core::Scene) -> Runs {
+    let imgs: Vec<RgbImage> = seeds.iter().map(|&seed| render_scene(&load(seed))).collect();
     let (mean, var) = mean_and_variance(&imgs);
     Runs { mean, var, seeds }
+}
+
+/// Renders of scene text from seed stream `stream`.
+pub fn runs_str(xml: &str, integrator: Option<&str>, spp: u32, runs: u64, stream: u64) -> Runs {
+    runs_of(seeds(stream, runs), |seed| {
+        loader::load_str(xml, Path::new("test.xml"), &opts(&[], integrator, spp, seed)).expect("scene loads")
+    })
 }
 
 /// Renders of a scene file from seed stream `stream`.
@@ -76,13 +75,9 @@ pub fn runs_file(
     runs: u64,
     stream: u64,
 ) -> Runs {
-    let seeds = seeds(stream, runs);
-    let imgs: Vec<RgbImage> = seeds
-        .iter()
-        .map(|&seed| render_scene(&loader::load_file(file, &opts(params, integrator, spp, seed)).expect("scene loads")))
-        .collect();
-    let (mean, var) = mean_and_variance(&imgs);
-    Runs { mean, var, seeds }
+    runs_of(seeds(stream, runs), |seed| {
+        loader::load_file(file, &opts(params, integrator, spp, seed)).expect("scene loads")
+    })
 }
 
 /// The noise-aware comparison of two sets of kestrel renders. It assumes their noise is
@@ -123,13 +118,10 @@ pub fn render_runs(
     spp: u32,
     runs: u64,
 ) -> (RgbImage, RgbImage) {
-    let imgs: Vec<RgbImage> = (1..=runs)
-        .map(|seed| {
-            let scene = loader::load_file(file, &opts(params, integrator, spp, seed * 7919)).expect("scene loads");
-            render_scene(&scene)
-        })
-        .collect();
-    mean_and_variance(&imgs)
+    let r = runs_of((1..=runs).map(|seed| seed * 7919).collect(), |seed| {
+        loader::load_file(file, &opts(params, integrator, spp, seed)).expect("scene loads")
+    });
+    (r.mean, r.var)
 }
 
 pub fn render_runs_str(xml: &str, integrator: Option<&str>, spp: u32, runs: u64) -> (RgbImage, RgbImage) {
