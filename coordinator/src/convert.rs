@@ -42,6 +42,7 @@ impl From<&LeaseGrant> for v1::Lease {
             job: Some(l.spec.as_ref().into()),
             files: l.files.iter().map(v1::BundleFile::from).collect(),
             deadline_seconds: l.deadline_seconds,
+            guide_rounds: l.guide_rounds.iter().map(v1::BundleFile::from).collect(),
         }
     }
 }
@@ -57,6 +58,7 @@ pub fn partial_meta(h: &v1::PartialHeader) -> Result<PartialMeta, String> {
         render_seconds: h.render_seconds,
         payload_bytes: h.payload_bytes,
         sample_end: (h.sample_end != 0).then_some(h.sample_end),
+        guide_stats_bytes: h.guide_stats_bytes,
     })
 }
 

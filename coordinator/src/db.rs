@@ -203,6 +203,30 @@ impl Db {
         Ok(())
     }
 
+    fn guide_stats_path(&self, job: &str, unit: u32) -> PathBuf {
+        self.partials.join(job).join(format!("{unit}.guide"))
+    }
+
+    /// Make a guided unit's statistics durable (before its partial: a unit whose
+    /// partial is committed always has them).
+    pub fn write_guide_stats(&self, job: &str, unit: u32, bytes: &[u8]) -> Result<(), String> {
+        let path = self.guide_stats_path(job, unit);
+        std::fs::create_dir_all(path.parent().unwrap()).map_err(err)?;
+        let tmp = kestrel_core::imageio::temp_sibling(&path);
+        {
+            use std::io::Write;
+            let mut f = std::fs::File::create(&tmp).map_err(err)?;
+            f.write_all(bytes).map_err(err)?;
+            f.sync_all().map_err(err)?;
+        }
+        std::fs::rename(&tmp, &path).map_err(err)
+    }
+
+    pub fn read_guide_stats(&self, job: &str, unit: u32) -> Result<Vec<u8>, String> {
+        let path = self.guide_stats_path(job, unit);
+        std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
     pub fn read_partial(&self, job: &str, unit: u32) -> Result<Block, String> {
         let path = self.partial_path(job, unit);
         let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;

@@ -25,6 +25,8 @@ pub struct LeaseGrant {
     pub files: Arc<[BundleFile]>,
     /// Seconds the lease lasts without a heartbeat.
     pub deadline_seconds: f64,
+    /// A guided unit: the merged statistics of the rounds before its own, in order.
+    pub guide_rounds: Vec<BundleFile>,
 }
 
 /// What a worker says about the partial it returns, before its payload.
@@ -41,6 +43,8 @@ pub struct PartialMeta {
     pub payload_bytes: u64,
     /// Set when a drained worker covers only the unit's samples up to here.
     pub sample_end: Option<u64>,
+    /// A guided unit's statistics, after the payload's sums (0 for other units).
+    pub guide_stats_bytes: u64,
 }
 
 /// A job as `status` reports it.

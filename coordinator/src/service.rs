@@ -249,12 +249,15 @@ impl FarmRpc for FarmService {
         if let Err(e) = blocking(move || farm.check_partial(&meta)).await? {
             return refused(e);
         }
-        let mut payload = Vec::with_capacity(h.payload_bytes as usize);
+        // Both sizes are checked against the unit: the sums' exactly, the statistics'
+        // against what the unit's guide can hold.
+        let total = (h.payload_bytes + h.guide_stats_bytes) as usize;
+        let mut payload = Vec::with_capacity(total);
         while let Some(msg) = stream.next().await.transpose()? {
             let Some(complete_request::Part::Data(d)) = msg.part else {
                 return Err(Status::invalid_argument("only data may follow the header"));
             };
-            if payload.len() + d.len() > h.payload_bytes as usize {
+            if payload.len() + d.len() > total {
                 return Err(Status::invalid_argument("payload larger than its header says"));
             }
             payload.extend_from_slice(&d);

@@ -42,6 +42,17 @@ impl Store {
         removed
     }
 
+    /// Store `bytes` (which hash to `hash`) durably under their hash.
+    pub fn write_blob(&self, hash: &str, bytes: &[u8]) -> Result<(), String> {
+        if !is_hash(hash) {
+            return Err(format!("'{hash}' is not a sha256"));
+        }
+        let (tmp, mut f) = self.upload_file().map_err(|e| e.to_string())?;
+        use std::io::Write;
+        f.write_all(bytes).and_then(|_| f.sync_all()).map_err(|e| e.to_string())?;
+        self.adopt_upload(hash, &tmp)
+    }
+
     /// A fresh temporary file for an upload in progress.
     pub fn upload_file(&self) -> std::io::Result<(PathBuf, std::fs::File)> {
         let mut b = [0u8; 8];

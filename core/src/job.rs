@@ -11,8 +11,17 @@
 
 use crate::adaptive::Controls;
 use crate::loader::{parse_sampler, LoadOptions};
+use crate::math::Vec3;
 use crate::sampler::SamplerKind;
 use crate::scene::Scene;
+
+/// What a guided job's guide is laid over: the scene's bounds (None: not guided).
+fn guide_bounds(scene: &Scene) -> Option<[f32; 6]> {
+    (scene.integrator.kind == crate::scene::IntegratorKind::Guided).then(|| {
+        let (lo, hi) = (scene.geometry.bounds_min, scene.geometry.bounds_max);
+        [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]
+    })
+}
 
 /// Largest image edge a job may have.
 pub const MAX_EDGE: u32 = 1 << 16;
@@ -33,13 +42,13 @@ pub enum JobError {
 }
 
 /// Refuse, for the farm, what only a single process renders yet: the `guided`
-/// integrator learns in rounds that the farm does not run (a worker alone would learn
-/// from its own units only, and the image would depend on the split).
-pub fn farm_renders(scene: &Scene) -> Result<(), JobError> {
-    if scene.integrator.kind == crate::scene::IntegratorKind::Guided {
+/// integrator with an adaptive stop (its guide would have to learn in the adaptive
+/// planner's rounds, which the farm does not combine with guiding yet).
+pub fn farm_renders(scene: &Scene, options: &JobOptions) -> Result<(), JobError> {
+    if scene.integrator.kind == crate::scene::IntegratorKind::Guided && options.adaptive.is_some() {
         return Err(JobError::SingleProcessOnly(
-            "the guided integrator renders in one process only (`kestrel -i guided`); the farm does not run \
-             its learning rounds yet"
+            "the guided integrator with --target-error or --time-budget renders in one process only \
+             (`kestrel -i guided`); the farm renders guided jobs at a fixed spp"
                 .into(),
         ));
     }
@@ -130,6 +139,9 @@ pub struct JobSpec {
     pub alpha: bool,
     /// The colour channels the image file holds (the scene's pixel_format).
     pub channels: crate::imageio::Channels,
+    /// A guided job: the scene's bounds (min then max), which its first round's guide
+    /// covers ([`crate::guiding::Guide::initial`]); None for every other integrator.
+    pub guide_bounds: Option<[f32; 6]>,
 }
 
 impl JobSpec {
@@ -149,7 +161,14 @@ impl JobSpec {
             variance_factor: scene.film.filter.variance_factor(),
             alpha: scene.film.alpha,
             channels: scene.film.channels,
+            guide_bounds: guide_bounds(scene),
         }
+    }
+
+    /// A guided job's first round's guide (None for other jobs).
+    pub fn initial_guide(&self) -> Option<crate::guiding::Guide> {
+        let b = self.guide_bounds?;
+        Some(crate::guiding::Guide::initial(Vec3::new(b[0], b[1], b[2]), Vec3::new(b[3], b[4], b[5])))
     }
 
     /// What a worker loads the scene with: the user's options, with spp and seed
@@ -198,6 +217,18 @@ impl JobSpec {
                 crate::film::MAX_PIXEL_SAMPLES
             ));
         }
+        if let Some(b) = self.guide_bounds {
+            if self.adaptive().is_some() {
+                return Err(JobError::SingleProcessOnly(
+                    "a guided job with an adaptive stop renders in one process only".into(),
+                ));
+            }
+            // NaN or infinite bounds (an empty scene's) are the initial guide's to
+            // replace; a hostile value only decides where a guide's cube sits.
+            if b.iter().any(|v| v.is_nan()) {
+                return bad(format!("guide bounds {b:?} are not numbers"));
+            }
+        }
         if self.adaptive().is_some() && !(self.variance_factor > 0.0 && self.variance_factor <= 1.0) {
             return bad(format!("variance factor {} is not in (0, 1]", self.variance_factor));
         }
@@ -206,9 +237,10 @@ impl JobSpec {
 
     /// Whether `scene` (a worker's load of the job's files) is this job, field by field.
     pub fn check_loaded(&self, scene: &Scene) -> Result<(), JobError> {
-        farm_renders(scene)?;
+        farm_renders(scene, &self.options)?;
         let loaded = JobSpec::resolve(scene, self.scene_path.clone(), self.options.clone(), self.schedule.clone());
-        let fields: [(&'static str, String, String); 9] = [
+        let bits = |b: Option<[f32; 6]>| format!("{:?}", b.map(|b| b.map(f32::to_bits)));
+        let fields: [(&'static str, String, String); 10] = [
             ("width", loaded.width.to_string(), self.width.to_string()),
             ("height", loaded.height.to_string(), self.height.to_string()),
             ("filter margin", loaded.filter_margin.to_string(), self.filter_margin.to_string()),
@@ -219,6 +251,8 @@ impl JobSpec {
             ("variance factor", format!("{:e}", loaded.variance_factor), format!("{:e}", self.variance_factor)),
             ("alpha", loaded.alpha.to_string(), self.alpha.to_string()),
             ("channels", loaded.channels.name().into(), self.channels.name().into()),
+            // Bit for bit: both sides build the same first guide from them.
+            ("guide bounds", bits(loaded.guide_bounds), bits(self.guide_bounds)),
         ];
         match fields.into_iter().find(|(_, s, j)| s != j) {
             Some((field, scene, job)) => Err(JobError::Mismatch { field, scene, job }),

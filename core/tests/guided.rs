@@ -165,12 +165,60 @@ fn a_guided_render_to_an_error_target_is_the_same_bits_on_any_number_of_threads(
 }
 
 #[test]
-fn the_farm_refuses_a_guided_job_with_a_reason() {
+fn the_farm_refuses_a_guided_job_with_an_adaptive_stop_with_a_reason() {
     let scene = loader::load_str(&gap(8), Path::new("gap.xml"), &opts(&[], Some("guided"), 4, 1)).unwrap();
-    let err = kestrel_core::job::farm_renders(&scene).unwrap_err().to_string();
+    let adaptive = kestrel_core::job::JobOptions {
+        adaptive: Some(kestrel_core::adaptive::Controls { target_error: Some(0.1), time_budget: None, max_spp: 64 }),
+        ..Default::default()
+    };
+    let err = kestrel_core::job::farm_renders(&scene, &adaptive).unwrap_err().to_string();
     assert!(err.contains("guided") && err.contains("one process"), "{err}");
+    assert!(kestrel_core::job::farm_renders(&scene, &Default::default()).is_ok(), "a fixed-spp guided job is farmed");
     let path = loader::load_str(&gap(8), Path::new("gap.xml"), &opts(&[], Some("path"), 4, 1)).unwrap();
-    assert!(kestrel_core::job::farm_renders(&path).is_ok());
+    assert!(kestrel_core::job::farm_renders(&path, &adaptive).is_ok());
+}
+
+/// What the farm does with a guided job, in one process: each round split into units
+/// (tiles x sample ranges) rendered in a shuffled order, each unit by a fresh integrator
+/// following the round's guide rebuilt from the job's bounds and the rounds' merged
+/// statistics (through their wire form); the merged image is `render_image`'s bits.
+#[test]
+fn a_guided_render_split_as_the_farm_splits_it_is_the_same_bits() {
+    use kestrel_core::film::{Block, Rect};
+    use kestrel_core::guiding::{wire, GuideStats};
+    let scene = loader::load_str(&gap(24), Path::new("gap.xml"), &opts(&[], Some("guided"), 13, 5)).unwrap();
+    let base = integrator::create(&scene);
+    let (whole, _) = render::render_image(&scene, base.as_ref(), &|_| {});
+    let job = kestrel_core::job::JobSpec::resolve(&scene, "gap.xml".into(), Default::default(), Default::default());
+    let mut guide = std::sync::Arc::new(job.initial_guide().expect("a guided job"));
+    let image = Rect { x0: 0, y0: 0, w: 24, h: 24 };
+    let mut merged = Block::with_alpha(image, scene.film.alpha);
+    let rounds = render::learning_rounds(13);
+    for (k, range) in rounds.iter().enumerate() {
+        let mut units: Vec<(Rect, std::ops::Range<u64>)> = Vec::new();
+        for t in render::tiles(image, 7) {
+            let mut s = range.start;
+            while s < range.end {
+                units.push((t, s..(s + 3).min(range.end)));
+                s += 3;
+            }
+        }
+        units.reverse();
+        let n = units.len();
+        units.rotate_left(k % n);
+        let mut stats = GuideStats::empty(&guide);
+        for (tile, samples) in units {
+            let integ = base.guided_by(guide.clone()).unwrap();
+            let (block, _) = render::render_rect(&scene, integ.as_ref(), tile, samples, scene.seed, &|_| {});
+            merged.merge(&block);
+            let bytes = wire::encode(&integ.recorded().unwrap());
+            stats.merge(&wire::decode(&bytes, &guide).unwrap());
+        }
+        let bytes = wire::encode(&stats);
+        guide = std::sync::Arc::new(guide.next(&wire::decode(&bytes, &guide).unwrap()));
+    }
+    assert!(rounds.len() >= 3);
+    assert!(merged.data == whole.data, "the farm's split changed the image");
 }
 
 #[test]

@@ -40,6 +40,7 @@ impl From<&JobSpec> for v1::JobSpec {
             variance_factor: j.variance_factor,
             alpha: j.alpha,
             channels: j.channels.name().into(),
+            guide_bounds: j.guide_bounds.map_or(Vec::new(), |b| b.to_vec()),
         }
     }
 }
@@ -90,6 +91,16 @@ impl TryFrom<&v1::JobSpec> for JobSpec {
                 what: "channels",
                 why: format!("'{}' is no image channels", w.channels),
             })?,
+            guide_bounds: match w.guide_bounds.len() {
+                0 => None,
+                6 => Some(std::array::from_fn(|i| w.guide_bounds[i])),
+                n => {
+                    return Err(ProtoError::Invalid {
+                        what: "guide_bounds",
+                        why: format!("{n} numbers, not 6 (min x y z, max x y z)"),
+                    })
+                }
+            },
         })
     }
 }
@@ -126,11 +137,14 @@ mod tests {
             variance_factor: 0.37,
             alpha: true,
             channels: kestrel_core::imageio::Channels::Rgb,
+            guide_bounds: Some([-1.0, -2.5, 0.0, 1.0, f32::MIN_POSITIVE, 3.0]),
         };
         assert_eq!(JobSpec::try_from(&v1::JobSpec::from(&job)).unwrap(), job);
         let plain = JobSpec { options: JobOptions::default(), schedule: Schedule::default(), ..job.clone() };
         assert_eq!(JobSpec::try_from(&v1::JobSpec::from(&plain)).unwrap(), plain);
         let wire = v1::JobSpec { resolved_sampler: "halton".into(), ..v1::JobSpec::from(&job) };
         assert!(JobSpec::try_from(&wire).unwrap_err().to_string().contains("halton"));
+        let wire = v1::JobSpec { guide_bounds: vec![1.0; 5], ..v1::JobSpec::from(&job) };
+        assert!(JobSpec::try_from(&wire).unwrap_err().to_string().contains("guide_bounds"));
     }
 }

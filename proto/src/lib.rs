@@ -12,7 +12,7 @@ use kestrel_core::film::Rect;
 mod job;
 
 /// Bumped on any incompatible change; checked when a worker registers.
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;
 
 /// Chunk size for every streamed payload.
 pub const CHUNK_BYTES: usize = 1 << 20;

@@ -7,6 +7,7 @@ pub mod cache;
 
 use futures::StreamExt;
 use kestrel_core::film::Rect;
+use kestrel_core::guiding::Guide;
 use kestrel_core::{integrator, loader, render, Scene};
 use kestrel_proto::auth::Token;
 use kestrel_proto::v1::*;
@@ -51,6 +52,28 @@ struct LoadedJob {
     key: String,
     scene: Arc<Scene>,
     integ: Arc<dyn integrator::Integrator>,
+    /// A guided job's guides rebuilt so far, round by round (the first from the scene's
+    /// bounds), and the statistics files (by hash) each later one was built from.
+    guides: Vec<Arc<Guide>>,
+    guide_files: Vec<String>,
+}
+
+/// `guides` extended to the guide that follows `files` (the merged statistics of each
+/// round before the unit's, read from the cache), each checked against the guide it
+/// was recorded with.
+fn extend_guides(
+    cache: &Path,
+    mut guides: Vec<Arc<Guide>>,
+    files: &[BundleFile],
+) -> Result<Vec<Arc<Guide>>, WorkerError> {
+    for f in &files[guides.len() - 1..] {
+        let bytes = std::fs::read(blob_path(cache, &f.sha256)?).map_err(|e| WorkerError::Io(e.to_string()))?;
+        let last = guides.last().expect("the first guide");
+        let stats = kestrel_core::guiding::wire::decode(&bytes, last)
+            .map_err(|e| WorkerError::Refused(format!("{}: {e}", f.path)))?;
+        guides.push(Arc::new(last.next(&stats)));
+    }
+    Ok(guides)
 }
 
 fn blob_path(cache: &Path, sha256: &str) -> Result<PathBuf, WorkerError> {
@@ -264,6 +287,42 @@ impl Worker {
         Ok(root)
     }
 
+    /// For a guided job's unit, the integrator following the unit's round's guide
+    /// (rebuilt from `files`, fetching those not cached); None for any other job.
+    async fn guided_integrator(
+        &mut self,
+        files: &[BundleFile],
+    ) -> Result<Option<Arc<dyn integrator::Integrator>>, WorkerError> {
+        let job = self.current.as_ref().expect("a loaded job");
+        if job.guides.is_empty() {
+            return match files.is_empty() {
+                true => Ok(None),
+                false => Err(WorkerError::Refused("guide statistics for a job that is not guided".into())),
+            };
+        }
+        // Keep the guides built from the same files; rebuild the rest.
+        let same = job.guide_files.iter().zip(files).take_while(|(a, b)| **a == b.sha256).count();
+        let mut guides = job.guides.clone();
+        guides.truncate(same + 1);
+        if guides.len() <= files.len() {
+            for f in &files[same..] {
+                self.fetch(f).await?;
+            }
+            let (tx, rx) = tokio::sync::oneshot::channel();
+            let (cache, files2) = (self.opts.cache_dir.clone(), files.to_vec());
+            self.pool.spawn(move || {
+                let _ = tx.send(extend_guides(&cache, guides, &files2));
+            });
+            guides = rx.await.map_err(|_| WorkerError::Io("guide task vanished".into()))??;
+        }
+        let job = self.current.as_mut().unwrap();
+        job.guide_files = files.iter().map(|f| f.sha256.clone()).collect();
+        let guide = guides[files.len()].clone();
+        job.guides = guides;
+        let integ = job.integ.guided_by(guide).expect("a guided job's integrator learns");
+        Ok(Some(Arc::from(integ)))
+    }
+
     async fn work(&mut self, lease: Lease) -> Result<(), WorkerError> {
         let unit = lease.unit.ok_or_else(|| WorkerError::Refused("lease without a unit".into()))?;
         let spec = lease.job.ok_or_else(|| WorkerError::Refused("lease without a job".into()))?;
@@ -286,10 +345,15 @@ impl Worker {
                 .map_err(|_| WorkerError::Io("loader vanished".into()))?
                 .map_err(|e| WorkerError::Refused(e.to_string()))?;
             job.check_loaded(&scene).map_err(|e| WorkerError::Refused(e.to_string()))?;
-            self.current = Some(LoadedJob { key, scene, integ });
+            // A guided job's first guide is the one the scene's bounds make, which
+            // check_loaded proved are the job's.
+            let guides: Vec<Arc<Guide>> = integ.guide().into_iter().collect();
+            self.current = Some(LoadedJob { key, scene, integ, guides, guide_files: Vec::new() });
         }
+        let guided = self.guided_integrator(&lease.guide_rounds).await?;
         let job = self.current.as_ref().unwrap();
-        let (scene, integ) = (job.scene.clone(), job.integ.clone());
+        let scene = job.scene.clone();
+        let integ = guided.unwrap_or_else(|| job.integ.clone());
         let tile: Rect = unit.tile.ok_or_else(|| WorkerError::Refused("unit without a tile".into()))?.into();
         let crop = scene.film.crop;
         if tile.x0 + tile.w > crop.w || tile.y0 + tile.h > crop.h || unit.sample_end <= unit.sample_start {
@@ -303,9 +367,11 @@ impl Worker {
         let (tx, rx) = tokio::sync::oneshot::channel();
         let drain = self.drain.clone();
         let start = samples.start;
+        let rendering = integ.clone();
         self.pool.spawn(move || {
             let t = Instant::now();
-            let (block, stats, end) = render::render_rect_until(&scene, integ.as_ref(), tile, samples, seed, &drain);
+            let (block, stats, end) =
+                render::render_rect_until(&scene, rendering.as_ref(), tile, samples, seed, &drain);
             let _ = tx.send((block, stats, end, t.elapsed().as_secs_f64()));
         });
         let (block, stats, end, secs) = rx.await.map_err(|_| WorkerError::Io("render task vanished".into()))?;
@@ -329,7 +395,11 @@ impl Worker {
                 "draining: returning the samples finished"
             );
         }
-        let payload = kestrel_core::film::wire::encode(&block);
+        let mut payload = kestrel_core::film::wire::encode(&block);
+        let payload_bytes = payload.len() as u64;
+        // A guided unit's records follow its sums.
+        let guide_stats = integ.recorded().map(|s| kestrel_core::guiding::wire::encode(&s)).unwrap_or_default();
+        payload.extend_from_slice(&guide_stats);
         let header = PartialHeader {
             worker_id: self.id.clone(),
             lease_id: lease.lease_id,
@@ -340,8 +410,9 @@ impl Worker {
             nonfinite: stats.nonfinite,
             rays: stats.rays + stats.shadow_rays,
             render_seconds: secs,
-            payload_bytes: payload.len() as u64,
+            payload_bytes,
             sample_end: if end < unit.sample_end { end } else { 0 },
+            guide_stats_bytes: guide_stats.len() as u64,
         };
         let mut msgs = vec![CompleteRequest { part: Some(complete_request::Part::Header(header)) }];
         for c in payload.chunks(CHUNK_BYTES) {

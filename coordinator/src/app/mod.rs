@@ -54,6 +54,9 @@ pub trait Durable: Send + Sync + 'static {
     fn commit_payload(&self, job: &str, unit: u32, rect: Rect, payload: &[u8]) -> Result<(), String> {
         self.db().commit_payload(job, unit, rect, payload)
     }
+    fn write_guide_stats(&self, job: &str, unit: u32, bytes: &[u8]) -> Result<(), String> {
+        self.db().write_guide_stats(job, unit, bytes)
+    }
     fn set_state(&self, id: &str, state: &str, error: &str) -> Result<(), String> {
         self.db().set_state(id, state, error)
     }
@@ -144,7 +147,18 @@ impl<D: Durable> Farm<D> {
         for j in db.load()? {
             let id = j.id.clone();
             let alpha = j.spec.alpha;
-            state.restore_job(j, |u| db.read_partial(&id, u), |u, rect| db.partial_is_whole(&id, u, rect, alpha));
+            state.restore_job(
+                j,
+                |u| db.read_partial(&id, u),
+                |u, rect| db.partial_is_whole(&id, u, rect, alpha),
+                |u| db.read_guide_stats(&id, u),
+            );
+        }
+        // Guide files a restore rebuilt and the store lost (it never should).
+        for (f, bytes) in std::mem::take(&mut state.restored_files) {
+            if !store.has_blob(&f.sha256) {
+                store.write_blob(&f.sha256, &bytes)?;
+            }
         }
         let farm = Arc::new(Farm {
             state: Mutex::new(state),
@@ -280,7 +294,8 @@ impl<D: Durable> Farm<D> {
     }
 
     /// Take a unit's partial: decode and check it, make it durable, then count it (and
-    /// plan the next round or write the image if it was the last).
+    /// plan the next round or write the image if it was the last). `payload` is the
+    /// sums, then a guided unit's statistics.
     pub fn complete(self: &Arc<Self>, h: &PartialMeta, payload: &[u8]) -> Result<(), Reject> {
         let arrived = self.clock.now();
         self.observed().partial_bytes += payload.len() as u64;
@@ -298,6 +313,12 @@ impl<D: Durable> Farm<D> {
     /// [`Self::complete`] up to the unit counting.
     fn commit(self: &Arc<Self>, h: &PartialMeta, payload: &[u8]) -> Result<Committed, Reject> {
         let rect = self.check_partial(h)?;
+        if Some(payload.len() as u64) != h.payload_bytes.checked_add(h.guide_stats_bytes) {
+            let why = format!("{} bytes, its header says {} + {}", payload.len(), h.payload_bytes, h.guide_stats_bytes);
+            self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}"));
+            return Err(Reject::Invalid(why));
+        }
+        let (payload, guide_stats) = payload.split_at(h.payload_bytes as usize);
         let block = match kestrel_core::film::wire::decode(rect, payload) {
             Ok(b) => b,
             Err(e) => {
@@ -306,9 +327,9 @@ impl<D: Durable> Farm<D> {
                 return Err(Reject::Invalid(e.to_string()));
             }
         };
-        let valid = self.state().validate_partial(h, &block);
+        let valid = self.state().validate_partial(h, &block, guide_stats);
         self.persist_failures();
-        valid?;
+        let stats = valid?;
         // A drained worker's partial: the cut is durable before the partial, so a crash
         // in between re-renders the shortened unit and never loses the rest.
         let split = self.state().split_unit(h)?;
@@ -323,6 +344,11 @@ impl<D: Durable> Farm<D> {
         }
         // If the lease lapses meanwhile, the unit's next render is the same bits, so a
         // partial recorded here is never wrong, only early.
+        if stats.is_some() {
+            self.durable
+                .write_guide_stats(&h.job_id, h.unit_index, guide_stats)
+                .map_err(|e| Reject::Storage(format!("cannot store the guide statistics: {e}")))?;
+        }
         self.durable
             .commit_payload(&h.job_id, h.unit_index, rect, payload)
             .map_err(|e| Reject::Storage(format!("cannot store the partial: {e}")))?;
@@ -332,7 +358,7 @@ impl<D: Durable> Farm<D> {
                 st.activate_units(&h.job_id, rest as usize..rest as usize + 1);
                 self.notify_work();
             }
-            let committed = st.complete_validated(h, &block)?;
+            let committed = st.complete_validated(h, &block, stats.as_ref())?;
             (committed, st.job(&h.job_id).map(|j| (j.spec.width, j.spec.height)))
         };
         if let (true, Some((w, ht))) = (self.previews_on.load(std::sync::atomic::Ordering::Relaxed), size) {
@@ -466,8 +492,11 @@ impl<D: Durable> Farm<D> {
         let _ = std::fs::remove_file(self.store.result_path(id));
         self.notify_ended();
         let _files = self.files.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        let keep: std::collections::HashSet<String> =
-            self.state().jobs().flat_map(|j| j.files.iter().map(|f| f.sha256.clone())).collect();
+        let keep: std::collections::HashSet<String> = {
+            let st = self.state();
+            let files = st.jobs().flat_map(|j| j.files.iter()).chain(st.guide_files());
+            files.map(|f| f.sha256.clone()).collect()
+        };
         let removed = self.store.collect_garbage(&keep, std::time::Duration::from_secs(600));
         tracing::info!(job = id, files_removed = removed, "job deleted");
         Ok(())
@@ -553,6 +582,16 @@ impl<D: Durable> Farm<D> {
                 self.handle_advance(next);
             }
             Advance::Complete(job) => self.finish_job(job),
+            Advance::Learn(job) => {
+                let Some(learning) = self.state().begin_learning(&job) else { return };
+                // The next guide, with the lock released; its file is durable before
+                // any lease can name it.
+                let learned = learning.learn();
+                let stored = self.store.write_blob(&learned.file.sha256, &learned.bytes).map(|()| learned);
+                let next = self.state().finish_learning(learning, stored);
+                self.persist_failures();
+                self.handle_advance(next);
+            }
             Advance::Round { job, round, units } => match self.durable.insert_round(&job, round, &units) {
                 Ok(()) => {
                     let range =

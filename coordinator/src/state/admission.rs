@@ -45,12 +45,13 @@ impl FarmState {
             .as_ref()
             .and_then(|c| c.time_budget)
             .map(|budget| self.clock.unix_ms() + (budget * 1000.0).ceil() as u64);
-        let (units, adaptive, sizing) = self.initial_units(&spec);
+        let (units, adaptive, sizing, guiding) = self.initial_units(&spec);
         let n = units.len();
         let seq = self.next_seq;
         let id = format!("job-{seq}-{}", self.site);
         let mut job = Job::new(id.clone(), seq, spec, files, units, adaptive, self.clock.now());
         job.sizing = sizing;
+        job.guiding = guiding;
         self.insert_job(job);
         tracing::info!(job = %id, units = n, samples, "job accepted");
         Ok((id, n as u32))
@@ -74,6 +75,11 @@ impl FarmState {
             n => n as u64,
         };
         let (units, sums) = match spec.adaptive() {
+            None if spec.guide_bounds.is_some() => {
+                let tile = if spec.schedule.tile_size == 0 { c.default_tile } else { spec.schedule.tile_size };
+                let units = tiles_of(tile as u64).and_then(|t| super::guiding::max_units(spec, t, per_unit));
+                (units, Some(super::guiding::GUIDE_BYTES))
+            }
             None => {
                 let tile = if spec.schedule.tile_size == 0 { c.default_tile } else { spec.schedule.tile_size };
                 let pilot = if sized { super::PILOT_TILES as u64 } else { 0 };
@@ -119,16 +125,21 @@ impl FarmState {
         (bytes <= self.config.max_adaptive_sums_bytes).then_some(bytes)
     }
 
-    /// A job's units as first planned (all of them, a sized job's pilot, or an adaptive
-    /// job's first round), a pure function of its spec.
+    /// A job's units as first planned (all of them, a sized job's pilot, an adaptive
+    /// or guided job's first round), a pure function of its spec.
     pub(super) fn initial_units(
         &self,
         spec: &JobSpec,
-    ) -> (Vec<UnitSpec>, Option<super::Adaptive>, Option<super::Sizing>) {
+    ) -> (Vec<UnitSpec>, Option<super::Adaptive>, Option<super::Sizing>, Option<super::Guiding>) {
+        let guiding = super::Guiding::start(spec);
+        // An adaptive or guided job sizes its rounds after the first: no pilot.
         let sizing = spec
             .schedule
             .target_unit_seconds
-            .map(|t| super::Sizing { target_seconds: t, rest_planned: spec.adaptive().is_some() });
+            .map(|t| super::Sizing { target_seconds: t, rest_planned: spec.adaptive().is_some() || guiding.is_some() });
+        if let Some(g) = guiding {
+            return (super::guiding::first_units(&g, spec), None, sizing, Some(g));
+        }
         let (units, adaptive) = match spec.adaptive() {
             None if sizing.is_some() => {
                 let s = &spec.schedule;
@@ -150,6 +161,6 @@ impl FarmState {
                 (units, Some(a))
             }
         };
-        (units, adaptive, sizing)
+        (units, adaptive, sizing, None)
     }
 }

@@ -98,6 +98,8 @@ pub struct Job {
     pub sizing: Option<Sizing>,
     /// The samples this job's committed units rendered and the seconds they took.
     pub measured: Measured,
+    /// A guided job's rounds and guides (see `guiding`).
+    pub guiding: Option<super::Guiding>,
 }
 
 impl Job {
@@ -141,6 +143,7 @@ impl Job {
             adaptive,
             sizing: None,
             measured: Measured::default(),
+            guiding: None,
         }
     }
 

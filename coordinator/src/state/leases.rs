@@ -5,6 +5,7 @@ use super::{Committed, FarmState, JobState, Reject, UnitRef, UnitState};
 use crate::model::{LeaseGrant, PartialMeta};
 use crate::plan::UnitSpec;
 use kestrel_core::film::{Block, Rect};
+use kestrel_core::guiding::GuideStats;
 use std::time::Duration;
 
 impl FarmState {
@@ -38,6 +39,7 @@ impl FarmState {
                 spec: job.spec.clone(),
                 files: job.files.clone(),
                 deadline_seconds: self.config.lease_seconds,
+                guide_rounds: job.unit_guide_files(ui),
             }));
         }
         Ok(None)
@@ -85,17 +87,36 @@ impl FarmState {
                 h.payload_bytes, expect.w, expect.h
             )));
         }
+        let most = job.unit_guide(r.unit).map_or(0, |g| kestrel_core::guiding::wire::max_bytes(&g));
+        if (most > 0) != (h.guide_stats_bytes > 0) || h.guide_stats_bytes > most {
+            return Err(Reject::Invalid(format!(
+                "{} bytes of guide statistics for a unit that takes {}",
+                h.guide_stats_bytes,
+                if most > 0 { format!("1 to {most}") } else { "none".into() }
+            )));
+        }
         Ok(expect)
     }
 
-    /// Check a decoded partial's sums before it is made durable. An invalid one sends its
-    /// unit back to be rendered again (a failed attempt).
-    pub fn validate_partial(&mut self, h: &PartialMeta, block: &Block) -> Result<(), Reject> {
+    /// Check a decoded partial's sums (and a guided unit's statistics, still encoded)
+    /// before it is made durable. An invalid one sends its unit back to be rendered again
+    /// (a failed attempt). Returns the statistics decoded.
+    pub fn validate_partial(
+        &mut self,
+        h: &PartialMeta,
+        block: &Block,
+        guide_stats: &[u8],
+    ) -> Result<Option<GuideStats>, Reject> {
         let checked = self.check_header(h).and_then(|_| {
             let r = self.leases[&h.lease_id];
             let job = &self.jobs[&r.job];
             let bounds = job.partial_bounds(r.unit, h.sample_end.unwrap_or(job.units[r.unit].samples.end));
-            block.check_plausible(&bounds).map_err(|e| Reject::Invalid(e.to_string()))
+            block.check_plausible(&bounds).map_err(|e| Reject::Invalid(e.to_string()))?;
+            let Some(guide) = job.unit_guide(r.unit) else { return Ok(None) };
+            let invalid = |e: kestrel_core::guiding::wire::StatsError| Reject::Invalid(e.to_string());
+            let stats = kestrel_core::guiding::wire::decode(guide_stats, &guide).map_err(invalid)?;
+            kestrel_core::guiding::wire::check_plausible(&stats, &guide, h.samples).map_err(invalid)?;
+            Ok(Some(stats))
         });
         match &checked {
             Err(Reject::Invalid(why)) => {
@@ -103,7 +124,7 @@ impl FarmState {
                 self.fail(&h.worker_id, h.lease_id, &format!("invalid partial: {why}"))
             }
             Err(_) => {}
-            Ok(()) => {
+            Ok(_) => {
                 let r = self.leases[&h.lease_id];
                 self.jobs.get_mut(&r.job).unwrap().samples_received += h.samples;
             }
@@ -130,20 +151,39 @@ impl FarmState {
 
     /// Commit a unit's partial: validate, merge exactly, mark done. A stale result is
     /// dropped; an invalid one sends its unit back to be rendered again (a failed attempt).
-    pub fn complete(&mut self, h: &PartialMeta, block: &Block) -> Result<Committed, Reject> {
-        self.validate_partial(h, block)?;
-        self.complete_validated(h, block)
+    pub fn complete(&mut self, h: &PartialMeta, block: &Block, guide_stats: &[u8]) -> Result<Committed, Reject> {
+        let stats = self.validate_partial(h, block, guide_stats)?;
+        self.complete_validated(h, block, stats.as_ref())
     }
 
     /// `complete` for a partial that passed `validate_partial` and is durable (its sums
     /// cannot have changed; the lease is checked again, it may have lapsed meanwhile).
-    pub fn complete_validated(&mut self, h: &PartialMeta, block: &Block) -> Result<Committed, Reject> {
+    /// A guided unit's statistics are merged here, so exactly once per committed unit.
+    pub fn complete_validated(
+        &mut self,
+        h: &PartialMeta,
+        block: &Block,
+        guide_stats: Option<&GuideStats>,
+    ) -> Result<Committed, Reject> {
         self.check_header(h)?;
+        let job = &self.jobs[&self.leases[&h.lease_id].job];
+        let unit = self.leases[&h.lease_id].unit;
+        if let Some(g) = job.guiding.as_ref() {
+            // Its round is the one being rendered (no later round is planned before this
+            // one settles), and its statistics are of that round's guide.
+            let fits = guide_stats.is_some_and(|s| s.fits(&g.guides[g.current_round()]));
+            if g.round_of(job.units[unit].samples.start) != g.current_round() || !fits || g.learning {
+                return Err(Reject::Invalid("guide statistics of another round".into()));
+            }
+        }
         let r = self.leases.remove(&h.lease_id).expect("checked");
         self.count_unit(&h.worker_id, h.samples, h.render_seconds);
         let job = self.jobs.get_mut(&r.job).expect("checked");
         if let Some(accum) = job.accum.as_mut() {
             accum.merge(block);
+        }
+        if let (Some(g), Some(s)) = (job.guiding.as_mut(), guide_stats) {
+            g.current.merge(s);
         }
         job.unit_state[r.unit] = UnitState::Done;
         job.units_done += 1;

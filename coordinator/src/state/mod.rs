@@ -8,6 +8,7 @@
 //! - `leases`: handing units out, heartbeats, expiry, results, failures, cancelling;
 //! - `workers`: the worker registry and quarantine;
 //! - `rounds`: an adaptive job's rounds (planned by kestrel-core's `RoundPlanner`);
+//! - `guiding`: a guided job's learning rounds and their guides;
 //! - `sizing`: units sized to a target time from the job's measured speed;
 //! - `restore`: bringing jobs back from the durable store;
 //! - `status`: what `status` reports.
@@ -19,6 +20,7 @@
 //! discarded, so no region is ever counted twice.
 
 mod admission;
+mod guiding;
 mod job;
 mod leases;
 mod restore;
@@ -28,8 +30,11 @@ mod status;
 mod workers;
 
 #[cfg(test)]
+mod guiding_tests;
+#[cfg(test)]
 pub(crate) mod tests;
 
+pub use guiding::{Guiding, Learned, Learning};
 pub use job::{Job, JobState, UnitState};
 pub use rounds::{Adaptive, Planning};
 pub use sizing::{Measured, Sizing, PILOT_SPP, PILOT_TILES};
@@ -148,6 +153,9 @@ pub enum Advance {
     Round { job: String, round: u32, units: Vec<UnitSpec> },
     /// Nothing more to render: the image is ready to be written.
     Complete(String),
+    /// A guided job's round settled: its next guide needs building
+    /// ([`FarmState::begin_learning`], then [`FarmState::finish_learning`]).
+    Learn(String),
 }
 
 /// What a completed unit did to its job.
@@ -188,6 +196,8 @@ pub struct FarmState {
     site: String,
     /// Jobs that failed since the last drain, for the durable store: (job, error).
     pub failed_jobs: Vec<(String, String)>,
+    /// Guide files rebuilt by a restore, for the store (it may have lost them).
+    pub restored_files: Vec<(crate::model::BundleFile, Vec<u8>)>,
     /// Events since start, for `/metrics`.
     pub counters: crate::metrics::Counters,
 }
@@ -207,6 +217,7 @@ impl FarmState {
             boot,
             site: site.to_string(),
             failed_jobs: Vec::new(),
+            restored_files: Vec::new(),
             counters: Default::default(),
         }
     }

@@ -8,7 +8,8 @@ use kestrel_core::film::{Block, Rect};
 impl FarmState {
     /// Bring back a job from the durable store: its committed units are done and their
     /// partials merged (read by `partial`; for jobs that keep no sums only checked by
-    /// `present`), the rest will be leased again.
+    /// `present`; a guided job's statistics read by `guide_stats`), the rest will be
+    /// leased again.
     ///
     /// A job that cannot be brought back (its rounds unreadable) comes back failed, with
     /// the reason; a damaged partial only sends its unit back to be rendered again.
@@ -17,10 +18,11 @@ impl FarmState {
         stored: StoredJob,
         partial: impl Fn(u32) -> Result<Block, String>,
         present: impl Fn(u32, Rect) -> bool,
+        guide_stats: impl Fn(u32) -> Result<Vec<u8>, String>,
     ) {
         let (id, seq) = (stored.id.clone(), stored.seq);
         let (spec, files) = (stored.spec.clone(), stored.files.clone());
-        if let Err(e) = self.try_restore(stored, partial, present) {
+        if let Err(e) = self.try_restore(stored, partial, present, &guide_stats) {
             tracing::error!(job = %id, error = %e, "job cannot be restored; it is marked failed");
             let mut job = Job::new(id.clone(), seq, spec, files, Vec::new(), None, self.clock.now());
             job.state = JobState::Failed;
@@ -36,14 +38,15 @@ impl FarmState {
         stored: StoredJob,
         partial: impl Fn(u32) -> Result<Block, String>,
         present: impl Fn(u32, Rect) -> bool,
+        guide_stats: &dyn Fn(u32) -> Result<Vec<u8>, String>,
     ) -> Result<(), String> {
         let StoredJob { id, seq, spec, files, state, error, committed, rounds, splits } = stored;
         let state = JobState::from_stored(&state);
-        let (mut units, mut adaptive, mut sizing) = self.initial_units(&spec);
+        let (mut units, mut adaptive, mut sizing, guiding) = self.initial_units(&spec);
         // Later rounds and cuts exactly as they were made, in the order of the units they
         // added.
         if !state.is_final() {
-            let rounds = if adaptive.is_some() || sizing.is_some() { rounds? } else { Vec::new() };
+            let rounds = if adaptive.is_some() || sizing.is_some() || guiding.is_some() { rounds? } else { Vec::new() };
             let (mut rounds, mut splits) = (rounds.into_iter().peekable(), splits.into_iter().peekable());
             loop {
                 let next = units.len() as u32;
@@ -61,6 +64,9 @@ impl FarmState {
                         units.push(u.clone());
                     }
                     match (adaptive.as_mut(), sizing.as_mut()) {
+                        // A guided job's rounds follow its learning rounds (checked
+                        // when its guides are rebuilt).
+                        _ if guiding.is_some() => {}
                         (Some(a), _) => {
                             let ranges: Vec<_> = round.iter().map(|u| (u.tile, u.samples.clone())).collect();
                             a.planner
@@ -84,6 +90,7 @@ impl FarmState {
         let adaptive = if state.is_final() { None } else { adaptive };
         let mut job = Job::new(id.clone(), seq, spec, files, units, adaptive, self.clock.now());
         job.sizing = sizing;
+        job.guiding = if state.is_final() { None } else { guiding };
         job.state = state;
         job.error = error;
         // Retention counts from the restart for jobs that ended before it.
@@ -118,13 +125,18 @@ impl FarmState {
                 job.units_done += 1;
                 job.samples_done += job.unit_samples(u);
             }
+            if job.guiding.is_some() {
+                let files = super::guiding::restore_guides(&mut job, guide_stats)?;
+                self.restored_files.extend(files);
+            }
             if let Some(a) = job.adaptive.as_mut() {
                 a.samples_at_start = job.samples_done;
             }
             job.requeued = (0..n).filter(|&u| job.unit_state[u] == UnitState::Pending).collect();
             job.cursor = n;
             // A sized job whose pilot is in but not its rest is sized by `resume_settled`.
-            if job.settled() && job.adaptive.is_none() && !job.awaits_rest() {
+            // A guided one by `resume_settled` too (its next guide may be due).
+            if job.settled() && job.adaptive.is_none() && !job.awaits_rest() && job.guiding.is_none() {
                 job.state = JobState::Finishing;
             } else if job.units_done > 0 {
                 job.state = JobState::Running;

@@ -96,6 +96,9 @@ impl FarmState {
     /// runs outside the state's lock: [`Self::begin_planning`], then
     /// [`Self::finish_planning`]).
     pub(super) fn advance(&mut self, seq: u64) -> Advance {
+        if self.jobs[&seq].guiding.is_some() {
+            return self.advance_guided(seq);
+        }
         if self.jobs[&seq].awaits_rest() {
             return self.plan_rest(seq);
         }
@@ -195,7 +198,9 @@ impl FarmState {
         let settled: Vec<u64> = self
             .jobs
             .values()
-            .filter(|j| (j.adaptive.is_some() || j.awaits_rest()) && j.state.is_live() && j.settled())
+            .filter(|j| {
+                (j.adaptive.is_some() || j.awaits_rest() || j.guiding.is_some()) && j.state.is_live() && j.settled()
+            })
             .map(|j| j.seq)
             .collect();
         settled.into_iter().map(|s| self.advance(s)).collect()

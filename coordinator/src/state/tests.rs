@@ -28,6 +28,7 @@ pub(crate) fn spec(w: u32, h: u32, spp: u32, tile: u32, per: u32) -> JobSpec {
         variance_factor: 1.0,
         alpha: false,
         channels: kestrel_core::imageio::Channels::Rgb,
+        guide_bounds: None,
     }
 }
 
@@ -41,14 +42,14 @@ pub(crate) fn files() -> Vec<BundleFile> {
 }
 
 /// A farm on a clock that moves only when told.
-fn farm(config: FarmConfig) -> (FarmState, Arc<ManualClock>) {
+pub(crate) fn farm(config: FarmConfig) -> (FarmState, Arc<ManualClock>) {
     let clock = Arc::new(ManualClock::default());
     (FarmState::new(config, clock.clone(), 0, "test"), clock)
 }
 
 /// Submit as the application layer does once the job is durable: admitted, then
 /// activated.
-fn submit(s: &mut FarmState, spec: JobSpec) -> Result<(String, u32), Reject> {
+pub(crate) fn submit(s: &mut FarmState, spec: JobSpec) -> Result<(String, u32), Reject> {
     let (id, n) = s.submit(spec, files())?;
     s.activate(&id);
     Ok((id, n))
@@ -84,16 +85,17 @@ pub(crate) fn noisy_partial(s: &FarmState, worker: &str, l: &LeaseGrant, mean: f
         render_seconds: 0.0,
         payload_bytes: kestrel_core::film::wire::payload_bytes(rect.area(), false).unwrap(),
         sample_end: None,
+        guide_stats_bytes: 0,
     };
     (h, b)
 }
 
-fn header(s: &FarmState, worker: &str, l: &LeaseGrant) -> (PartialMeta, Block) {
+pub(crate) fn header(s: &FarmState, worker: &str, l: &LeaseGrant) -> (PartialMeta, Block) {
     noisy_partial(s, worker, l, 0.5, 0.0)
 }
 
 /// A running job as the durable store would give it back after a restart.
-fn stored_running(
+pub(crate) fn stored_running(
     s: &FarmState,
     job: &str,
     committed: Vec<u32>,
@@ -116,7 +118,7 @@ fn stored_running(
 /// Complete a unit as the application layer does, planning a settled adaptive job's
 /// next round at once.
 fn commit(s: &mut FarmState, h: &PartialMeta, b: &Block) -> Result<Committed, Reject> {
-    Ok(match s.complete(h, b)? {
+    Ok(match s.complete(h, b, &[])? {
         Committed::Round(a) => match s.plan_now(a) {
             Advance::Complete(id) => Committed::JobComplete(id),
             round => Committed::Round(round),
@@ -228,7 +230,12 @@ fn restored_adaptive_jobs_keep_their_rounds_and_their_sums() {
     let committed: Vec<u32> = partials.keys().copied().collect();
     let mut r = FarmState::new(FarmConfig::default(), Arc::new(ManualClock::default()), 1, "test");
     let stored = stored_running(&s, &job, committed.clone(), vec![units.clone()], Vec::new());
-    r.restore_job(stored, |u| partials.get(&u).cloned().ok_or_else(|| format!("no partial for unit {u}")), |_, _| true);
+    r.restore_job(
+        stored,
+        |u| partials.get(&u).cloned().ok_or_else(|| format!("no partial for unit {u}")),
+        |_, _| true,
+        |_| unreachable!(),
+    );
     let restored = r.job(&job).unwrap();
     assert_eq!(restored.units, before);
     assert_eq!(restored.adaptive.as_ref().unwrap().planner.rounds(), 2);
@@ -420,9 +427,9 @@ fn a_drained_partial_cuts_its_unit_and_the_rest_is_leased_once_recorded() {
     let mut beyond = h.clone();
     beyond.sample_end = Some(9);
     assert!(matches!(s.check_header(&beyond), Err(Reject::Invalid(m)) if m.contains("outside the unit")));
-    s.validate_partial(&h, &b).unwrap();
+    s.validate_partial(&h, &b, &[]).unwrap();
     assert_eq!(s.split_unit(&h).unwrap(), Some((0, 3, 1)));
-    assert_eq!(s.complete_validated(&h, &b).unwrap(), Committed::Unit);
+    assert_eq!(s.complete_validated(&h, &b, None).unwrap(), Committed::Unit);
     // The rest is not leasable until its cut is durable.
     assert!(s.lease(&w).unwrap().is_none());
     s.activate_units(&job, 1..2);
@@ -435,7 +442,7 @@ fn a_drained_partial_cuts_its_unit_and_the_rest_is_leased_once_recorded() {
     // A restart replays the cut.
     let stored = stored_running(&s, &job, vec![0], Vec::new(), vec![(0, 3, 1)]);
     let mut r = FarmState::new(FarmConfig::default(), Arc::new(ManualClock::default()), 1, "test");
-    r.restore_job(stored, |_| Err("not read".into()), |_, _| true);
+    r.restore_job(stored, |_| Err("not read".into()), |_, _| true, |_| unreachable!());
     let restored = r.job(&job).unwrap();
     assert_eq!(restored.units, s.job(&job).unwrap().units);
     assert_eq!((restored.units_done, restored.state), (1, JobState::Running));
@@ -553,8 +560,8 @@ proptest::proptest! {
                             4 => h.lease_id ^= 1,
                             _ => {}
                         }
-                        if s.validate_partial(&h, &b).is_ok() && s.split_unit(&h).is_ok() {
-                            if let Ok(Committed::Round(a)) = s.complete_validated(&h, &b) {
+                        if s.validate_partial(&h, &b, &[]).is_ok() && s.split_unit(&h).is_ok() {
+                            if let Ok(Committed::Round(a)) = s.complete_validated(&h, &b, None) {
                                 let next = s.plan_now(a);
                                 if let Advance::Round { job, .. } = next {
                                     s.activate(&job);
@@ -650,6 +657,7 @@ fn sized_jobs_plan_their_rest_from_the_pilots_speed() {
         stored_running(&s, &job, all[..20].to_vec(), vec![rest], Vec::new()),
         |_| unreachable!(),
         |_, _| true,
+        |_| unreachable!(),
     );
     assert_eq!(r.job(&job).unwrap().units, before);
     assert!(r.resume_settled().is_empty());
@@ -660,6 +668,7 @@ fn sized_jobs_plan_their_rest_from_the_pilots_speed() {
         stored_running(&s, &job, all[..16].to_vec(), Vec::new(), Vec::new()),
         |_| unreachable!(),
         |_, _| true,
+        |_| unreachable!(),
     );
     assert_eq!(r.job(&job).unwrap().state, JobState::Running);
     let Some(Advance::Round { units, .. }) = r.resume_settled().pop() else { panic!() };

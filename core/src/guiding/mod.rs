@@ -25,6 +25,7 @@
 //! round samples is exactly what the previous round learned.
 
 pub mod dtree;
+pub mod wire;
 
 pub use dtree::{DTree, Lookup};
 
@@ -35,6 +36,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 const FIXED_ONE: f64 = (1u64 << 32) as f64;
 /// Largest value recorded (a firefly is clamped: it only steers learning).
 const MAX_RECORD: f64 = (1u64 << 31) as f64;
+/// ...in fixed point: no record adds more to a slot.
+const MAX_FIXED_RECORD: u64 = 1 << 63;
+/// Most records one camera sample makes (its path's vertices that record).
+pub const MAX_RECORDED_PER_SAMPLE: usize = 16;
 /// A spatial leaf is split when its records exceed this times the square root of the
 /// round's records (Müller's `c sqrt(2^k)`, with his c = 12000 for a 1280 x 720 image
 /// at ~3 records a sample, put in terms of the records themselves).
@@ -42,7 +47,7 @@ const SPLIT_FACTOR: f64 = 7.0;
 /// ...and at least this many.
 const MIN_SPLIT_RECORDS: u64 = 256;
 /// Cap on the guide's record slots (16 bytes each in the recorder) and so on its size.
-const MAX_SLOTS: usize = 1 << 21;
+pub const MAX_SLOTS: usize = 1 << 21;
 /// Roots of the spatial tree: one per orientation class (see the module's doc).
 pub const ORIENTATIONS: usize = 6;
 /// Depth cap of the spatial tree (a leaf is then 1/2^(MAX_SPATIAL_DEPTH/3) of the cube).
@@ -81,6 +86,21 @@ pub struct GuideStats {
 }
 
 impl GuideStats {
+    /// Nothing recorded, for `guide`.
+    pub fn empty(guide: &Guide) -> Self {
+        GuideStats { counts: vec![0; guide.leaves()], sums: vec![0; guide.slots()] }
+    }
+
+    /// Records counted, over every leaf.
+    pub fn records(&self) -> u64 {
+        self.counts.iter().fold(0u64, |a, &c| a.saturating_add(c))
+    }
+
+    /// Whether these are statistics of `guide`'s shape (leaves and slots).
+    pub fn fits(&self, guide: &Guide) -> bool {
+        self.counts.len() == guide.leaves() && self.sums.len() == guide.slots()
+    }
+
     pub fn merge(&mut self, o: &GuideStats) {
         assert!(self.counts.len() == o.counts.len() && self.sums.len() == o.sums.len(), "stats of another guide");
         for (a, b) in self.counts.iter_mut().zip(&o.counts) {
@@ -199,6 +219,12 @@ impl Guide {
         }
     }
 
+    /// The record slots of spatial leaf `leaf`.
+    pub fn slot_range(&self, leaf: u32) -> std::ops::Range<usize> {
+        let start = self.offsets[leaf as usize] as usize;
+        start..start + self.dtrees[leaf as usize].slots() as usize
+    }
+
     pub fn dtree(&self, leaf: u32) -> &DTree {
         &self.dtrees[leaf as usize]
     }
@@ -224,7 +250,7 @@ impl Guide {
                 t.rebuild(&energy, records)
             })
             .collect();
-        let total: u64 = stats.counts.iter().fold(0u64, |a, &c| a.saturating_add(c));
+        let total = stats.records();
         let threshold = ((total as f64).sqrt() * SPLIT_FACTOR).max(MIN_SPLIT_RECORDS as f64);
         let mut slots: usize = rebuilt.iter().map(|t| t.slots() as usize).sum();
         let mut out = Guide {

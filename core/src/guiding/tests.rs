@@ -201,3 +201,70 @@ fn a_busy_region_splits_in_space_and_each_half_keeps_what_was_learned() {
     assert!(pdf(&third, a, x) > 20.0 * pdf(&third, a, mx), "{} {}", pdf(&third, a, x), pdf(&third, a, mx));
     assert!(pdf(&third, b, mx) > 20.0 * pdf(&third, b, x), "{} {}", pdf(&third, b, mx), pdf(&third, b, x));
 }
+
+/// Statistics of a learned guide, as a round of records fills them.
+fn some_stats(guide: &Guide) -> GuideStats {
+    let rec = Recorder::new(guide);
+    for i in 0..500u64 {
+        let mut s = SampleStream::new(9, 0, i);
+        let p = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d());
+        let leaf = guide.leaf_of(p, Vec3::Z);
+        let (d, at) = guide.sample(leaf, s.next_2d());
+        rec.record(guide, leaf, at.slot, (radiance(d) / at.pdf as f64) as f32);
+    }
+    rec.stats()
+}
+
+#[test]
+fn guide_statistics_survive_their_wire_form_exactly() {
+    let guide = learned(4, 4000);
+    let stats = some_stats(&guide);
+    let bytes = wire::encode(&stats);
+    assert_eq!(wire::decode(&bytes, &guide).unwrap(), stats);
+    assert!(bytes.len() as u64 <= wire::max_bytes(&guide));
+    // Sparse: far fewer bytes than the guide's slots would take densely.
+    let empty = GuideStats::empty(&guide);
+    assert_eq!(wire::decode(&wire::encode(&empty), &guide).unwrap(), empty);
+    assert!(wire::encode(&empty).len() == 20);
+    assert!(wire::check_plausible(&stats, &guide, 500).is_ok());
+    let err = wire::check_plausible(&stats, &guide, 1).unwrap_err().to_string();
+    assert!(err.contains("records from 1 samples"), "{err}");
+}
+
+#[test]
+fn broken_guide_statistics_are_refused_never_a_panic() {
+    let guide = learned(3, 3000);
+    let bytes = wire::encode(&some_stats(&guide));
+    for n in 0..bytes.len() {
+        let err = wire::decode(&bytes[..n], &guide).unwrap_err().to_string();
+        assert!(err.contains("truncated") || err.contains("magic"), "{n}: {err}");
+    }
+    let mut longer = bytes.clone();
+    longer.push(0);
+    assert!(wire::decode(&longer, &guide).unwrap_err().to_string().contains("after the end"));
+    // Another round's guide: its sizes differ.
+    let other = Guide::initial(Vec3::ZERO, Vec3::ONE);
+    assert!(other.slots() != guide.slots());
+    assert!(wire::decode(&bytes, &other).unwrap_err().to_string().contains("this round's has"));
+    // Every byte flipped in turn: a clear error or statistics of the guide's shape.
+    for i in 0..bytes.len() {
+        for flip in [0x01u8, 0x80, 0xff] {
+            let mut b = bytes.clone();
+            b[i] ^= flip;
+            if let Ok(s) = wire::decode(&b, &guide) {
+                assert!(s.fits(&guide));
+            }
+        }
+    }
+    // Indices out of order or out of range, and zeros (an encoding is unique).
+    let mut s = GuideStats::empty(&guide);
+    s.counts[1] = 2;
+    s.sums[3] = 7;
+    let good = wire::encode(&s);
+    let mut swapped = good.clone();
+    swapped[16..20].copy_from_slice(&(guide.leaves() as u32).to_le_bytes());
+    assert!(wire::decode(&swapped, &guide).is_err());
+    let mut zero = good.clone();
+    zero[20..28].copy_from_slice(&0u64.to_le_bytes());
+    assert!(wire::decode(&zero, &guide).unwrap_err().to_string().contains("zero"));
+}

@@ -36,7 +36,7 @@ use crate::shape::Ray;
 use std::sync::Arc;
 
 /// Vertices of a path that record (deeper ones add little to learning).
-const MAX_RECORDED: usize = 16;
+const MAX_RECORDED: usize = crate::guiding::MAX_RECORDED_PER_SAMPLE;
 
 pub struct GuidedIntegrator {
     pub max_depth: u32,
@@ -244,6 +244,18 @@ impl Integrator for GuidedIntegrator {
 
     fn learns(&self) -> bool {
         true
+    }
+
+    fn guide(&self) -> Option<Arc<Guide>> {
+        Some(self.guide.clone())
+    }
+
+    fn recorded(&self) -> Option<crate::guiding::GuideStats> {
+        Some(self.recorder.stats())
+    }
+
+    fn guided_by(&self, guide: Arc<Guide>) -> Option<Box<dyn Integrator>> {
+        Some(Box::new(self.with_guide(guide)))
     }
 
     fn next_round(&self) -> Option<Box<dyn Integrator>> {

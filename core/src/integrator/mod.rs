@@ -8,10 +8,12 @@ pub mod path;
 pub mod volpath;
 
 use crate::bsdf::{Bsdf, ShadingCtx};
+use crate::guiding::{Guide, GuideStats};
 use crate::math::{Frame, Spectrum, Vec3};
 use crate::sampler::SampleStream;
 use crate::scene::{IntegratorKind, Scene};
 use crate::shape::{Hit, Ray};
+use std::sync::Arc;
 
 /// Ray counts, kept per thread and summed at the end.
 #[derive(Debug, Default, Clone, Copy)]
@@ -40,6 +42,23 @@ pub trait Integrator: Send + Sync {
     /// ([`crate::render::learning_rounds`]).
     fn learns(&self) -> bool {
         false
+    }
+
+    /// A learning integrator's guide: the one its samples follow and record into.
+    fn guide(&self) -> Option<Arc<Guide>> {
+        None
+    }
+
+    /// A learning integrator's records over the samples it rendered so far (the farm
+    /// sends a unit's beside its partial).
+    fn recorded(&self) -> Option<GuideStats> {
+        None
+    }
+
+    /// The same learning integrator following `guide` (a round's guide, rebuilt on a
+    /// farm worker from the rounds before), with nothing recorded yet.
+    fn guided_by(&self, _guide: Arc<Guide>) -> Option<Box<dyn Integrator>> {
+        None
     }
 }
 
