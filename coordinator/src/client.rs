@@ -48,7 +48,6 @@ pub fn prepare(o: &SubmitOptions) -> Result<Prepared, ClientError> {
     o.options.validate()?;
     let opts = o.options.load_options()?;
     let scene = kestrel_core::load_file(&o.scene, &opts)?;
-    kestrel_core::job::farm_renders(&scene, &o.options)?;
     let scene_dir = o.scene.parent().map(Path::to_path_buf).unwrap_or_default();
     let root = std::fs::canonicalize(if scene_dir.as_os_str().is_empty() { Path::new(".") } else { &scene_dir })
         .map_err(|e| ClientError::Bundle(format!("{}: {e}", scene_dir.display())))?;

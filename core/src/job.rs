@@ -36,23 +36,6 @@ pub enum JobError {
     /// The scene a worker loaded is not the scene the job was resolved from.
     #[error("the scene loads with {field} {scene}, the job says {job}")]
     Mismatch { field: &'static str, scene: String, job: String },
-    /// The scene asks for something only a single `kestrel` process renders.
-    #[error("{0}")]
-    SingleProcessOnly(String),
-}
-
-/// Refuse, for the farm, what only a single process renders yet: the `guided`
-/// integrator with an adaptive stop (its guide would have to learn in the adaptive
-/// planner's rounds, which the farm does not combine with guiding yet).
-pub fn farm_renders(scene: &Scene, options: &JobOptions) -> Result<(), JobError> {
-    if scene.integrator.kind == crate::scene::IntegratorKind::Guided && options.adaptive.is_some() {
-        return Err(JobError::SingleProcessOnly(
-            "the guided integrator with --target-error or --time-budget renders in one process only \
-             (`kestrel -i guided`); the farm renders guided jobs at a fixed spp"
-                .into(),
-        ));
-    }
-    Ok(())
 }
 
 /// What the user asks for.
@@ -218,11 +201,6 @@ impl JobSpec {
             ));
         }
         if let Some(b) = self.guide_bounds {
-            if self.adaptive().is_some() {
-                return Err(JobError::SingleProcessOnly(
-                    "a guided job with an adaptive stop renders in one process only".into(),
-                ));
-            }
             // NaN or infinite bounds (an empty scene's) are the initial guide's to
             // replace; a hostile value only decides where a guide's cube sits.
             if b.iter().any(|v| v.is_nan()) {
@@ -237,7 +215,6 @@ impl JobSpec {
 
     /// Whether `scene` (a worker's load of the job's files) is this job, field by field.
     pub fn check_loaded(&self, scene: &Scene) -> Result<(), JobError> {
-        farm_renders(scene, &self.options)?;
         let loaded = JobSpec::resolve(scene, self.scene_path.clone(), self.options.clone(), self.schedule.clone());
         let bits = |b: Option<[f32; 6]>| format!("{:?}", b.map(|b| b.map(f32::to_bits)));
         let fields: [(&'static str, String, String); 10] = [

@@ -164,20 +164,6 @@ fn a_guided_render_to_an_error_target_is_the_same_bits_on_any_number_of_threads(
     assert!(a.data == b.data, "1 and 3 threads differ");
 }
 
-#[test]
-fn the_farm_refuses_a_guided_job_with_an_adaptive_stop_with_a_reason() {
-    let scene = loader::load_str(&gap(8), Path::new("gap.xml"), &opts(&[], Some("guided"), 4, 1)).unwrap();
-    let adaptive = kestrel_core::job::JobOptions {
-        adaptive: Some(kestrel_core::adaptive::Controls { target_error: Some(0.1), time_budget: None, max_spp: 64 }),
-        ..Default::default()
-    };
-    let err = kestrel_core::job::farm_renders(&scene, &adaptive).unwrap_err().to_string();
-    assert!(err.contains("guided") && err.contains("one process"), "{err}");
-    assert!(kestrel_core::job::farm_renders(&scene, &Default::default()).is_ok(), "a fixed-spp guided job is farmed");
-    let path = loader::load_str(&gap(8), Path::new("gap.xml"), &opts(&[], Some("path"), 4, 1)).unwrap();
-    assert!(kestrel_core::job::farm_renders(&path, &adaptive).is_ok());
-}
-
 /// What the farm does with a guided job, in one process: each round split into units
 /// (tiles x sample ranges) rendered in a shuffled order, each unit by a fresh integrator
 /// following the round's guide rebuilt from the job's bounds and the rounds' merged

@@ -47,6 +47,27 @@ fn a_guided_job_on_two_workers_is_kestrels_image_bit_for_bit() {
     same_pixels(&out2, &out).unwrap();
 }
 
+/// With `--target-error` the adaptive planner makes the rounds (more samples for the
+/// noisier tiles) and each also trains the guide, on the farm as in one process.
+#[test]
+fn an_adaptive_guided_job_on_two_workers_is_kestrels_image_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("coord.log");
+    let (_coord, url) = start_coordinator_at(&dir.path().join("coord"), "127.0.0.1:0", &[], Some(&log));
+    let _workers: Vec<Proc> =
+        (0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
+    let args = ["-i", "guided", "--target-error", "0.3", "--max-spp", "512", "-D", "res=48", "--seed", "3"];
+    let out = dir.path().join("farm.exr");
+    let submit = spawn_submit(&scene(), &out, &[&args[..], &["--spp-per-unit", "8"]].concat(), &url);
+    let (ok, err) = finish_submit(submit);
+    assert!(ok, "submit failed: {err}");
+    // 8 rounds in one process (its figure line says so): a guide for each after the first.
+    assert!(guides_learned(&log) >= 5, "{} guides", guides_learned(&log));
+    let reference = dir.path().join("single.exr");
+    run_ok(bin("kestrel").arg(scene()).arg("-o").arg(&reference).args(args));
+    same_pixels(&out, &reference).unwrap();
+}
+
 #[test]
 fn a_guided_job_survives_a_coordinator_kill_between_rounds() {
     let dir = tempfile::tempdir().unwrap();

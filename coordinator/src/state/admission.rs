@@ -90,8 +90,12 @@ impl FarmState {
             Some(a) => (
                 tiles_of(kestrel_core::adaptive::ADAPTIVE_TILE as u64)
                     .and_then(|t| t.checked_mul(a.max_spp.div_ceil(per_unit))),
-                // The sums if held in memory for planning; else planned from disk.
-                Some(self.adaptive_sums_bytes(spec).unwrap_or(0)),
+                // The sums if held in memory for planning (else planned from disk),
+                // and a guided job's guide.
+                Some(
+                    self.adaptive_sums_bytes(spec).unwrap_or(0)
+                        + spec.guide_bounds.map_or(0, |_| super::guiding::GUIDE_BYTES),
+                ),
             ),
         };
         let units = units.filter(|&u| u <= c.max_units).ok_or_else(|| {
@@ -131,16 +135,14 @@ impl FarmState {
         &self,
         spec: &JobSpec,
     ) -> (Vec<UnitSpec>, Option<super::Adaptive>, Option<super::Sizing>, Option<super::Guiding>) {
-        let guiding = super::Guiding::start(spec);
+        let guided = spec.guide_bounds.is_some();
         // An adaptive or guided job sizes its rounds after the first: no pilot.
         let sizing = spec
             .schedule
             .target_unit_seconds
-            .map(|t| super::Sizing { target_seconds: t, rest_planned: spec.adaptive().is_some() || guiding.is_some() });
-        if let Some(g) = guiding {
-            return (super::guiding::first_units(&g, spec), None, sizing, Some(g));
-        }
+            .map(|t| super::Sizing { target_seconds: t, rest_planned: spec.adaptive().is_some() || guided });
         let (units, adaptive) = match spec.adaptive() {
+            None if guided => (super::guiding::first_units(spec), None),
             None if sizing.is_some() => {
                 let s = &spec.schedule;
                 (super::sizing::pilot(spec.width, spec.height, spec.spp as u64, s.tile_size), None)
@@ -161,6 +163,7 @@ impl FarmState {
                 (units, Some(a))
             }
         };
-        (units, adaptive, sizing, None)
+        let guiding = super::Guiding::start(spec, units.len());
+        (units, adaptive, sizing, guiding)
     }
 }

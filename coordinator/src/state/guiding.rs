@@ -30,8 +30,13 @@ use std::sync::Arc;
 pub const GUIDE_BYTES: u64 = kestrel_core::guiding::MAX_SLOTS as u64 * 48;
 
 pub struct Guiding {
-    /// The sample ranges of its rounds.
+    /// A fixed-spp job's rounds, as sample ranges (empty for an adaptive job: its
+    /// planner makes its rounds, each of which also trains the guide).
     pub rounds: Vec<Range<u64>>,
+    /// The round of each unit (the index of the guide it follows).
+    pub unit_round: Vec<u32>,
+    /// An adaptive job's next round, planned, waiting for its guide.
+    pub pending: Option<(u32, Vec<UnitSpec>)>,
     /// The guide of every round planned so far (round k's at k).
     pub guides: Vec<Arc<Guide>>,
     /// The merged statistics of every finished round, as the files leases name.
@@ -72,21 +77,20 @@ impl Learning {
 }
 
 impl Guiding {
-    /// A guided job's state before its first round (None for any other job).
-    pub fn start(spec: &JobSpec) -> Option<Guiding> {
+    /// A guided job's state before its first round of `first_units` units (None for any
+    /// other job).
+    pub fn start(spec: &JobSpec, first_units: usize) -> Option<Guiding> {
         let guide = spec.initial_guide()?;
+        let fixed = spec.adaptive().is_none();
         Some(Guiding {
-            rounds: kestrel_core::render::learning_rounds(spec.spp as u64),
+            rounds: if fixed { kestrel_core::render::learning_rounds(spec.spp as u64) } else { Vec::new() },
+            unit_round: vec![0; first_units],
+            pending: None,
             current: GuideStats::empty(&guide),
             guides: vec![Arc::new(guide)],
             files: Vec::new(),
             learning: false,
         })
-    }
-
-    /// The round a unit starting at sample `start` belongs to.
-    pub fn round_of(&self, start: u64) -> usize {
-        self.rounds.partition_point(|r| r.end <= start)
     }
 
     /// The round being rendered (the last one planned).
@@ -115,9 +119,13 @@ fn units_of(round: &Round, per_unit: u64, first: usize) -> Vec<UnitSpec> {
         .collect()
 }
 
-/// A guided job's first round's units (sized like every round: by the job's unit size).
-pub(super) fn first_units(g: &Guiding, spec: &JobSpec) -> Vec<UnitSpec> {
-    units_of(&g.round(spec, 0), spec.schedule.spp_per_unit.max(1) as u64, 0)
+/// A fixed-spp guided job's first round's units (sized by the job's unit size).
+pub(super) fn first_units(spec: &JobSpec) -> Vec<UnitSpec> {
+    let rounds = kestrel_core::render::learning_rounds(spec.spp as u64);
+    let image = Rect { x0: 0, y0: 0, w: spec.width, h: spec.height };
+    let tiles = tiles(image, spec.schedule.tile_size.max(1));
+    let round = Round { number: 0, ranges: tiles.into_iter().map(|t| (t, rounds[0].clone())).collect() };
+    units_of(&round, spec.schedule.spp_per_unit.max(1) as u64, 0)
 }
 
 /// The most units a guided job of `spec` can be planned into, at `per_unit` samples per
@@ -132,19 +140,20 @@ impl Job {
     /// The guide a guided job's unit follows, if the job is guided.
     pub fn unit_guide(&self, unit: usize) -> Option<Arc<Guide>> {
         let g = self.guiding.as_ref()?;
-        g.guides.get(g.round_of(self.units[unit].samples.start)).cloned()
+        g.guides.get(g.unit_round[unit] as usize).cloned()
     }
 
     /// The statistics files a guided unit's worker rebuilds its guide from.
     pub fn unit_guide_files(&self, unit: usize) -> Vec<BundleFile> {
         let Some(g) = self.guiding.as_ref() else { return Vec::new() };
-        g.files[..g.round_of(self.units[unit].samples.start).min(g.files.len())].to_vec()
+        g.files[..(g.unit_round[unit] as usize).min(g.files.len())].to_vec()
     }
 }
 
 impl FarmState {
-    /// A guided job's round settled: build its next guide ([`Advance::Learn`]), or, after
-    /// its last round, write its image.
+    /// A fixed-spp guided job's round settled: build its next guide
+    /// ([`Advance::Learn`]), or, after its last round, write its image. (An adaptive one
+    /// plans its round first, then learns its guide: `finish_planning`.)
     pub(super) fn advance_guided(&mut self, seq: u64) -> Advance {
         let job = self.jobs.get_mut(&seq).expect("a known job");
         let g = job.guiding.as_mut().expect("guided");
@@ -193,6 +202,11 @@ impl FarmState {
         tracing::info!(job = %job.id, round = l.round + 1, records, leaves = learned.guide.leaves(), slots = learned.guide.slots(), "guide learned");
         g.guides.push(Arc::new(learned.guide));
         g.files.push(learned.file);
+        if let Some((number, units)) = g.pending.take() {
+            // An adaptive job's round, planned before its guide was built.
+            job.extend(&units);
+            return Advance::Round { job: job.id.clone(), round: number, units };
+        }
         let round = g.round(&job.spec, g.current_round());
         let room = max_units.saturating_sub(job.units.len() as u64);
         let lengths: Vec<u64> = round.ranges.iter().map(|(_, r)| r.end - r.start).collect();
@@ -223,9 +237,16 @@ pub(super) fn restore_guides(
     stats: &dyn Fn(u32) -> Result<Vec<u8>, String>,
 ) -> Result<Vec<(BundleFile, Vec<u8>)>, String> {
     let mut g = job.guiding.take().expect("guided");
-    let last = job.units.iter().map(|u| g.round_of(u.samples.start)).max().unwrap_or(0);
-    if last >= g.rounds.len() {
-        return Err(format!("a stored unit lies past the job's {} learning rounds", g.rounds.len()));
+    let last = g.unit_round.iter().copied().max().unwrap_or(0) as usize;
+    // A fixed-spp job's stored rounds are its learning rounds, in order.
+    let fits = |u: usize| {
+        g.rounds.get(g.unit_round[u] as usize).is_some_and(|r| {
+            let s = &job.units[u].samples;
+            r.start <= s.start && s.end <= r.end
+        })
+    };
+    if let Some(u) = (0..job.units.len()).find(|&u| !g.rounds.is_empty() && !fits(u)) {
+        return Err(format!("stored unit {u} is not within its learning round"));
     }
     let mut blobs = Vec::new();
     let mut redo = Vec::new();
@@ -233,7 +254,7 @@ pub(super) fn restore_guides(
         let guide = g.guides[round].clone();
         let mut merged = GuideStats::empty(&guide);
         for u in 0..job.units.len() {
-            if g.round_of(job.units[u].samples.start) != round || job.unit_state[u] != super::UnitState::Done {
+            if g.unit_round[u] as usize != round || job.unit_state[u] != super::UnitState::Done {
                 continue;
             }
             let read = stats(u as u32).and_then(|b| wire::decode(&b, &guide).map_err(|e| e.to_string()));
@@ -251,7 +272,7 @@ pub(super) fn restore_guides(
             break;
         }
         if let Some(u) = (0..job.units.len())
-            .find(|&u| g.round_of(job.units[u].samples.start) == round && job.unit_state[u] != super::UnitState::Done)
+            .find(|&u| g.unit_round[u] as usize == round && job.unit_state[u] != super::UnitState::Done)
         {
             return Err(format!("unit {u} of round {round} is not committed, but a later round is planned"));
         }

@@ -3,7 +3,7 @@
 //! from them alone, leases naming the files it is rebuilt from, and a restore that
 //! rebuilds the same guides.
 
-use super::tests::{farm, header, spec, stored_running, submit};
+use super::tests::{adaptive_spec, farm, noisy_partial, spec, stored_running, submit};
 use super::*;
 use crate::model::{LeaseGrant, PartialMeta};
 use kestrel_core::film::Block;
@@ -19,7 +19,8 @@ fn guided_spec() -> JobSpec {
 /// A unit's partial with statistics its samples could record: one record per sample,
 /// spread over the guide's leaves by the unit's tile.
 fn guided_partial(s: &FarmState, worker: &str, l: &LeaseGrant) -> (PartialMeta, Block, Vec<u8>) {
-    let (mut h, b) = header(s, worker, l);
+    // Noisy, so an adaptive job's error estimate keeps asking for rounds.
+    let (mut h, b) = noisy_partial(s, worker, l, 0.5, 0.04);
     let guide = s.job(&l.job_id).unwrap().unit_guide(l.unit.index as usize).unwrap();
     let rec = Recorder::new(&guide);
     for i in 0..h.samples {
@@ -154,4 +155,50 @@ fn a_restored_guided_job_rebuilds_its_guides_from_the_stored_statistics() {
     let job = r.job(&id).unwrap();
     assert_eq!(job.state, JobState::Failed);
     assert!(job.error.contains("unit 1 (round 0)"), "{}", job.error);
+}
+
+#[test]
+fn an_adaptive_guided_job_plans_each_round_then_learns_its_guide() {
+    let (mut s, _) = farm(FarmConfig::default());
+    let w = s.register("w", 1);
+    let spec = JobSpec { guide_bounds: Some([0.0; 6]), ..adaptive_spec(64, 64, 4, Some(1e-6), None) };
+    let (id, _) = submit(&mut s, spec).unwrap();
+    let (done, _, leases) = commit_round(&mut s, &w);
+    assert!(leases.iter().all(|l| l.guide_rounds.is_empty()));
+    // Its round is planned from the sums first (as `kestrel` plans it), then learned.
+    assert_eq!(done.last(), Some(&Committed::Round(Advance::Plan(id.clone()))));
+    assert_eq!(s.plan_now(Advance::Plan(id.clone())), Advance::Learn(id.clone()));
+    assert!(s.lease(&w).unwrap().is_none(), "its units wait for their guide");
+    assert!(s.enforce_deadlines().is_empty(), "a settled job being learned is not advanced again");
+    let units = learn(&mut s, &id);
+    assert!(!units.is_empty());
+    let (done, _, leases) = commit_round(&mut s, &w);
+    assert!(leases.iter().all(|l| l.guide_rounds.len() == 1));
+    assert_eq!(done.last(), Some(&Committed::Round(Advance::Plan(id.clone()))));
+    // A restore replays the planner's rounds and the guides they learned.
+    let job = s.job(&id).unwrap();
+    let (files, rounds) =
+        (job.guiding.as_ref().unwrap().files.clone(), job.guiding.as_ref().unwrap().unit_round.clone());
+    let all: Vec<u32> = (0..job.units.len() as u32).collect();
+    let mut r = FarmState::new(FarmConfig::default(), Arc::new(crate::clock::ManualClock::default()), 1, "test");
+    let (first, _, _, _) = r.initial_units(&job.spec);
+    let stored = stored_running(&s, &id, all, vec![job.units[first.len()..].to_vec()], Vec::new());
+    // What each unit sent (the same bits again: the partials are pure functions of it).
+    let sent = |u: u32| {
+        let job = s.job(&id).unwrap();
+        let l = LeaseGrant {
+            lease_id: 0,
+            job_id: id.clone(),
+            unit: job.units[u as usize].clone(),
+            spec: job.spec.clone(),
+            files: job.files.clone(),
+            deadline_seconds: 1.0,
+            guide_rounds: Vec::new(),
+        };
+        guided_partial(&s, &w, &l)
+    };
+    r.restore_job(stored, |u| Ok(sent(u).1), |_, _| true, |u| Ok(sent(u).2));
+    assert_eq!(r.job(&id).unwrap().state, JobState::Running, "{}", r.job(&id).unwrap().error);
+    let g = r.job(&id).unwrap().guiding.as_ref().unwrap();
+    assert_eq!((g.files.clone(), g.unit_round.clone()), (files, rounds));
 }

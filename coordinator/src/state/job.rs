@@ -207,6 +207,12 @@ impl Job {
         self.unit_state.extend(std::iter::repeat_n(UnitState::Pending, k));
         self.attempts.extend(std::iter::repeat_n(0, k));
         self.failed_on.extend(std::iter::repeat_n(Vec::new(), k));
+        // A guided job's new units follow its latest guide (a round's once it is
+        // built, or the rest of a unit of the round being rendered).
+        if let Some(g) = self.guiding.as_mut() {
+            let round = g.current_round() as u32;
+            g.unit_round.extend(std::iter::repeat_n(round, k));
+        }
     }
 
     /// Put a unit back in the queue.

@@ -172,7 +172,7 @@ impl FarmState {
             // Its round is the one being rendered (no later round is planned before this
             // one settles), and its statistics are of that round's guide.
             let fits = guide_stats.is_some_and(|s| s.fits(&g.guides[g.current_round()]));
-            if g.round_of(job.units[unit].samples.start) != g.current_round() || !fits || g.learning {
+            if g.unit_round[unit] as usize != g.current_round() || !fits || g.learning {
                 return Err(Reject::Invalid("guide statistics of another round".into()));
             }
         }

@@ -42,7 +42,10 @@ impl FarmState {
     ) -> Result<(), String> {
         let StoredJob { id, seq, spec, files, state, error, committed, rounds, splits } = stored;
         let state = JobState::from_stored(&state);
-        let (mut units, mut adaptive, mut sizing, guiding) = self.initial_units(&spec);
+        let (mut units, mut adaptive, mut sizing, mut guiding) = self.initial_units(&spec);
+        // A guided job's units' rounds: a stored round is the next; a cut's rest is in
+        // its unit's.
+        let mut unit_round = vec![0u32; units.len()];
         // Later rounds and cuts exactly as they were made, in the order of the units they
         // added.
         if !state.is_final() {
@@ -56,6 +59,7 @@ impl FarmState {
                     let piece = UnitSpec { index: next, tile: u.tile, samples: at..u.samples.end };
                     u.samples.end = at;
                     units.push(piece);
+                    unit_round.push(unit_round[unit as usize]);
                 } else if let Some(round) = rounds.next_if(|r| r.first().is_some_and(|u| u.index == next)) {
                     for u in &round {
                         if u.index as usize != units.len() {
@@ -63,10 +67,12 @@ impl FarmState {
                         }
                         units.push(u.clone());
                     }
+                    let round_number = unit_round.last().map_or(0, |r| r + 1);
+                    unit_round.extend(std::iter::repeat_n(round_number, round.len()));
                     match (adaptive.as_mut(), sizing.as_mut()) {
-                        // A guided job's rounds follow its learning rounds (checked
-                        // when its guides are rebuilt).
-                        _ if guiding.is_some() => {}
+                        // A fixed-spp guided job's rounds follow its learning rounds
+                        // (checked when its guides are rebuilt).
+                        (None, _) if guiding.is_some() => {}
                         (Some(a), _) => {
                             let ranges: Vec<_> = round.iter().map(|u| (u.tile, u.samples.clone())).collect();
                             a.planner
@@ -86,6 +92,9 @@ impl FarmState {
             }
         }
         let n = units.len();
+        if let Some(g) = guiding.as_mut() {
+            g.unit_round = unit_round;
+        }
         // A job that ended needs neither its rounds nor its sums again.
         let adaptive = if state.is_final() { None } else { adaptive };
         let mut job = Job::new(id.clone(), seq, spec, files, units, adaptive, self.clock.now());

@@ -96,8 +96,13 @@ impl FarmState {
     /// runs outside the state's lock: [`Self::begin_planning`], then
     /// [`Self::finish_planning`]).
     pub(super) fn advance(&mut self, seq: u64) -> Advance {
-        if self.jobs[&seq].guiding.is_some() {
-            return self.advance_guided(seq);
+        if let Some(g) = self.jobs[&seq].guiding.as_ref() {
+            if g.learning {
+                return Advance::Plan(String::new()); // that learning decides
+            }
+            if self.jobs[&seq].adaptive.is_none() {
+                return self.advance_guided(seq);
+            }
         }
         if self.jobs[&seq].awaits_rest() {
             return self.plan_rest(seq);
@@ -178,8 +183,15 @@ impl FarmState {
             job.state = JobState::Finishing;
             return Advance::Complete(job.id.clone());
         }
-        job.extend(&units);
         tracing::info!(job = %job.id, round = round.number, units = units.len(), estimated_error, "round planned");
+        if let Some(g) = job.guiding.as_mut() {
+            // A guided job's round follows a guide learned from the round before:
+            // built first, then the round's units join the job.
+            g.pending = Some((round.number, units));
+            g.learning = true;
+            return Advance::Learn(job.id.clone());
+        }
+        job.extend(&units);
         Advance::Round { job: job.id.clone(), round: round.number, units }
     }
 
