@@ -61,7 +61,8 @@ pub struct JobStatus {
     pub scene_path: String,
     pub priority: i32,
     /// Adaptive jobs: rounds planned so far, and the image's estimated relative
-    /// standard error after the last settled one (0 before).
+    /// standard error after the last settled one (0 before); guided jobs at a fixed
+    /// spp: their learning rounds planned so far.
     pub rounds: u32,
     pub estimated_error: f64,
     /// Samples of every partial that passed its checks: equal to `samples_done` when no

@@ -440,10 +440,11 @@ async fn submit(a: SubmitArgs, token_file: Option<PathBuf>, tls_ca: Option<Vec<u
     let secs = t0.elapsed().as_secs_f64();
     if let Some(out) = &a.output {
         client::save_result(&mut c, &job, out).await?;
-        let adaptive = if status.rounds > 0 {
-            format!(", {} rounds, estimated relative error {:.4}", status.rounds, status.estimated_error)
-        } else {
-            String::new()
+        // Adaptive jobs estimate their error; guided ones at a fixed spp only count rounds.
+        let adaptive = match (status.rounds, status.estimated_error) {
+            (0, _) => String::new(),
+            (n, e) if e > 0.0 => format!(", {n} rounds, estimated relative error {e:.4}"),
+            (n, _) => format!(", {n} rounds"),
         };
         println!(
             "{job}: {} units, {} samples in {secs:.2} s ({:.3} Msamples/s{adaptive}) -> {}",

@@ -111,6 +111,7 @@ fn a_guided_job_learns_round_by_round_and_merges_each_unit_once() {
     let (done, _, leases) = commit_round(&mut s, &w);
     assert!(leases.iter().all(|l| l.guide_rounds.len() == 2));
     assert_eq!(done.last(), Some(&Committed::JobComplete(id.clone())), "three rounds for 7 spp");
+    assert_eq!(s.status(&id).unwrap().jobs[0].rounds, 3);
     assert_eq!(s.job(&id).unwrap().samples_done, 16 * 16 * 7);
 }
 

@@ -22,7 +22,11 @@ impl FarmState {
             elapsed_seconds: (j.finished.unwrap_or(now) - j.submitted).as_secs_f64(),
             scene_path: j.spec.scene_path.clone(),
             priority: j.spec.schedule.priority,
-            rounds: j.adaptive.as_ref().map_or(0, |a| a.planner.rounds()),
+            rounds: match (&j.adaptive, &j.guiding) {
+                (Some(a), _) => a.planner.rounds(),
+                (None, Some(g)) => g.guides.len() as u32,
+                (None, None) => 0,
+            },
             estimated_error: j.adaptive.as_ref().map_or(0.0, |a| a.planner.estimated_error()),
             samples_received: j.samples_received,
         }
