@@ -270,27 +270,39 @@ impl ShapeGeom {
     }
 }
 
+/// obvhs's `build_cwbvh`, step for step (the same tree), but the primitives' boxes are
+/// dropped once the binary tree is built (the conversion to the wide tree is the peak of
+/// a big mesh's memory, and they are not needed there) and the tree keeps no spare room.
+fn build_cwbvh(aabbs: Vec<Aabb>, config: BvhBuildParams) -> CwBvh {
+    let mut bvh2 = obvhs::ploc::PlocBuilder::with_capacity(aabbs.len()).build(
+        config.ploc_search_distance,
+        &aabbs,
+        (0..aabbs.len() as u32).collect::<Vec<_>>(),
+        config.sort_precision,
+        config.search_depth_threshold,
+    );
+    drop(aabbs);
+    obvhs::bvh2::reinsertion::ReinsertionOptimizer::default().run(&mut bvh2, config.reinsertion_batch_ratio, None);
+    let mut bvh = obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&bvh2, config.max_prims_per_leaf.clamp(1, 3), true, false);
+    // The converter reserves a node per primitive; the tree uses a fraction of them.
+    bvh.nodes.shrink_to_fit();
+    bvh.primitive_indices.shrink_to_fit();
+    bvh
+}
+
 impl Geometry {
     pub fn build(shapes: Vec<Shape>) -> Self {
-        let mut prims = Vec::new();
-        let mut tri_verts = Vec::new();
-        let mut aabbs = Vec::new();
-        for (si, s) in shapes.iter().enumerate() {
+        // Sized exactly: a vector grown by doubling holds up to twice its bytes, and
+        // these are the largest arrays a big mesh makes. The primitives' records are made
+        // after the tree, so they do not add to the build's peak.
+        let n: usize = shapes.iter().map(|s| if let ShapeGeom::Mesh(m) = &s.geom { m.indices.len() } else { 1 }).sum();
+        let mut aabbs = Vec::with_capacity(n);
+        for s in &shapes {
             match &s.geom {
                 ShapeGeom::Mesh(m) => {
-                    for i in 0..m.indices.len() {
-                        let t = m.tri(i).map(Vec3A::from);
-                        prims.push(PrimRef { shape: si as u32, index: i as u32 });
-                        aabbs.push(Aabb::from_points(&t));
-                        tri_verts.push(t);
-                    }
+                    aabbs.extend((0..m.indices.len()).map(|i| Aabb::from_points(&m.tri(i).map(Vec3A::from))))
                 }
-                analytic => {
-                    let pts = analytic.analytic_corners().expect("not a mesh");
-                    prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
-                    aabbs.push(Aabb::from_points(&pts));
-                    tri_verts.push([Vec3A::ZERO; 3]);
-                }
+                analytic => aabbs.push(Aabb::from_points(&analytic.analytic_corners().expect("not a mesh"))),
             }
         }
         let mut bmin = Vec3::splat(f32::INFINITY);
@@ -314,12 +326,23 @@ impl Geometry {
             a.min *= bvh_scale;
             a.max *= bvh_scale;
         }
-        let mut t = std::time::Duration::ZERO;
-        let bvh = if aabbs.is_empty() {
-            CwBvh::default()
-        } else {
-            obvhs::cwbvh::builder::build_cwbvh(&aabbs, BvhBuildParams::medium_build(), &mut t)
-        };
+        let bvh = if aabbs.is_empty() { CwBvh::default() } else { build_cwbvh(aabbs, BvhBuildParams::medium_build()) };
+        let mut prims = Vec::with_capacity(n);
+        let mut tri_verts = Vec::with_capacity(n);
+        for (si, s) in shapes.iter().enumerate() {
+            match &s.geom {
+                ShapeGeom::Mesh(m) => {
+                    for i in 0..m.indices.len() {
+                        prims.push(PrimRef { shape: si as u32, index: i as u32 });
+                        tri_verts.push(m.tri(i).map(Vec3A::from));
+                    }
+                }
+                _ => {
+                    prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
+                    tri_verts.push([Vec3A::ZERO; 3]);
+                }
+            }
+        }
         Geometry {
             shapes,
             prims,
