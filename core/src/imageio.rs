@@ -293,7 +293,11 @@ pub fn write_image_as(path: &Path, img: &RgbImage, channels: Channels) -> Result
         });
     }
     if channels == Channels::Luminance {
-        return write_image(path, &as_grey(img));
+        let grey = RgbImage {
+            data: img.data.iter().map(|&c| Spectrum::splat(crate::math::luminance(c))).collect(),
+            ..img.clone()
+        };
+        return write_image(path, &grey);
     }
     write_image(path, img)
 }
@@ -339,68 +343,19 @@ pub fn write_exr_with(
     })
 }
 
-/// A PNG's 8-bit sRGB bytes for `img`'s pixels (RGB, or RGBA with its coverage).
-fn png_bytes(img: &RgbImage, out: &mut Vec<u8>) {
-    let byte = |v: f32| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
-    for (i, c) in img.data.iter().enumerate() {
-        for v in [c.x, c.y, c.z] {
-            out.push(byte(linear_to_srgb(if v.is_finite() { v } else { 0.0 })));
-        }
-        // Alpha is coverage, stored linearly as PNG defines it.
-        if let Some(a) = &img.alpha {
-            out.push(byte(if a[i].is_finite() { a[i] } else { 0.0 }));
-        }
-    }
-}
-
-/// Luminance as grey, for a display format (what [`write_image_as`] writes).
-fn as_grey(img: &RgbImage) -> RgbImage {
-    RgbImage { data: img.data.iter().map(|&c| Spectrum::splat(crate::math::luminance(c))).collect(), ..img.clone() }
-}
-
-/// A PNG of `width x height` written as it is made: `band()` gives the next rows from
-/// the top (as [`RgbImage`]s of the full width, with coverage if `alpha`) until all are
-/// given, and each is encoded and dropped, so only one band is ever held. The pixels
-/// are those [`write_image_as`] writes for the whole image.
-pub fn write_png_banded(
-    path: &Path,
-    width: usize,
-    height: usize,
-    alpha: bool,
-    channels: Channels,
-    mut band: impl FnMut() -> RgbImage,
-) -> Result<()> {
-    write_atomically(path, |tmp| {
-        let file = std::io::BufWriter::new(std::fs::File::create(tmp).map_err(|e| e.to_string())?);
-        let mut enc = png::Encoder::new(file, width as u32, height as u32);
-        enc.set_color(if alpha { png::ColorType::Rgba } else { png::ColorType::Rgb });
-        enc.set_depth(png::BitDepth::Eight);
-        let mut writer = enc.write_header().map_err(|e| e.to_string())?;
-        let mut stream = writer.stream_writer().map_err(|e| e.to_string())?;
-        let (mut rows, mut bytes) = (0, Vec::new());
-        while rows < height {
-            let b = band();
-            let b = if channels == Channels::Luminance { as_grey(&b) } else { b };
-            if b.width != width || b.height == 0 || rows + b.height > height || b.alpha.is_some() != alpha {
-                return Err(format!(
-                    "a band of {}x{} rows does not continue a {width}x{height} image",
-                    b.width, b.height
-                ));
-            }
-            bytes.clear();
-            png_bytes(&b, &mut bytes);
-            std::io::Write::write_all(&mut stream, &bytes).map_err(|e| e.to_string())?;
-            rows += b.height;
-        }
-        stream.finish().map_err(|e| e.to_string())?;
-        writer.finish().map_err(|e| e.to_string())
-    })
-}
-
 pub fn write_png(path: &Path, img: &RgbImage) -> Result<()> {
     let channels = if img.alpha.is_some() { 4 } else { 3 };
     let mut buf = Vec::with_capacity(img.width * img.height * channels);
-    png_bytes(img, &mut buf);
+    let byte = |v: f32| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+    for (i, c) in img.data.iter().enumerate() {
+        for v in [c.x, c.y, c.z] {
+            buf.push(byte(linear_to_srgb(if v.is_finite() { v } else { 0.0 })));
+        }
+        // Alpha is coverage, stored linearly as PNG defines it.
+        if let Some(a) = &img.alpha {
+            buf.push(byte(if a[i].is_finite() { a[i] } else { 0.0 }));
+        }
+    }
     let (w, h) = (img.width as u32, img.height as u32);
     write_atomically(path, |tmp| {
         let saved = if channels == 4 {
