@@ -2,8 +2,9 @@
 # Peak memory of single-process renders of large images (the Cornell box, direct light,
 # 1 spp, two threads): `kestrel` keeps at most two bands of exact sums (render::Banded)
 # and writes the EXR as it renders. Prints wall time and peak RSS per size.
-# Usage: scripts/big_image_memory.sh [SIZES...] (default 4096 16384); needs a release
-# build and ~3.2 GB of disk per 16k image.
+# Usage: [FORMAT=png] scripts/big_image_memory.sh [SIZES...] (default 4096 16384); needs
+# a release build and ~3.2 GB of disk per 16k image (EXR; a PNG is written band by band
+# too).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DIR=$(mktemp -d)
@@ -11,7 +12,7 @@ trap 'rm -rf "$DIR"' EXIT
 for res in "${@:-4096 16384}"; do
     for r in $res; do
         /usr/bin/time -f "$r x $r: %e s wall, peak %M KB" target/release/kestrel data/scenes/cornell/cornell.xml \
-            -o "$DIR/out.exr" -i direct -s 1 -D res="$r" -t 2 2>&1 | grep -v WARN | tail -1
-        rm -f "$DIR/out.exr"
+            -o "$DIR/out.${FORMAT:-exr}" -i direct -s 1 -D res="$r" -t 2 2>&1 | grep -v WARN | tail -1
+        rm -f "$DIR/out.${FORMAT:-exr}"
     done
 done

@@ -293,11 +293,7 @@ pub fn write_image_as(path: &Path, img: &RgbImage, channels: Channels) -> Result
         });
     }
     if channels == Channels::Luminance {
-        let grey = RgbImage {
-            data: img.data.iter().map(|&c| Spectrum::splat(crate::math::luminance(c))).collect(),
-            ..img.clone()
-        };
-        return write_image(path, &grey);
+        return write_image(path, &as_grey(img));
     }
     write_image(path, img)
 }
@@ -343,27 +339,89 @@ pub fn write_exr_with(
     })
 }
 
-pub fn write_png(path: &Path, img: &RgbImage) -> Result<()> {
-    let channels = if img.alpha.is_some() { 4 } else { 3 };
-    let mut buf = Vec::with_capacity(img.width * img.height * channels);
+/// A PNG's 8-bit sRGB bytes for pixels `data` (RGB, or RGBA with their coverage).
+fn png_bytes(data: &[Spectrum], alpha: Option<&[f32]>, out: &mut Vec<u8>) {
     let byte = |v: f32| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
-    for (i, c) in img.data.iter().enumerate() {
+    for (i, c) in data.iter().enumerate() {
         for v in [c.x, c.y, c.z] {
-            buf.push(byte(linear_to_srgb(if v.is_finite() { v } else { 0.0 })));
+            out.push(byte(linear_to_srgb(if v.is_finite() { v } else { 0.0 })));
         }
         // Alpha is coverage, stored linearly as PNG defines it.
-        if let Some(a) = &img.alpha {
-            buf.push(byte(if a[i].is_finite() { a[i] } else { 0.0 }));
+        if let Some(a) = alpha {
+            out.push(byte(if a[i].is_finite() { a[i] } else { 0.0 }));
         }
     }
-    let (w, h) = (img.width as u32, img.height as u32);
+}
+
+/// Luminance as grey, for a display format (what [`write_image_as`] writes).
+fn as_grey(img: &RgbImage) -> RgbImage {
+    RgbImage { data: img.data.iter().map(|&c| Spectrum::splat(crate::math::luminance(c))).collect(), ..img.clone() }
+}
+
+/// The one PNG encoder: `next` appends the bytes of the next rows from the top and says
+/// how many rows they were, until all `height` are written.
+fn write_png_rows(
+    path: &Path,
+    width: usize,
+    height: usize,
+    alpha: bool,
+    mut next: impl FnMut(&mut Vec<u8>) -> std::result::Result<usize, String>,
+) -> Result<()> {
     write_atomically(path, |tmp| {
-        let saved = if channels == 4 {
-            image::RgbaImage::from_raw(w, h, buf).expect("buffer size").save_with_format(tmp, image::ImageFormat::Png)
-        } else {
-            image::RgbImage::from_raw(w, h, buf).expect("buffer size").save_with_format(tmp, image::ImageFormat::Png)
-        };
-        saved.map_err(|e| e.to_string())
+        let file = std::io::BufWriter::new(std::fs::File::create(tmp).map_err(|e| e.to_string())?);
+        let mut enc = png::Encoder::new(file, width as u32, height as u32);
+        enc.set_color(if alpha { png::ColorType::Rgba } else { png::ColorType::Rgb });
+        enc.set_depth(png::BitDepth::Eight);
+        let mut writer = enc.write_header().map_err(|e| e.to_string())?;
+        let mut stream = writer.stream_writer().map_err(|e| e.to_string())?;
+        let (mut rows, mut bytes) = (0, Vec::new());
+        while rows < height {
+            bytes.clear();
+            let n = next(&mut bytes)?;
+            if n == 0 || rows + n > height {
+                return Err(format!("{n} more rows do not continue a {width}x{height} image at row {rows}"));
+            }
+            std::io::Write::write_all(&mut stream, &bytes).map_err(|e| e.to_string())?;
+            rows += n;
+        }
+        stream.finish().map_err(|e| e.to_string())?;
+        writer.finish().map_err(|e| e.to_string())
+    })
+}
+
+/// A PNG of `width x height` written as it is made: `band()` gives the next rows from
+/// the top (as [`RgbImage`]s of the full width, with coverage if `alpha`) until all are
+/// given, and each is encoded and dropped, so only one band is ever held. The same
+/// bytes as [`write_image_as`] writes for the whole image.
+pub fn write_png_banded(
+    path: &Path,
+    width: usize,
+    height: usize,
+    alpha: bool,
+    channels: Channels,
+    mut band: impl FnMut() -> RgbImage,
+) -> Result<()> {
+    write_png_rows(path, width, height, alpha, |out| {
+        let b = band();
+        let b = if channels == Channels::Luminance { as_grey(&b) } else { b };
+        if b.width != width || b.alpha.is_some() != alpha {
+            return Err(format!("a band {} wide does not continue a {width}x{height} image", b.width));
+        }
+        png_bytes(&b.data, b.alpha.as_deref(), out);
+        Ok(b.height)
+    })
+}
+
+/// The whole image as a PNG, by the same encoder as [`write_png_banded`] (so a PNG is
+/// the same bytes however the image was made), 256 rows at a time.
+pub fn write_png(path: &Path, img: &RgbImage) -> Result<()> {
+    let (w, mut y) = (img.width, 0);
+    write_png_rows(path, w, img.height, img.alpha.is_some(), |out| {
+        let y1 = (y + 256).min(img.height);
+        png_bytes(&img.data[y * w..y1 * w], img.alpha.as_ref().map(|a| &a[y * w..y1 * w]), out);
+        let n = y1 - y;
+        y = y1;
+        Ok(n)
     })
 }
 

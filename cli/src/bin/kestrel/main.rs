@@ -45,8 +45,7 @@ fn finish(bar: &Option<ProgressBar>) {
 
 /// An image too large to hold as sums, written as it renders: the EXR writer asks for
 /// rows from the top, and each band is rendered, developed and dropped in turn (the
-/// sums of about two bands are held at once). A PNG is developed whole first (12 bytes
-/// a pixel), since its encoder takes the whole image.
+/// sums of about two bands are held at once). A PNG is encoded band by band too.
 fn write_banded(
     out: &std::path::Path,
     banded: &mut render::Banded,
@@ -57,17 +56,13 @@ fn write_banded(
     let rows = banded.band_rows();
     let is_exr = out.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     if !is_exr {
-        let mut image = imageio::RgbImage::new(w, h);
-        let mut coverage = alpha.then(|| Vec::with_capacity(w * h));
-        for y0 in (0..h as u32).step_by(rows as usize) {
-            let band = banded.rows(y0, (y0 + rows).min(h as u32)).develop();
-            image.data[y0 as usize * w..y0 as usize * w + band.data.len()].copy_from_slice(&band.data);
-            if let (Some(c), Some(a)) = (coverage.as_mut(), band.alpha) {
-                c.extend(a);
-            }
-        }
-        image.alpha = coverage;
-        return Ok(imageio::write_image_as(out, &image, channels)?);
+        let mut y0 = 0u32;
+        return Ok(imageio::write_png_banded(out, w, h, alpha, channels, || {
+            let y1 = (y0 + rows).min(h as u32);
+            let band = banded.rows(y0, y1).develop();
+            y0 = y1;
+            band
+        })?);
     }
     // The writer's pixel function is Fn + Sync and runs on this thread. It walks the
     // file's blocks in order, but a block (a tile of 64 rows) can straddle two bands, so
