@@ -190,14 +190,7 @@ impl Db {
             bytes.extend_from_slice(&v.to_le_bytes());
         }
         bytes.extend_from_slice(payload);
-        let tmp = kestrel_core::imageio::temp_sibling(&path);
-        {
-            use std::io::Write;
-            let mut f = std::fs::File::create(&tmp).map_err(err)?;
-            f.write_all(&bytes).map_err(err)?;
-            f.sync_all().map_err(err)?;
-        }
-        std::fs::rename(&tmp, &path).map_err(err)?;
+        kestrel_core::imageio::write_durably(&path, &bytes).map_err(err)?;
         let c = self.conn();
         c.execute("INSERT OR IGNORE INTO units (job, unit) VALUES (?1, ?2)", params![job, unit]).map_err(err)?;
         Ok(())
@@ -212,14 +205,7 @@ impl Db {
     pub fn write_guide_stats(&self, job: &str, unit: u32, bytes: &[u8]) -> Result<(), String> {
         let path = self.guide_stats_path(job, unit);
         std::fs::create_dir_all(path.parent().unwrap()).map_err(err)?;
-        let tmp = kestrel_core::imageio::temp_sibling(&path);
-        {
-            use std::io::Write;
-            let mut f = std::fs::File::create(&tmp).map_err(err)?;
-            f.write_all(bytes).map_err(err)?;
-            f.sync_all().map_err(err)?;
-        }
-        std::fs::rename(&tmp, &path).map_err(err)
+        kestrel_core::imageio::write_durably(&path, bytes).map_err(err)
     }
 
     pub fn read_guide_stats(&self, job: &str, unit: u32) -> Result<Vec<u8>, String> {

@@ -19,6 +19,25 @@ fn single_process(dir: &std::path::Path) -> std::path::PathBuf {
     reference
 }
 
+/// A coordinator logging to `log` and two workers, in a temporary folder.
+struct Farm {
+    dir: tempfile::TempDir,
+    log: std::path::PathBuf,
+    url: String,
+    _procs: Vec<Proc>,
+}
+
+impl Farm {
+    fn start() -> Farm {
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("coord.log");
+        let (coord, url) = start_coordinator_at(&dir.path().join("coord"), "127.0.0.1:0", &[], Some(&log));
+        let mut procs = vec![coord];
+        procs.extend((0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))));
+        Farm { dir, log, url, _procs: procs }
+    }
+}
+
 /// How many rounds' guides a coordinator log says it built.
 fn guides_learned(log: &std::path::Path) -> usize {
     std::fs::read_to_string(log).unwrap_or_default().lines().filter(|l| l.contains("guide learned")).count()
@@ -26,22 +45,19 @@ fn guides_learned(log: &std::path::Path) -> usize {
 
 #[test]
 fn a_guided_job_on_two_workers_is_kestrels_image_bit_for_bit() {
-    let dir = tempfile::tempdir().unwrap();
-    let log = dir.path().join("coord.log");
-    let (_coord, url) = start_coordinator_at(&dir.path().join("coord"), "127.0.0.1:0", &[], Some(&log));
-    let _workers: Vec<Proc> =
-        (0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
+    let farm = Farm::start();
+    let (dir, log, url) = (&farm.dir, farm.log.as_path(), farm.url.as_str());
     let out = dir.path().join("farm.exr");
     // Small tiles and units, so every round is split between the two workers.
-    let submit = spawn_submit(&scene(), &out, &[&ARGS[..], &["--tile", "16", "--spp-per-unit", "3"]].concat(), &url);
+    let submit = spawn_submit(&scene(), &out, &[&ARGS[..], &["--tile", "16", "--spp-per-unit", "3"]].concat(), url);
     let (ok, err) = finish_submit(submit);
     assert!(ok, "submit failed: {err}");
     // 24 spp learns in rounds of 1, 2, 4, 8 and 9 samples: four guides after the first.
-    assert_eq!(guides_learned(&log), 4);
+    assert_eq!(guides_learned(log), 4);
     same_pixels(&out, &single_process(dir.path())).unwrap();
     // A different split, same bits: whole tiles, one unit per round each.
     let out2 = dir.path().join("farm2.exr");
-    let submit = spawn_submit(&scene(), &out2, &[&ARGS[..], &["--tile", "64", "--spp-per-unit", "64"]].concat(), &url);
+    let submit = spawn_submit(&scene(), &out2, &[&ARGS[..], &["--tile", "64", "--spp-per-unit", "64"]].concat(), url);
     let (ok, err) = finish_submit(submit);
     assert!(ok, "submit failed: {err}");
     same_pixels(&out2, &out).unwrap();
@@ -51,18 +67,15 @@ fn a_guided_job_on_two_workers_is_kestrels_image_bit_for_bit() {
 /// noisier tiles) and each also trains the guide, on the farm as in one process.
 #[test]
 fn an_adaptive_guided_job_on_two_workers_is_kestrels_image_bit_for_bit() {
-    let dir = tempfile::tempdir().unwrap();
-    let log = dir.path().join("coord.log");
-    let (_coord, url) = start_coordinator_at(&dir.path().join("coord"), "127.0.0.1:0", &[], Some(&log));
-    let _workers: Vec<Proc> =
-        (0..2).map(|i| start_worker(&url, &dir.path().join(format!("w{i}")), &format!("w{i}"))).collect();
+    let farm = Farm::start();
+    let (dir, log, url) = (&farm.dir, farm.log.as_path(), farm.url.as_str());
     let args = ["-i", "guided", "--target-error", "0.3", "--max-spp", "512", "-D", "res=48", "--seed", "3"];
     let out = dir.path().join("farm.exr");
-    let submit = spawn_submit(&scene(), &out, &[&args[..], &["--spp-per-unit", "8"]].concat(), &url);
+    let submit = spawn_submit(&scene(), &out, &[&args[..], &["--spp-per-unit", "8"]].concat(), url);
     let (ok, err) = finish_submit(submit);
     assert!(ok, "submit failed: {err}");
     // 8 rounds in one process (its figure line says so): a guide for each after the first.
-    assert!(guides_learned(&log) >= 5, "{} guides", guides_learned(&log));
+    assert!(guides_learned(log) >= 5, "{} guides", guides_learned(log));
     let reference = dir.path().join("single.exr");
     run_ok(bin("kestrel").arg(scene()).arg("-o").arg(&reference).args(args));
     same_pixels(&out, &reference).unwrap();

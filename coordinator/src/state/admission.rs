@@ -135,14 +135,15 @@ impl FarmState {
         &self,
         spec: &JobSpec,
     ) -> (Vec<UnitSpec>, Option<super::Adaptive>, Option<super::Sizing>, Option<super::Guiding>) {
-        let guided = spec.guide_bounds.is_some();
+        let mut guiding = super::Guiding::start(spec);
+        let guided = guiding.is_some();
         // An adaptive or guided job sizes its rounds after the first: no pilot.
         let sizing = spec
             .schedule
             .target_unit_seconds
             .map(|t| super::Sizing { target_seconds: t, rest_planned: spec.adaptive().is_some() || guided });
         let (units, adaptive) = match spec.adaptive() {
-            None if guided => (super::guiding::first_units(spec), None),
+            None if let Some(g) = &guiding => (g.first_units(spec), None),
             None if sizing.is_some() => {
                 let s = &spec.schedule;
                 (super::sizing::pilot(spec.width, spec.height, spec.spp as u64, s.tile_size), None)
@@ -163,7 +164,9 @@ impl FarmState {
                 (units, Some(a))
             }
         };
-        let guiding = super::Guiding::start(spec, units.len());
+        if let Some(g) = guiding.as_mut() {
+            g.assign_first(units.len());
+        }
         (units, adaptive, sizing, guiding)
     }
 }

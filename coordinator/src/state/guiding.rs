@@ -77,20 +77,30 @@ impl Learning {
 }
 
 impl Guiding {
-    /// A guided job's state before its first round of `first_units` units (None for any
-    /// other job).
-    pub fn start(spec: &JobSpec, first_units: usize) -> Option<Guiding> {
+    /// A guided job's state before its first round (None for any other job); its units
+    /// are put in with [`Guiding::assign_first`].
+    pub fn start(spec: &JobSpec) -> Option<Guiding> {
         let guide = spec.initial_guide()?;
         let fixed = spec.adaptive().is_none();
         Some(Guiding {
             rounds: if fixed { kestrel_core::render::learning_rounds(spec.spp as u64) } else { Vec::new() },
-            unit_round: vec![0; first_units],
+            unit_round: Vec::new(),
             pending: None,
             current: GuideStats::empty(&guide),
             guides: vec![Arc::new(guide)],
             files: Vec::new(),
             learning: false,
         })
+    }
+
+    /// A fixed-spp guided job's first round's units (sized by the job's unit size).
+    pub(super) fn first_units(&self, spec: &JobSpec) -> Vec<UnitSpec> {
+        units_of(&self.round(spec, 0), spec.schedule.spp_per_unit.max(1) as u64, 0)
+    }
+
+    /// The job's first `units` units follow the first guide.
+    pub(super) fn assign_first(&mut self, units: usize) {
+        self.unit_round = vec![0; units];
     }
 
     /// The round being rendered (the last one planned).
@@ -117,15 +127,6 @@ fn units_of(round: &Round, per_unit: u64, first: usize) -> Vec<UnitSpec> {
         .enumerate()
         .map(|(i, (tile, samples))| UnitSpec { index: (first + i) as u32, tile, samples })
         .collect()
-}
-
-/// A fixed-spp guided job's first round's units (sized by the job's unit size).
-pub(super) fn first_units(spec: &JobSpec) -> Vec<UnitSpec> {
-    let rounds = kestrel_core::render::learning_rounds(spec.spp as u64);
-    let image = Rect { x0: 0, y0: 0, w: spec.width, h: spec.height };
-    let tiles = tiles(image, spec.schedule.tile_size.max(1));
-    let round = Round { number: 0, ranges: tiles.into_iter().map(|t| (t, rounds[0].clone())).collect() };
-    units_of(&round, spec.schedule.spp_per_unit.max(1) as u64, 0)
 }
 
 /// The most units a guided job of `spec` can be planned into, at `per_unit` samples per
@@ -210,13 +211,17 @@ impl FarmState {
         let round = g.round(&job.spec, g.current_round());
         let room = max_units.saturating_sub(job.units.len() as u64);
         let lengths: Vec<u64> = round.ranges.iter().map(|(_, r)| r.end - r.start).collect();
-        let tile = job.spec.schedule.tile_size as u64;
-        let per_unit = match (job.sizing.as_ref(), job.measured.rate()) {
-            (Some(s), Some(rate)) => {
-                super::sizing::sized_spp_per_unit(s.target_seconds, tile * tile, rate, &lengths, room)
-            }
-            _ => super::sizing::within_limits(job.spec.schedule.spp_per_unit as u64, &lengths, room),
-        };
+        let (sizing, measured, schedule) = (job.sizing.as_ref(), job.measured, &job.spec.schedule);
+        let sized = super::sizing::round_spp_per_unit(
+            sizing,
+            measured,
+            &round.ranges,
+            schedule.tile_size,
+            schedule.spp_per_unit,
+            room,
+        );
+        // Unlike an adaptive round, a learning round cannot stop early: coarser units instead.
+        let per_unit = super::sizing::within_limits(sized as u64, &lengths, room);
         let units = units_of(&round, per_unit, job.units.len());
         job.extend(&units);
         Advance::Round { job: job.id.clone(), round: round.number, units }
@@ -248,15 +253,17 @@ pub(super) fn restore_guides(
     if let Some(u) = (0..job.units.len()).find(|&u| !g.rounds.is_empty() && !fits(u)) {
         return Err(format!("stored unit {u} is not within its learning round"));
     }
+    let mut by_round = vec![Vec::new(); last + 1];
+    for (u, &r) in g.unit_round.iter().enumerate() {
+        by_round[r as usize].push(u);
+    }
+    let done = |u: usize| job.unit_state[u] == super::UnitState::Done;
     let mut blobs = Vec::new();
     let mut redo = Vec::new();
-    for round in 0..=last {
+    for (round, units) in by_round.iter().enumerate() {
         let guide = g.guides[round].clone();
         let mut merged = GuideStats::empty(&guide);
-        for u in 0..job.units.len() {
-            if g.unit_round[u] as usize != round || job.unit_state[u] != super::UnitState::Done {
-                continue;
-            }
+        for &u in units.iter().filter(|&&u| done(u)) {
             let read = stats(u as u32).and_then(|b| wire::decode(&b, &guide).map_err(|e| e.to_string()));
             match read {
                 Ok(s) => merged.merge(&s),
@@ -271,9 +278,7 @@ pub(super) fn restore_guides(
             g.current = merged;
             break;
         }
-        if let Some(u) = (0..job.units.len())
-            .find(|&u| g.unit_round[u] as usize == round && job.unit_state[u] != super::UnitState::Done)
-        {
+        if let Some(&u) = units.iter().find(|&&u| !done(u)) {
             return Err(format!("unit {u} of round {round} is not committed, but a later round is planned"));
         }
         let learned = Learning { job: job.id.clone(), round, guide, stats: merged }.learn();

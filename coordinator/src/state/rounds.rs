@@ -174,6 +174,7 @@ impl FarmState {
             job.sizing.as_ref(),
             job.measured,
             &round.ranges,
+            kestrel_core::adaptive::ADAPTIVE_TILE,
             job.spec.schedule.spp_per_unit,
             room,
         );

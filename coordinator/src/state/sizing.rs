@@ -136,18 +136,19 @@ impl FarmState {
     }
 }
 
-/// The samples per pixel per unit of an adaptive job's round `ranges`: sized if the job
-/// has a target and a measured speed, else `fallback`.
+/// The samples per pixel per unit of a round's `ranges` (over tiles `tile_edge` on a
+/// side): sized if the job has a target and a measured speed, else `fallback`.
 pub(super) fn round_spp_per_unit(
     sizing: Option<&Sizing>,
     measured: Measured,
     ranges: &[(Rect, Range<u64>)],
+    tile_edge: u32,
     fallback: u32,
     max_units: u64,
 ) -> u32 {
     let (Some(s), Some(rate)) = (sizing, measured.rate()) else { return fallback };
     let lengths: Vec<u64> = ranges.iter().map(|(_, r)| r.end - r.start).collect();
-    let edge = kestrel_core::adaptive::ADAPTIVE_TILE as u64;
+    let edge = tile_edge as u64;
     sized_spp_per_unit(s.target_seconds, edge * edge, rate, &lengths, max_units).min(u32::MAX as u64) as u32
 }
 

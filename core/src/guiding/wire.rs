@@ -59,26 +59,8 @@ pub fn decode(bytes: &[u8], guide: &Guide) -> Result<GuideStats, StatsError> {
         ));
     }
     let mut stats = GuideStats::empty(guide);
-    let n = r.u32()? as usize;
-    let mut last = None;
-    for _ in 0..n {
-        let (i, c) = (r.u32()? as usize, r.u64()?);
-        if i >= leaves || last.is_some_and(|l| i <= l) || c == 0 {
-            return bad(format!("leaf count at {i} out of order, out of range or zero"));
-        }
-        stats.counts[i] = c;
-        last = Some(i);
-    }
-    let n = r.u32()? as usize;
-    let mut last = None;
-    for _ in 0..n {
-        let (i, s) = (r.u32()? as usize, r.u128()?);
-        if i >= slots || last.is_some_and(|l| i <= l) || s == 0 {
-            return bad(format!("slot sum at {i} out of order, out of range or zero"));
-        }
-        stats.sums[i] = s;
-        last = Some(i);
-    }
+    read_sparse(&mut r, &mut stats.counts, "leaf count", Reader::u64)?;
+    read_sparse(&mut r, &mut stats.sums, "slot sum", Reader::u128)?;
     if r.at != bytes.len() {
         return bad(format!("{} bytes after the end", bytes.len() - r.at));
     }
@@ -101,6 +83,27 @@ pub fn check_plausible(stats: &GuideStats, guide: &Guide, samples: u64) -> Resul
         if sum > cap {
             return Err(StatsError(format!("leaf {leaf} sums more than its {} records can", stats.counts[leaf])));
         }
+    }
+    Ok(())
+}
+
+/// A sparse list into `into`: a count, then (index, nonzero value) pairs with the
+/// indices increasing and in range.
+fn read_sparse<'a, T: Copy + Default + PartialEq>(
+    r: &mut Reader<'a>,
+    into: &mut [T],
+    what: &str,
+    value: fn(&mut Reader<'a>) -> Result<T, StatsError>,
+) -> Result<(), StatsError> {
+    let n = r.u32()? as usize;
+    let mut last = None;
+    for _ in 0..n {
+        let (i, v) = (r.u32()? as usize, value(r)?);
+        if i >= into.len() || last.is_some_and(|l| i <= l) || v == T::default() {
+            return Err(StatsError(format!("{what} at {i} out of order, out of range or zero")));
+        }
+        into[i] = v;
+        last = Some(i);
     }
     Ok(())
 }
