@@ -63,18 +63,20 @@ pub struct IntegratorSpec {
     pub light_selection: LightSelection,
     /// `guided`: the share of BSDF sampling where the guide has learned something.
     pub bsdf_fraction: f32,
+    /// `guided`: `<string name="light_sampling" value="one|each"/>`: one light sample
+    /// among all lights, picked by `light_selection` (true, the default), or `path`'s
+    /// rule (every point light, one area light).
+    pub one_light_sample: bool,
 }
 
 pub struct Scene {
     pub geometry: Geometry,
     pub bsdfs: Vec<Bsdf>,
     pub emitters: Vec<Emitter>,
-    /// Indices into `emitters`.
-    pub area_lights: Vec<u32>,
-    /// Cumulative selection probabilities of `area_lights` (one more entry, from 0 to 1).
-    pub area_light_cdf: Vec<f32>,
-    /// Selection probability of each emitter (0 for those that are not area lights).
-    pub selection_prob: Vec<f32>,
+    /// How `path` picks its one area light (by its `light_selection`).
+    pub area_lights: crate::emitter::LightPicker,
+    /// How `guided` picks its one light among every light but the environment.
+    pub all_lights: crate::emitter::LightPicker,
     pub delta_lights: Vec<u32>,
     pub environment: Option<u32>,
     pub camera: Camera,
@@ -132,60 +134,51 @@ impl Scene {
     /// The area light for `u` in [0, 1): its index into `emitters` and its probability.
     #[inline]
     pub fn pick_area_light(&self, u: f32) -> Option<(u32, f32)> {
-        let n = self.area_lights.len();
-        if n == 0 {
-            return None;
-        }
-        let k = (self.area_light_cdf.partition_point(|&c| c <= u).max(1) - 1).min(n - 1);
-        let e = self.area_lights[k];
-        Some((e, self.selection_prob[e as usize]))
+        self.area_lights.pick(u)
     }
 
     pub fn emitter_of(&self, hit: &Hit) -> Option<&Emitter> {
         self.geometry.shapes[hit.shape as usize].emitter.map(|e| &self.emitters[e as usize])
     }
 
-    /// The probability that `pick_area_light` picks the emitter of the shape hit.
-    pub fn selection_prob_of(&self, hit: &Hit) -> f32 {
-        self.geometry.shapes[hit.shape as usize].emitter.map_or(0.0, |e| self.selection_prob[e as usize])
+    /// The probability that `picker` picks the emitter of the shape hit.
+    #[inline]
+    pub fn selection_prob_of(&self, hit: &Hit, picker: &crate::emitter::LightPicker) -> f32 {
+        self.geometry.shapes[hit.shape as usize].emitter.map_or(0.0, |e| picker.prob[e as usize])
     }
 
-    /// Selection probabilities of `area_lights` (their cdf) and by emitter, for `rule`.
-    pub fn light_selection(
+    /// `path`'s area-light selection and `guided`'s selection among all lights.
+    pub fn light_pickers(
         emitters: &[Emitter],
-        area_lights: &[u32],
         area: impl Fn(u32) -> f32,
+        radius: f32,
         rule: LightSelection,
-    ) -> (Vec<f32>, Vec<f32>) {
-        let n = area_lights.len();
-        let power: Vec<f64> = area_lights
-            .iter()
-            .map(|&e| match &emitters[e as usize] {
-                Emitter::Area(a) => {
-                    let r = a.radiance;
-                    area(a.shape) as f64 * (r.x + r.y + r.z) as f64 / 3.0
-                }
-                _ => 0.0,
-            })
+    ) -> (crate::emitter::LightPicker, crate::emitter::LightPicker) {
+        let lit = |e: &Emitter| match e {
+            Emitter::Area(a) => area(a.shape) > 0.0,
+            e => e.is_delta(),
+        };
+        let area_lights = (0..emitters.len() as u32)
+            .filter(|&e| matches!(emitters[e as usize], Emitter::Area(_)) && lit(&emitters[e as usize]))
             .collect();
-        let total: f64 = power.iter().sum();
-        let by_power = rule == LightSelection::Power && total.is_finite() && total > 0.0;
-        let mut cdf = Vec::with_capacity(n + 1);
-        let mut acc = 0.0f64;
-        cdf.push(0.0f32);
-        for p in &power {
-            acc += if by_power { 0.9 * p / total + 0.1 / n as f64 } else { 1.0 / n as f64 };
-            cdf.push(acc as f32);
-        }
-        if let Some(last) = cdf.last_mut() {
-            *last = 1.0;
-        }
-        // Each probability is its step of the cdf, exactly what picking by the cdf gives.
-        let mut by_emitter = vec![0.0f32; emitters.len()];
-        for (k, &e) in area_lights.iter().enumerate() {
-            by_emitter[e as usize] = cdf[k + 1] - cdf[k];
-        }
-        (cdf, by_emitter)
+        let all = (0..emitters.len() as u32).filter(|&e| lit(&emitters[e as usize])).collect();
+        // path's weights: area x mean radiance (the common factor pi left out).
+        let area_power = |e: u32| match &emitters[e as usize] {
+            Emitter::Area(a) => {
+                let r = a.radiance;
+                area(a.shape) as f64 * (r.x + r.y + r.z) as f64 / 3.0
+            }
+            _ => 0.0,
+        };
+        (
+            crate::emitter::LightPicker::new(emitters.len(), area_lights, area_power, rule),
+            crate::emitter::LightPicker::new(
+                emitters.len(),
+                all,
+                |e| emitters[e as usize].estimated_power(&area, radius),
+                rule,
+            ),
+        )
     }
 
     pub fn bsdf_of(&self, hit: &Hit) -> &Bsdf {

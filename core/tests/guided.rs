@@ -52,6 +52,28 @@ fn guided_agrees_with_path_on_several_scenes() {
     assert!(cmp.passed(), "materials, path vs guided: {cmp}");
 }
 
+/// Lights of several kinds (point, spot, area), glass and rough metal: `guided`'s one
+/// light sample among all lights by power, and `path`'s rule in `guided`
+/// (`light_sampling="each"`), both agree with `path`.
+#[test]
+fn guided_light_sampling_agrees_with_path_on_lights_of_several_kinds() {
+    let xml = scene_text("data/scenes/lights/several_kinds.xml", &[("res", "32"), ("max_depth", "5")]);
+    let p = runs_str(&xml, Some("path"), 64, 8, 206);
+    let one = runs_str(&xml, Some("guided"), 64, 8, 207);
+    let cmp = compare_runs(&p, &one, 0.01, 9.0);
+    println!("several kinds, path vs guided (one light sample): {cmp}");
+    assert!(cmp.passed(), "several kinds, path vs guided (one light sample): {cmp}");
+    let each_xml = xml.replace(
+        r#"<integer name="max_depth" value="5"/>"#,
+        r#"<integer name="max_depth" value="5"/><string name="light_sampling" value="each"/>"#,
+    );
+    assert_ne!(each_xml, xml);
+    let each = runs_str(&each_xml, Some("guided"), 64, 8, 208);
+    let cmp = compare_runs(&one, &each, 0.01, 9.0);
+    println!("several kinds, guided one vs each: {cmp}");
+    assert!(cmp.passed(), "several kinds, guided one vs each: {cmp}");
+}
+
 /// Against Mitsuba 3's `path` (committed references): the shared veach-bidir scene,
 /// whose light arrives by hard paths, and the project's Cornell box.
 #[test]
@@ -232,4 +254,8 @@ fn bad_guided_parameters_are_refused_with_their_place() {
         let err = loader::load_str(&xml, Path::new("g.xml"), &Default::default()).unwrap_err().to_string();
         assert!(err.contains("bsdf_fraction") && err.contains("g.xml:1:"), "{bad}: {err}");
     }
+    let xml = r#"<scene version="3.0.0"><integrator type="guided"><string name="light_sampling" value="all"/></integrator>
+        <sensor type="perspective"/><shape type="sphere"/></scene>"#;
+    let err = loader::load_str(xml, Path::new("g.xml"), &Default::default()).unwrap_err().to_string();
+    assert!(err.contains("light_sampling 'all'") && err.contains("g.xml:1:"), "{err}");
 }

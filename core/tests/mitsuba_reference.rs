@@ -146,6 +146,16 @@ fn many_lights_by_power_match_mitsuba() {
     assert_matches_reference(&scene, &[], 32, "one_bright_many_dim.exr");
 }
 
+/// Point, spot and area lights around glass and rough metal, with `path` (every point
+/// light sampled at every vertex) and with `guided` (one light among all, by power).
+#[test]
+fn lights_of_several_kinds_match_mitsuba() {
+    let scene = workspace().join("data/scenes/lights/several_kinds.xml");
+    let params = [("res", "48")];
+    assert_matches_reference_with(&scene, &params, None, 64, "several_kinds_48.exr");
+    assert_matches_reference_with(&scene, &params, Some("guided"), 64, "several_kinds_48.exr");
+}
+
 /// The same with `hide_emitters`: camera rays pass through the lights, as in Mitsuba
 /// 3.9.1 (an earlier kestrel showed them black).
 #[test]

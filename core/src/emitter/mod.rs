@@ -17,6 +17,7 @@ pub mod emission_pieces;
 pub mod envmap;
 pub mod point;
 pub mod projector;
+pub mod selection;
 pub mod spot;
 
 use crate::math::{Spectrum, Vec2, Vec3};
@@ -27,6 +28,7 @@ pub use directional::DirectionalLight;
 pub use envmap::Envmap;
 pub use point::PointLight;
 pub use projector::Projector;
+pub use selection::LightPicker;
 pub use spot::SpotLight;
 
 #[derive(Debug, Clone, Copy)]

@@ -54,7 +54,7 @@ impl Integrator for DirectIntegrator {
         let (p, ng) = (hit.p, hit.ng);
 
         if sp.bsdf.has_smooth() {
-            let lights = scene.delta_lights.iter().chain(&scene.area_lights).chain(scene.environment.iter());
+            let lights = scene.delta_lights.iter().chain(&scene.area_lights.lights).chain(scene.environment.iter());
             for &li in lights {
                 let em = &scene.emitters[li as usize];
                 for _ in 0..self.emitter_samples {

@@ -10,6 +10,12 @@
 //! the estimate is unbiased whatever was learned: guiding changes the noise, never the
 //! expected image.
 //!
+//! Next-event estimation (`light_sampling`): by default one light sample per vertex,
+//! its light picked among all of the scene's lights (point, spot, directional,
+//! projector, area) by estimated power (`light_selection`), plus one of the
+//! environment; so a vertex costs one shadow ray however many lights there are. With
+//! `each` it is `path`'s rule: every point light, and one area light.
+//!
 //! It learns in rounds (see [`crate::guiding`]): a render of N samples per pixel runs
 //! rounds of 1, 2, 4, ... samples, each guided by what the rounds before it recorded,
 //! and every sample of every round is kept in the image. Each vertex of a path that
@@ -23,10 +29,11 @@
 //!     <boolean name="hide_emitters" value="false"/>
 //!     <string name="light_selection" value="power"/>
 //!     <float name="bsdf_fraction" value="0.5"/>    <!-- share of BSDF sampling once guided, in (0, 1] -->
+//!     <string name="light_sampling" value="one"/>  <!-- or "each", path's rule -->
 //! </integrator>
 //! ```
 
-use super::path::light_samples;
+use super::path::{light_samples, one_light_sample};
 use super::{Counters, Integrator, LastScatter, ShadingPoint};
 use crate::guiding::{Guide, Lookup, Recorder};
 use crate::math::{is_black, luminance, max_component, Spectrum, Vec3};
@@ -43,6 +50,7 @@ pub struct GuidedIntegrator {
     pub rr_depth: u32,
     pub hide_emitters: bool,
     pub bsdf_fraction: f32,
+    pub one_light_sample: bool,
     pub guide: Arc<Guide>,
     pub recorder: Recorder,
 }
@@ -71,6 +79,7 @@ impl GuidedIntegrator {
             rr_depth: spec.rr_depth,
             hide_emitters: spec.hide_emitters,
             bsdf_fraction: spec.bsdf_fraction,
+            one_light_sample: spec.one_light_sample,
             recorder: Recorder::new(&guide),
             guide,
         }
@@ -106,6 +115,8 @@ impl Integrator for GuidedIntegrator {
         let mut recording = false;
         // The expected contribution Russian roulette measures against (see there).
         let mut reference: Option<f32> = None;
+        // The light selection a continuation reaching an area light is weighed against.
+        let picker = if self.one_light_sample { &scene.all_lights } else { &scene.area_lights };
         loop {
             let hit = super::next_hit(scene, &ray, depth == 0, self.hide_emitters, c);
             let hidden = self.hide_emitters && depth == 0;
@@ -121,10 +132,10 @@ impl Integrator for GuidedIntegrator {
                 break;
             };
             if !hidden {
-                let le = last.emitted(scene, &hit, ray.d, beta);
+                let le = last.emitted_picked(scene, &hit, ray.d, beta, picker);
                 radiance += le;
                 if recording && !is_black(le) {
-                    let full = LastScatter { delta: true, ..last }.emitted(scene, &hit, ray.d, beta);
+                    let full = LastScatter { delta: true, ..last }.emitted_picked(scene, &hit, ray.d, beta, picker);
                     verts[nv - 1].extra += full - le;
                 }
             }
@@ -149,7 +160,9 @@ impl Integrator for GuidedIntegrator {
                 None => sp.bsdf.pdf(&sp.ctx, sp.wi, wo),
             };
 
-            if smooth {
+            if smooth && self.one_light_sample {
+                radiance += beta * one_light_sample(scene, &sp, s, c, mixture_pdf);
+            } else if smooth {
                 radiance += beta * light_samples(scene, &sp, s, c, mixture_pdf);
             }
 

@@ -110,8 +110,22 @@ pub struct LastScatter {
 }
 
 impl LastScatter {
-    /// `beta` times the radiance the area light at `hit` sends back along `d`, weighted.
+    /// `beta` times the radiance the area light at `hit` sends back along `d`, weighted
+    /// against `path`'s light sampling.
+    #[inline]
     pub fn emitted(&self, scene: &Scene, hit: &Hit, d: Vec3, beta: Spectrum) -> Spectrum {
+        self.emitted_picked(scene, hit, d, beta, &scene.area_lights)
+    }
+
+    /// The same, weighted against light sampling that picks the light by `picker`.
+    pub fn emitted_picked(
+        &self,
+        scene: &Scene,
+        hit: &Hit,
+        d: Vec3,
+        beta: Spectrum,
+        picker: &crate::emitter::LightPicker,
+    ) -> Spectrum {
         let Some(em) = scene.emitter_of(hit) else { return Spectrum::ZERO };
         let le = em.eval_hit(&scene.geometry, hit, -d);
         if crate::math::is_black(le) {
@@ -120,7 +134,7 @@ impl LastScatter {
         let w = if self.delta {
             1.0
         } else {
-            let pdf_light = em.pdf_hit(&scene.geometry, self.p, hit) * scene.selection_prob_of(hit);
+            let pdf_light = em.pdf_hit(&scene.geometry, self.p, hit) * scene.selection_prob_of(hit, picker);
             crate::math::power_heuristic(self.pdf, pdf_light)
         };
         beta * le * w

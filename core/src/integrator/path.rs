@@ -141,6 +141,36 @@ pub(super) fn light_samples(
     radiance
 }
 
+/// One light sample at `sp`, its light picked among all the scene's lights (point, spot,
+/// directional, projector and area) by `scene.all_lights`, and one of the environment:
+/// `guided`'s rule (one shadow ray whatever the number of lights). A continuation that
+/// reaches an area light is weighted with [`super::LastScatter::emitted_picked`] over
+/// the same picker.
+pub(super) fn one_light_sample(
+    scene: &Scene,
+    sp: &ShadingPoint,
+    s: &mut SampleStream,
+    c: &mut Counters,
+    continuation_pdf: impl Fn(crate::math::Vec3) -> f32,
+) -> Spectrum {
+    let p = sp.hit.p;
+    let mut radiance = Spectrum::ZERO;
+    let u_sel = s.next_1d();
+    let u = s.next_2d();
+    if let Some((e, prob)) = scene.all_lights.pick(u_sel) {
+        if let Some(ls) = scene.emitters[e as usize].sample(&scene.geometry, p, u) {
+            radiance += shade_light(scene, sp, &ls, prob, c, &continuation_pdf);
+        }
+    }
+    let u = s.next_2d();
+    if let Some(env) = scene.environment {
+        if let Some(ls) = scene.emitters[env as usize].sample(&scene.geometry, p, u) {
+            radiance += shade_light(scene, sp, &ls, 1.0, c, &continuation_pdf);
+        }
+    }
+    radiance
+}
+
 /// Contribution of one light sample: f * Le / (selection * pdf), MIS-weighted against
 /// the continuation's density unless the light is a delta.
 #[inline]
@@ -165,7 +195,7 @@ fn shade_light(
         return Spectrum::ZERO;
     }
     if ls.delta {
-        return f * ls.value;
+        return f * ls.value / selection;
     }
     let pdf_light = ls.pdf * selection;
     let w = power_heuristic(pdf_light, continuation_pdf(wo));

@@ -45,6 +45,7 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
         name: name.clone(),
         light_selection: LightSelection::Power,
         bsdf_fraction: 0.5,
+        one_light_sample: true,
     };
     match name.as_str() {
         "path" | "volpath" | "guided" => {
@@ -59,6 +60,11 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
                     return Err(p.err(format!("bsdf_fraction must be in (0, 1], got {f}")));
                 }
                 spec.bsdf_fraction = f;
+                spec.one_light_sample = match p.string_or("light_sampling", "one")? {
+                    "one" => true,
+                    "each" => false,
+                    o => return Err(p.err(format!("light_sampling '{o}' (use one or each)"))),
+                };
             }
             let md = p.int_or("max_depth", -1)?;
             if md < -1 {
@@ -114,7 +120,7 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
                     let path_like = ["max_depth", "rr_depth", "hide_emitters", "light_selection"].contains(&n);
                     let known = match name.as_str() {
                         "path" | "volpath" => path_like,
-                        "guided" => path_like || n == "bsdf_fraction",
+                        "guided" => path_like || n == "bsdf_fraction" || n == "light_sampling",
                         _ => ["emitter_samples", "bsdf_samples", "shading_samples", "hide_emitters"].contains(&n),
                     };
                     if !known {

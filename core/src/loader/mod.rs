@@ -253,27 +253,19 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
             a.prepare(&b.shapes[a.shape as usize]);
         }
     }
-    let mut area_lights = Vec::new();
-    let mut delta_lights = Vec::new();
-    for (i, e) in b.emitters.iter().enumerate() {
-        match e {
-            Emitter::Area(a) if b.shapes[a.shape as usize].area > 0.0 => area_lights.push(i as u32),
-            e if e.is_delta() => delta_lights.push(i as u32),
-            _ => {}
-        }
-    }
-    let (area_light_cdf, selection_prob) =
-        Scene::light_selection(&b.emitters, &area_lights, |s| b.shapes[s as usize].area, integrator.light_selection);
+    let delta_lights = (0..b.emitters.len() as u32).filter(|&e| b.emitters[e as usize].is_delta()).collect();
     let t = std::time::Instant::now();
     let geometry = Geometry::build(std::mem::take(&mut b.shapes));
     let bvh_seconds = t.elapsed().as_secs_f64();
+    let radius = 0.5 * (geometry.bounds_max - geometry.bounds_min).length();
+    let (area_lights, all_lights) =
+        Scene::light_pickers(&b.emitters, |s| geometry.shapes[s as usize].area, radius, integrator.light_selection);
     Ok(Scene {
         geometry,
         bsdfs: b.bsdfs,
         emitters: b.emitters,
         area_lights,
-        area_light_cdf,
-        selection_prob,
+        all_lights,
         delta_lights,
         environment: b.environment,
         camera,
