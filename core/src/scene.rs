@@ -141,19 +141,15 @@ impl Scene {
         self.geometry.shapes[hit.shape as usize].emitter.map(|e| &self.emitters[e as usize])
     }
 
-    /// The probability that `picker` picks the emitter of the shape hit.
-    #[inline]
-    pub fn selection_prob_of(&self, hit: &Hit, picker: &crate::emitter::LightPicker) -> f32 {
-        self.geometry.shapes[hit.shape as usize].emitter.map_or(0.0, |e| picker.prob[e as usize])
-    }
-
-    /// `path`'s area-light selection and `guided`'s selection among all lights.
+    /// `path`'s area-light selection and `guided`'s selection among all lights (per
+    /// vertex where there are few: `shape` gives a shape's area and bounding sphere).
     pub fn light_pickers(
         emitters: &[Emitter],
-        area: impl Fn(u32) -> f32,
+        shape: impl Fn(u32) -> (f32, Vec3, f32),
         radius: f32,
         rule: LightSelection,
     ) -> (crate::emitter::LightPicker, crate::emitter::LightPicker) {
+        let area = |s: u32| shape(s).0;
         let lit = |e: &Emitter| match e {
             Emitter::Area(a) => area(a.shape) > 0.0,
             e => e.is_delta(),
@@ -161,7 +157,8 @@ impl Scene {
         let area_lights = (0..emitters.len() as u32)
             .filter(|&e| matches!(emitters[e as usize], Emitter::Area(_)) && lit(&emitters[e as usize]))
             .collect();
-        let all = (0..emitters.len() as u32).filter(|&e| lit(&emitters[e as usize])).collect();
+        let all: Vec<u32> = (0..emitters.len() as u32).filter(|&e| lit(&emitters[e as usize])).collect();
+        let reach = all.iter().filter_map(|&e| emitters[e as usize].reach(e, &shape)).collect();
         // path's weights: area x mean radiance (the common factor pi left out).
         let area_power = |e: u32| match &emitters[e as usize] {
             Emitter::Area(a) => {
@@ -175,9 +172,10 @@ impl Scene {
             crate::emitter::LightPicker::new(
                 emitters.len(),
                 all,
-                |e| emitters[e as usize].estimated_power(&area, radius),
+                |e| emitters[e as usize].estimated_power(area, radius),
                 rule,
-            ),
+            )
+            .per_vertex(reach, rule),
         )
     }
 

@@ -83,7 +83,8 @@ fn guided_matches_mitsuba_references() {
     let Some(shared) = shared_dir() else { return };
     let scene = shared.join("scenes/veach-bidir/scene.xml");
     let params = [("integrator", "path"), ("resx", "128"), ("resy", "128")];
-    assert_matches_reference_with(&scene, &params, Some("guided"), 128, "veach-bidir_128.exr");
+    // Ruled by rare paths through the lamp's glass: compared on 2 x 2 blocks.
+    assert_matches_reference_in_blocks(&scene, &params, Some("guided"), 128, "veach-bidir_128.exr", 2);
 }
 
 /// Inside a closed sphere that emits Le and reflects with albedo rho, the radiance is

@@ -52,7 +52,8 @@ fn shared_veach_bidir_matches_mitsuba() {
     let Some(shared) = shared_dir() else { return };
     let scene = shared.join("scenes/veach-bidir/scene.xml");
     let params = [("integrator", "path"), ("resx", "128"), ("resy", "128")];
-    assert_matches_reference(&scene, &params, 128, "veach-bidir_128.exr");
+    // Ruled by rare paths through the lamp's glass: compared on 2 x 2 blocks.
+    assert_matches_reference_in_blocks(&scene, &params, None, 128, "veach-bidir_128.exr", 2);
 }
 
 /// Every BSDF and emitter plugin at once: conductor, roughconductor (isotropic and

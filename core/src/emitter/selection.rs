@@ -3,10 +3,43 @@
 //! `path` picks its one area light this way (every point light gets a shadow ray of its
 //! own, as the integrator spec says); `guided` picks one light among all its point,
 //! spot, directional, projector and area lights, so a vertex costs one shadow ray
-//! however many lights the scene has.
+//! however many lights the scene has. With up to [`LOCAL_MAX`] lights that choice is
+//! made per vertex ([`LightPicker::pick_at`]), by each light's unoccluded reach there
+//! (its strength over the squared distance, a spot's cone), so the lamp beside a
+//! surface is picked there even when a brighter one lights the rest of the room.
 
 use super::Emitter;
+use crate::math::Vec3;
 use crate::scene::LightSelection;
+
+/// The most lights picked per vertex by their reach; more are picked by power alone
+/// (a per-vertex weight for each would cost more than it saves).
+pub const LOCAL_MAX: usize = 16;
+
+/// How far a light reaches, for picking it at a vertex.
+#[derive(Debug, Clone, Copy)]
+pub struct LocalLight {
+    /// Where it is: a point light's position, an area light's bounding sphere's centre.
+    pub centre: Vec3,
+    /// Distances squared are taken no nearer than this (an area light's extent).
+    pub min_dist2: f32,
+    /// Radiant intensity, or radiance times area, or irradiance (W/sr-like, mean over
+    /// colours): the weight at unit distance.
+    pub strength: f32,
+    pub reach: Reach,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Reach {
+    /// Falls off with the squared distance in every direction.
+    Around,
+    /// A spot light: also times its cone's falloff (the emitter's index).
+    Spot(u32),
+    /// A projector: nothing behind it (its axis).
+    Ahead(Vec3),
+    /// The same everywhere (a directional light).
+    Everywhere,
+}
 
 /// Selection over a set of emitters. The probabilities are the steps of the cdf, so
 /// they are exactly what [`LightPicker::pick`] does.
@@ -18,6 +51,10 @@ pub struct LightPicker {
     pub cdf: Vec<f32>,
     /// The probability of each emitter of the scene (0 for those not in `lights`).
     pub prob: Vec<f32>,
+    /// For a choice made per vertex, each light's reach (as `lights`); else empty.
+    pub local: Vec<LocalLight>,
+    /// Each emitter's place in `lights` (u32::MAX if it is not there).
+    pub slot: Vec<u32>,
 }
 
 impl LightPicker {
@@ -41,10 +78,82 @@ impl LightPicker {
             *last = 1.0;
         }
         let mut prob = vec![0.0f32; emitter_count];
+        let mut slot = vec![u32::MAX; emitter_count];
         for (k, &e) in lights.iter().enumerate() {
             prob[e as usize] = cdf[k + 1] - cdf[k];
+            slot[e as usize] = k as u32;
         }
-        LightPicker { lights, cdf, prob }
+        LightPicker { lights, cdf, prob, local: Vec::new(), slot }
+    }
+
+    /// The same picker choosing per vertex by `reach` (one per light, as `lights`), if
+    /// there are at most [`LOCAL_MAX`] lights and the rule is by power.
+    pub fn per_vertex(mut self, reach: Vec<LocalLight>, rule: LightSelection) -> Self {
+        let usable = reach.iter().all(|l| l.strength.is_finite() && l.strength >= 0.0 && l.centre.is_finite());
+        if rule == LightSelection::Power && usable && reach.len() == self.lights.len() && reach.len() <= LOCAL_MAX {
+            self.local = reach;
+        }
+        self
+    }
+
+    /// The cdf of the choice at `p` (its first `lights.len() + 1` entries): 0.9 by each
+    /// light's reach there, 0.1 evenly, so that any light that can light `p` is picked
+    /// with some probability; evenly if nothing reaches `p`.
+    fn cdf_at(&self, emitters: &[Emitter], p: Vec3) -> [f32; LOCAL_MAX + 1] {
+        let n = self.local.len();
+        let mut w = [0.0f32; LOCAL_MAX];
+        let mut total = 0.0f32;
+        for (k, l) in self.local.iter().enumerate() {
+            let to = p - l.centre;
+            let d2 = to.length_squared().max(l.min_dist2).max(1e-12);
+            w[k] = match l.reach {
+                Reach::Around => l.strength / d2,
+                Reach::Spot(e) => match &emitters[e as usize] {
+                    Emitter::Spot(s) => l.strength * s.falloff(s.to_local.transform_vector3(to)) / d2,
+                    _ => l.strength / d2,
+                },
+                Reach::Ahead(axis) if axis.dot(to) > 0.0 => l.strength / d2,
+                Reach::Ahead(_) => 0.0,
+                Reach::Everywhere => l.strength,
+            };
+            total += w[k];
+        }
+        let by_reach = total.is_finite() && total > 0.0;
+        let mut cdf = [0.0f32; LOCAL_MAX + 1];
+        let mut acc = 0.0f32;
+        for k in 0..n {
+            acc += if by_reach { 0.9 * (w[k] / total) + 0.1 / n as f32 } else { 1.0 / n as f32 };
+            cdf[k + 1] = acc;
+        }
+        cdf[n] = 1.0;
+        cdf
+    }
+
+    /// The light `u` in [0, 1) picks at a vertex at `p`, and its probability: per
+    /// vertex if this picker has the lights' reach, else [`LightPicker::pick`].
+    #[inline]
+    pub fn pick_at(&self, emitters: &[Emitter], p: Vec3, u: f32) -> Option<(u32, f32)> {
+        let n = self.local.len();
+        if n == 0 {
+            return self.pick(u);
+        }
+        let cdf = self.cdf_at(emitters, p);
+        let k = (cdf[..=n].partition_point(|&c| c <= u).max(1) - 1).min(n - 1);
+        Some((self.lights[k], cdf[k + 1] - cdf[k]))
+    }
+
+    /// The probability that [`LightPicker::pick_at`] at `p` picks emitter `e`.
+    #[inline]
+    pub fn prob_at(&self, emitters: &[Emitter], p: Vec3, e: u32) -> f32 {
+        if self.local.is_empty() {
+            return self.prob[e as usize];
+        }
+        let k = self.slot[e as usize] as usize;
+        if k >= self.local.len() {
+            return 0.0;
+        }
+        let cdf = self.cdf_at(emitters, p);
+        cdf[k + 1] - cdf[k]
     }
 
     /// The light `u` in [0, 1) picks and its probability (None if there is none).
@@ -61,6 +170,29 @@ impl LightPicker {
 }
 
 impl Emitter {
+    /// How far the light reaches from where it is, for picking it per vertex (None for
+    /// an environment). `shape` gives an area light's shape's area and bounding sphere.
+    pub fn reach(&self, index: u32, shape: impl Fn(u32) -> (f32, Vec3, f32)) -> Option<LocalLight> {
+        let mean = |s: crate::math::Spectrum| (s.x + s.y + s.z) / 3.0;
+        let at = |centre, strength, reach| Some(LocalLight { centre, min_dist2: 0.0, strength, reach });
+        match self {
+            Emitter::Area(a) => {
+                let (area, centre, r) = shape(a.shape);
+                Some(LocalLight { centre, min_dist2: r * r, strength: mean(a.radiance) * area, reach: Reach::Around })
+            }
+            Emitter::Point(p) => at(p.position, mean(p.intensity), Reach::Around),
+            Emitter::Spot(s) => {
+                let texture = s.texture.as_ref().map_or(1.0, |t| t.mean());
+                at(s.position, mean(s.intensity) * texture, Reach::Spot(index))
+            }
+            Emitter::Directional(d) => at(Vec3::ZERO, mean(d.irradiance), Reach::Everywhere),
+            Emitter::Projector(p) => {
+                at(p.position, std::f32::consts::PI * p.scale * p.irradiance.mean(), Reach::Ahead(p.axis))
+            }
+            Emitter::Constant(_) | Emitter::Envmap(_) => None,
+        }
+    }
+
     /// Estimated power (W, up to a common factor) for picking among lights of any kind:
     /// `area` gives a shape's surface area, `radius` the scene's bounding radius (what a
     /// directional light falls on). Environments are not picked among lights: 0.
@@ -118,5 +250,58 @@ mod tests {
             assert_eq!((q.prob[0], q.prob[1], q.prob[2]), (0.5, 0.0, 0.5));
         }
         assert!(LightPicker::new(2, vec![], |_| 1.0, LightSelection::Power).pick(0.3).is_none());
+    }
+
+    /// Per vertex: a light near the point is picked there more often than a brighter
+    /// far one, a spot not aimed at the point only by the even share, the probability
+    /// reported is how often it is picked, and the probabilities sum to one.
+    #[test]
+    fn the_choice_at_a_vertex_follows_each_lights_reach() {
+        use crate::emitter::{PointLight, SpotLight};
+        use crate::math::{Mat4, Spectrum};
+        let point = |x: f32, i: f32| {
+            Emitter::Point(PointLight { position: Vec3::new(x, 0.0, 0.0), intensity: Spectrum::splat(i) })
+        };
+        // A spot at the origin shining along +z (cone of 20 degrees).
+        let spot = Emitter::Spot(SpotLight::new(Mat4::IDENTITY, Spectrum::splat(50.0), 20.0, 15.0));
+        let emitters = vec![point(0.5, 1.0), point(10.0, 20.0), spot];
+        let reach: Vec<LocalLight> =
+            (0..3).map(|e| emitters[e as usize].reach(e, |_| (0.0, Vec3::ZERO, 0.0)).unwrap()).collect();
+        let picker = LightPicker::new(3, vec![0, 1, 2], |_| 1.0, LightSelection::Power)
+            .per_vertex(reach.clone(), LightSelection::Power);
+        assert_eq!(picker.local.len(), 3);
+        let p = Vec3::new(0.0, 1.0, 0.0); // beside the near light, outside the spot's cone
+        let probs: Vec<f32> = (0..3).map(|e| picker.prob_at(&emitters, p, e)).collect();
+        assert!((probs.iter().sum::<f32>() - 1.0).abs() < 1e-6, "{probs:?}");
+        assert!(probs[0] > probs[1] && probs[1] > probs[2], "{probs:?}");
+        assert!((probs[2] - 0.1 / 3.0).abs() < 1e-6, "outside the cone only the even share: {probs:?}");
+        let n = 60_000;
+        let mut counts = [0u32; 3];
+        for i in 0..n {
+            let (e, prob) = picker.pick_at(&emitters, p, (i as f32 + 0.5) / n as f32).unwrap();
+            assert_eq!(prob, probs[e as usize]);
+            counts[e as usize] += 1;
+        }
+        for e in 0..3 {
+            assert!((counts[e] as f32 / n as f32 - probs[e]).abs() < 1e-3, "{counts:?} {probs:?}");
+        }
+        // In the spot's beam it takes most of the choice.
+        let lit = Vec3::new(0.0, 0.0, 1.0);
+        assert!(picker.prob_at(&emitters, lit, 2) > 0.5);
+        // The uniform rule, or too many lights, keep the choice global.
+        let uniform = LightPicker::new(3, vec![0, 1, 2], |_| 1.0, LightSelection::Uniform)
+            .per_vertex(reach, LightSelection::Uniform);
+        assert!(uniform.local.is_empty());
+        assert_eq!(uniform.prob_at(&emitters, p, 0), uniform.prob[0]);
+        let many: Vec<u32> = (0..LOCAL_MAX as u32 + 1).collect();
+        let far = vec![reach_of_point(); many.len()];
+        assert!(LightPicker::new(many.len(), many, |_| 1.0, LightSelection::Power)
+            .per_vertex(far, LightSelection::Power)
+            .local
+            .is_empty());
+    }
+
+    fn reach_of_point() -> LocalLight {
+        LocalLight { centre: Vec3::ZERO, min_dist2: 0.0, strength: 1.0, reach: Reach::Around }
     }
 }

@@ -115,8 +115,6 @@ impl Integrator for GuidedIntegrator {
         let mut recording = false;
         // The expected contribution Russian roulette measures against (see there).
         let mut reference: Option<f32> = None;
-        // The light selection a continuation reaching an area light is weighed against.
-        let picker = if self.one_light_sample { &scene.all_lights } else { &scene.area_lights };
         loop {
             let hit = super::next_hit(scene, &ray, depth == 0, self.hide_emitters, c);
             let hidden = self.hide_emitters && depth == 0;
@@ -132,10 +130,15 @@ impl Integrator for GuidedIntegrator {
                 break;
             };
             if !hidden {
-                let le = last.emitted_picked(scene, &hit, ray.d, beta, picker);
+                // Weighed against the light choice made at the last vertex.
+                let selection = |e: u32| match self.one_light_sample {
+                    true => scene.all_lights.prob_at(&scene.emitters, last.p, e),
+                    false => scene.area_lights.prob[e as usize],
+                };
+                let le = last.emitted_picked(scene, &hit, ray.d, beta, selection);
                 radiance += le;
                 if recording && !is_black(le) {
-                    let full = LastScatter { delta: true, ..last }.emitted_picked(scene, &hit, ray.d, beta, picker);
+                    let full = LastScatter { delta: true, ..last }.emitted(scene, &hit, ray.d, beta);
                     verts[nv - 1].extra += full - le;
                 }
             }

@@ -114,19 +114,22 @@ impl LastScatter {
     /// against `path`'s light sampling.
     #[inline]
     pub fn emitted(&self, scene: &Scene, hit: &Hit, d: Vec3, beta: Spectrum) -> Spectrum {
-        self.emitted_picked(scene, hit, d, beta, &scene.area_lights)
+        self.emitted_picked(scene, hit, d, beta, |e| scene.area_lights.prob[e as usize])
     }
 
-    /// The same, weighted against light sampling that picks the light by `picker`.
+    /// The same, weighted against light sampling that picks emitter `e` from here with
+    /// probability `selection(e)`.
+    #[inline]
     pub fn emitted_picked(
         &self,
         scene: &Scene,
         hit: &Hit,
         d: Vec3,
         beta: Spectrum,
-        picker: &crate::emitter::LightPicker,
+        selection: impl Fn(u32) -> f32,
     ) -> Spectrum {
-        let Some(em) = scene.emitter_of(hit) else { return Spectrum::ZERO };
+        let Some(e) = scene.geometry.shapes[hit.shape as usize].emitter else { return Spectrum::ZERO };
+        let em = &scene.emitters[e as usize];
         let le = em.eval_hit(&scene.geometry, hit, -d);
         if crate::math::is_black(le) {
             return Spectrum::ZERO;
@@ -134,7 +137,7 @@ impl LastScatter {
         let w = if self.delta {
             1.0
         } else {
-            let pdf_light = em.pdf_hit(&scene.geometry, self.p, hit) * scene.selection_prob_of(hit, picker);
+            let pdf_light = em.pdf_hit(&scene.geometry, self.p, hit) * selection(e);
             crate::math::power_heuristic(self.pdf, pdf_light)
         };
         beta * le * w

@@ -142,7 +142,8 @@ pub(super) fn light_samples(
 }
 
 /// One light sample at `sp`, its light picked among all the scene's lights (point, spot,
-/// directional, projector and area) by `scene.all_lights`, and one of the environment:
+/// directional, projector and area) by `scene.all_lights` at `sp`'s place
+/// ([`crate::emitter::LightPicker::pick_at`]), and one of the environment:
 /// `guided`'s rule (one shadow ray whatever the number of lights). A continuation that
 /// reaches an area light is weighted with [`super::LastScatter::emitted_picked`] over
 /// the same picker.
@@ -157,7 +158,7 @@ pub(super) fn one_light_sample(
     let mut radiance = Spectrum::ZERO;
     let u_sel = s.next_1d();
     let u = s.next_2d();
-    if let Some((e, prob)) = scene.all_lights.pick(u_sel) {
+    if let Some((e, prob)) = scene.all_lights.pick_at(&scene.emitters, p, u_sel) {
         if let Some(ls) = scene.emitters[e as usize].sample(&scene.geometry, p, u) {
             radiance += shade_light(scene, sp, &ls, prob, c, &continuation_pdf);
         }

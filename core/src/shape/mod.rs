@@ -259,6 +259,23 @@ impl ShapeGeom {
         })
     }
 
+    /// A sphere around the shape: its bounding box's centre and half diagonal.
+    pub fn bounding_sphere(&self) -> (Vec3, f32) {
+        let (mut lo, mut hi) = (Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY));
+        let mut add = |v: Vec3A| {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        };
+        match self {
+            ShapeGeom::Mesh(m) => (0..m.indices.len()).for_each(|i| m.tri(i).into_iter().for_each(|v| add(v.into()))),
+            other => other.analytic_corners().unwrap_or_default().into_iter().for_each(add),
+        }
+        if !(lo.cmple(hi).all()) {
+            return (Vec3::ZERO, 0.0);
+        }
+        (Vec3::from((lo + hi) * 0.5), 0.5 * (hi - lo).length())
+    }
+
     /// Whether the shape lies within [`MAX_EXTENT`], every coordinate finite.
     pub fn within_extent(&self) -> bool {
         let sane = |v: Vec3A| v.is_finite() && v.abs().max_element() < MAX_EXTENT;

@@ -3,6 +3,7 @@
 
 use kestrel_core::compare::{compare, mean_and_variance, Comparison};
 use kestrel_core::imageio::{read_exr, RgbImage};
+use kestrel_core::math::Spectrum;
 use kestrel_core::{integrator, loader, render, LoadOptions};
 use std::path::{Path, PathBuf};
 
@@ -153,6 +154,66 @@ pub fn assert_matches_reference_with(
     let biased = against_reference(&scaled(&mean, 1.03), &scaled(&var, 1.03 * 1.03), 8, &reference);
     assert!(!biased.passed(), "a 3% bias must be seen at {spp} spp: {biased}");
     (mean, var)
+}
+
+/// [`assert_matches_reference_with`] on blocks of `k` x `k` pixels: for scenes whose
+/// pixels are ruled by rare bright paths (caustics through glass), where 8 runs at a
+/// test's spp often see none at a pixel, so its variance is underestimated there. A
+/// block's variance is taken as (the mean of its pixels' standard errors)^2, the most
+/// it can be whatever the filter's correlation of neighbours, so the test's false
+/// alarm rate stays below its alpha; a 3% bias must still be seen.
+pub fn assert_matches_reference_in_blocks(
+    scene: &Path,
+    params: &[(&str, &str)],
+    integrator: Option<&str>,
+    spp: u32,
+    name: &str,
+    k: usize,
+) {
+    let (mean, var) = render_runs(scene, params, integrator, spp, 8);
+    let reference = workspace().join("data/references").join(name);
+    let var_path = reference.with_file_name(name.replace(".exr", "_var.exr"));
+    let (rm, rv) = (read_exr(&reference).expect("reference"), read_exr(&var_path).expect("reference variance"));
+    let (bm, bv) = blocks(&rm, &rv, k);
+    // Pixels tested in blocks; the image-wide mean test (which sees a small bias spread
+    // over all pixels) on the pixels, as everywhere.
+    let check = |mean: &RgbImage, var: &RgbImage| {
+        let (am, av) = blocks(mean, var, k);
+        let mut cmp = compare((&am, &av, 8), (&bm, &bv, 8), 0.01, 9.0);
+        let whole = compare((mean, var, 8), (&rm, &rv, 8), 0.01, 9.0);
+        (cmp.global_z, cmp.mean_ratio) = (whole.global_z, whole.mean_ratio);
+        cmp
+    };
+    let cmp = check(&mean, &var);
+    println!("{k}x{k} blocks: {cmp}");
+    assert!(cmp.passed(), "{k}x{k} blocks: {cmp}");
+    let biased = check(&scaled(&mean, 1.03), &scaled(&var, 1.03 * 1.03));
+    assert!(!biased.passed(), "a 3% bias must be seen at {spp} spp: {biased}");
+}
+
+/// Means and variances of the mean over `k` x `k` blocks (see
+/// [`assert_matches_reference_in_blocks`]).
+fn blocks(mean: &RgbImage, var: &RgbImage, k: usize) -> (RgbImage, RgbImage) {
+    let (w, h) = (mean.width / k, mean.height / k);
+    let mut m = Vec::with_capacity(w * h);
+    let mut v = Vec::with_capacity(w * h);
+    for by in 0..h {
+        for bx in 0..w {
+            let (mut sm, mut ss) = (Spectrum::ZERO, Spectrum::ZERO);
+            for y in by * k..by * k + k {
+                for x in bx * k..bx * k + k {
+                    let i = y * mean.width + x;
+                    sm += mean.data[i];
+                    ss += var.data[i].max(Spectrum::ZERO).powf(0.5);
+                }
+            }
+            let n = (k * k) as f32;
+            m.push(sm / n);
+            v.push((ss / n) * (ss / n));
+        }
+    }
+    let image = |data| RgbImage { width: w, height: h, data, alpha: None };
+    (image(m), image(v))
 }
 
 /// Compare with a committed Mitsuba reference (REF.exr and REF_var.exr, 8 runs).

@@ -1,0 +1,58 @@
+#!/usr/bin/env python3
+"""Time and error of kestrel variants on one scene, against a reference image.
+
+    python3 scripts/compare_variants.py REF.exr SPP "EXTRA KESTREL ARGS" NAME:SCENE.xml:INTEGRATOR ... [--seeds 3]
+
+Renders each variant with seeds 1..N (2 threads) and prints, per run, the wall time,
+relMSE against REF ((x - ref)^2 / (ref^2 + 1e-4), the mean over pixels and channels,
+as scripts/side_by_side.py) and its median over pixels (fireflies rule the mean on
+scenes with caustics; the median is the typical pixel), and time x median (lower is
+better: the time to reach a given typical error scales with it). Needs numpy and
+OpenEXR (`pip install numpy OpenEXR`). A variant that needs a scene parameter the
+scene does not declare (e.g. `light_sampling`) takes a copy of the scene with it.
+"""
+import argparse, os, subprocess, sys, tempfile, time
+
+import numpy as np
+import OpenEXR
+
+
+def read(path):
+    c = OpenEXR.File(path).channels()
+    if "RGB" in c:
+        return np.array(c["RGB"].pixels, dtype=np.float64)
+    return np.stack([c[k].pixels for k in "RGB"], -1).astype(np.float64)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("reference")
+    ap.add_argument("spp")
+    ap.add_argument("extra", help="more kestrel arguments, one string (e.g. \"-D res=128\")")
+    ap.add_argument("variants", nargs="+", help="NAME:SCENE:INTEGRATOR")
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--kestrel", default=os.path.join(os.path.dirname(__file__), "..", "target", "release", "kestrel"))
+    a = ap.parse_args()
+    ref = read(a.reference)
+    den = ref * ref + 1e-4
+    with tempfile.TemporaryDirectory() as d:
+        out = os.path.join(d, "v.exr")
+        for spec in a.variants:
+            name, scene, integrator = spec.rsplit(":", 2)
+            rows = []
+            for seed in range(1, a.seeds + 1):
+                cmd = [a.kestrel, scene, "-o", out, "-s", a.spp, "--seed", str(seed), "-t", "2", "-i", integrator]
+                cmd += a.extra.split()
+                t = time.time()
+                subprocess.run(cmd, check=True, capture_output=True)
+                dt = time.time() - t
+                err = (read(out) - ref) ** 2 / den
+                mean, median = float(err.mean()), float(np.median(err.mean(-1)))
+                rows.append((dt, mean, median))
+                print(f"{name:14s} seed {seed}  {dt:6.2f} s  relMSE {mean:.3e}  median {median:.3e}  time x median {dt * median:.3e}", flush=True)
+            dt, mean, median = (float(np.median([r[i] for r in rows])) for i in range(3))
+            print(f"{name:14s} median of {len(rows)}: {dt:6.2f} s  relMSE {mean:.3e}  median {median:.3e}  time x median {dt * median:.3e}", flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
