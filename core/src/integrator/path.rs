@@ -123,22 +123,8 @@ pub(super) fn light_samples(
             radiance += shade_light(scene, sp, &ls, 1.0, c, &continuation_pdf);
         }
     }
-    // One area light, picked by the scene's light selection.
-    let u_sel = s.next_1d();
-    let u = s.next_2d();
-    if let Some((e, prob)) = scene.pick_area_light(u_sel) {
-        if let Some(ls) = scene.emitters[e as usize].sample(&scene.geometry, p, u) {
-            radiance += shade_light(scene, sp, &ls, prob, c, &continuation_pdf);
-        }
-    }
-    // The environment.
-    let u = s.next_2d();
-    if let Some(env) = scene.environment {
-        if let Some(ls) = scene.emitters[env as usize].sample(&scene.geometry, p, u) {
-            radiance += shade_light(scene, sp, &ls, 1.0, c, &continuation_pdf);
-        }
-    }
-    radiance
+    // One area light, picked by the scene's light selection, and the environment.
+    picked_and_environment(radiance, scene, sp, s, c, |u| scene.pick_area_light(u), &continuation_pdf)
 }
 
 /// One light sample at `sp`, its light picked among all the scene's lights (point, spot,
@@ -155,18 +141,34 @@ pub(super) fn one_light_sample(
     continuation_pdf: impl Fn(crate::math::Vec3) -> f32,
 ) -> Spectrum {
     let p = sp.hit.p;
-    let mut radiance = Spectrum::ZERO;
+    let pick = |u| scene.all_lights.pick_at(&scene.emitters, p, u);
+    picked_and_environment(Spectrum::ZERO, scene, sp, s, c, pick, &continuation_pdf)
+}
+
+/// `radiance` plus a sample of the light `pick` chooses (with its probability) and one
+/// of the environment, added in that order.
+#[inline]
+fn picked_and_environment(
+    mut radiance: Spectrum,
+    scene: &Scene,
+    sp: &ShadingPoint,
+    s: &mut SampleStream,
+    c: &mut Counters,
+    pick: impl Fn(f32) -> Option<(u32, f32)>,
+    continuation_pdf: &impl Fn(crate::math::Vec3) -> f32,
+) -> Spectrum {
+    let p = sp.hit.p;
     let u_sel = s.next_1d();
     let u = s.next_2d();
-    if let Some((e, prob)) = scene.all_lights.pick_at(&scene.emitters, p, u_sel) {
+    if let Some((e, prob)) = pick(u_sel) {
         if let Some(ls) = scene.emitters[e as usize].sample(&scene.geometry, p, u) {
-            radiance += shade_light(scene, sp, &ls, prob, c, &continuation_pdf);
+            radiance += shade_light(scene, sp, &ls, prob, c, continuation_pdf);
         }
     }
     let u = s.next_2d();
     if let Some(env) = scene.environment {
         if let Some(ls) = scene.emitters[env as usize].sample(&scene.geometry, p, u) {
-            radiance += shade_light(scene, sp, &ls, 1.0, c, &continuation_pdf);
+            radiance += shade_light(scene, sp, &ls, 1.0, c, continuation_pdf);
         }
     }
     radiance
