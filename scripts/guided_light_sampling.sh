@@ -11,29 +11,26 @@ cd "$(dirname "$0")/.."
 SPP=${SPP:-256}
 cargo build --release -q -p kestrel-cli
 work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-each() { # a copy of scene $1 whose integrator has light_sampling="each", beside its files
-    local dir; dir=$(dirname "$1")
-    local copy="$dir/.each.$$.xml"
-    sed -E 's|(<integrator type="[^"]*">)|\1<string name="light_sampling" value="each"/>|' "$1" > "$copy"
-    echo "$copy"
+room_each=data/scenes/lights/.each.$$.xml
+trap 'rm -rf "$work" "$room_each"' EXIT
+each() { # scene $1 with light_sampling="each" in its integrator, written to $2 (beside its files)
+    sed -E 's|(<integrator type="[^"]*">)|\1<string name="light_sampling" value="each"/>|' "$1" > "$2"
 }
 
 room=data/scenes/lights/several_kinds.xml
 ref=${ROOM_REFERENCE:-$work/several_kinds_ref.exr}
 [ -f "$ref" ] || python3 ../shared/tools/mitsuba_reference.py "$room" -o "$ref" --spp 1024 --runs 4 -D res=128 >/dev/null
-room_each=$(each "$room")
+each "$room" "$room_each"
 echo "== $room, $SPP spp"
 python3 scripts/compare_variants.py "$ref" "$SPP" "-D res=128 -D max_depth=8" \
     "path:$room:path" "guided-one:$room:guided" "guided-each:$room_each:guided"
-rm -f "$room_each"
 
 vb=../shared/scenes/veach-bidir/scene.xml
 if [ -f "$vb" ]; then
     # The shared folder may be read-only: the copy goes beside a link to its models.
     mkdir -p "$work/vb" && ln -s "$(cd "$(dirname "$vb")" && pwd)/models" "$work/vb/models"
-    cp "$vb" "$work/vb/scene.xml"
-    vb_each=$(each "$work/vb/scene.xml")
+    vb_each=$work/vb/each.xml
+    each "$vb" "$vb_each"
     echo "== veach-bidir, $SPP spp"
     python3 scripts/compare_variants.py docs/converge/guided_veach_bidir_reference.exr "$SPP" \
         "-D resx=128 -D resy=128 -D max_depth=7 -D integrator=path" \

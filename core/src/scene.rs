@@ -64,8 +64,8 @@ pub struct IntegratorSpec {
     /// `guided`: the share of BSDF sampling where the guide has learned something.
     pub bsdf_fraction: f32,
     /// `guided`: `<string name="light_sampling" value="one|each"/>`: one light sample
-    /// among all lights, picked by `light_selection` (true, the default), or `path`'s
-    /// rule (every point light, one area light).
+    /// among all lights, picked per vertex ([`crate::emitter::LightPicker::pick_at`];
+    /// true, the default), or `path`'s rule (every point light, one area light).
     pub one_light_sample: bool,
 }
 
@@ -142,14 +142,15 @@ impl Scene {
     }
 
     /// `path`'s area-light selection and `guided`'s selection among all lights (per
-    /// vertex where there are few: `shape` gives a shape's area and bounding sphere).
+    /// vertex where there are few): `area` and `bounds` give a shape's area and bounding
+    /// sphere, `radius` the scene's.
     pub fn light_pickers(
         emitters: &[Emitter],
-        shape: impl Fn(u32) -> (f32, Vec3, f32),
+        area: impl Fn(u32) -> f32,
+        bounds: impl Fn(u32) -> (Vec3, f32),
         radius: f32,
         rule: LightSelection,
     ) -> (crate::emitter::LightPicker, crate::emitter::LightPicker) {
-        let area = |s: u32| shape(s).0;
         let lit = |e: &Emitter| match e {
             Emitter::Area(a) => area(a.shape) > 0.0,
             e => e.is_delta(),
@@ -158,7 +159,6 @@ impl Scene {
             .filter(|&e| matches!(emitters[e as usize], Emitter::Area(_)) && lit(&emitters[e as usize]))
             .collect();
         let all: Vec<u32> = (0..emitters.len() as u32).filter(|&e| lit(&emitters[e as usize])).collect();
-        let reach = all.iter().filter_map(|&e| emitters[e as usize].reach(e, &shape)).collect();
         // path's weights: area x mean radiance (the common factor pi left out).
         let area_power = |e: u32| match &emitters[e as usize] {
             Emitter::Area(a) => {
@@ -167,15 +167,11 @@ impl Scene {
             }
             _ => 0.0,
         };
+        let power = |e: u32| emitters[e as usize].estimated_power(&area, radius);
+        let reach = |e: u32| emitters[e as usize].reach(e, &area, &bounds);
         (
             crate::emitter::LightPicker::new(emitters.len(), area_lights, area_power, rule),
-            crate::emitter::LightPicker::new(
-                emitters.len(),
-                all,
-                |e| emitters[e as usize].estimated_power(area, radius),
-                rule,
-            )
-            .per_vertex(reach, rule),
+            crate::emitter::LightPicker::new(emitters.len(), all, power, rule).per_vertex(rule, reach),
         )
     }
 

@@ -86,12 +86,17 @@ impl LightPicker {
         LightPicker { lights, cdf, prob, local: Vec::new(), slot }
     }
 
-    /// The same picker choosing per vertex by `reach` (one per light, as `lights`), if
-    /// there are at most [`LOCAL_MAX`] lights and the rule is by power.
-    pub fn per_vertex(mut self, reach: Vec<LocalLight>, rule: LightSelection) -> Self {
-        let usable = reach.iter().all(|l| l.strength.is_finite() && l.strength >= 0.0 && l.centre.is_finite());
-        if rule == LightSelection::Power && usable && reach.len() == self.lights.len() && reach.len() <= LOCAL_MAX {
-            self.local = reach;
+    /// The same picker choosing per vertex by each light's `reach` (asked only if there
+    /// are at most [`LOCAL_MAX`] lights and the rule is by power, so a scene with many
+    /// pays nothing for it).
+    pub fn per_vertex(mut self, rule: LightSelection, reach: impl Fn(u32) -> Option<LocalLight>) -> Self {
+        if rule != LightSelection::Power || self.lights.len() > LOCAL_MAX {
+            return self;
+        }
+        let local: Option<Vec<LocalLight>> = self.lights.iter().map(|&e| reach(e)).collect();
+        let usable = |l: &LocalLight| l.strength.is_finite() && l.strength >= 0.0 && l.centre.is_finite();
+        if let Some(local) = local.filter(|l| l.iter().all(usable)) {
+            self.local = local;
         }
         self
     }
@@ -171,14 +176,20 @@ impl LightPicker {
 
 impl Emitter {
     /// How far the light reaches from where it is, for picking it per vertex (None for
-    /// an environment). `shape` gives an area light's shape's area and bounding sphere.
-    pub fn reach(&self, index: u32, shape: impl Fn(u32) -> (f32, Vec3, f32)) -> Option<LocalLight> {
+    /// an environment). `area` and `bounds` give a shape's area and bounding sphere.
+    pub fn reach(
+        &self,
+        index: u32,
+        area: impl Fn(u32) -> f32,
+        bounds: impl Fn(u32) -> (Vec3, f32),
+    ) -> Option<LocalLight> {
         let mean = |s: crate::math::Spectrum| (s.x + s.y + s.z) / 3.0;
         let at = |centre, strength, reach| Some(LocalLight { centre, min_dist2: 0.0, strength, reach });
         match self {
             Emitter::Area(a) => {
-                let (area, centre, r) = shape(a.shape);
-                Some(LocalLight { centre, min_dist2: r * r, strength: mean(a.radiance) * area, reach: Reach::Around })
+                let (centre, r) = bounds(a.shape);
+                let strength = mean(a.radiance) * area(a.shape);
+                Some(LocalLight { centre, min_dist2: r * r, strength, reach: Reach::Around })
             }
             Emitter::Point(p) => at(p.position, mean(p.intensity), Reach::Around),
             Emitter::Spot(s) => {
@@ -265,10 +276,9 @@ mod tests {
         // A spot at the origin shining along +z (cone of 20 degrees).
         let spot = Emitter::Spot(SpotLight::new(Mat4::IDENTITY, Spectrum::splat(50.0), 20.0, 15.0));
         let emitters = vec![point(0.5, 1.0), point(10.0, 20.0), spot];
-        let reach: Vec<LocalLight> =
-            (0..3).map(|e| emitters[e as usize].reach(e, |_| (0.0, Vec3::ZERO, 0.0)).unwrap()).collect();
-        let picker = LightPicker::new(3, vec![0, 1, 2], |_| 1.0, LightSelection::Power)
-            .per_vertex(reach.clone(), LightSelection::Power);
+        let reach = |e: u32| emitters[e as usize].reach(e, |_| 0.0, |_| (Vec3::ZERO, 0.0));
+        let picker =
+            LightPicker::new(3, vec![0, 1, 2], |_| 1.0, LightSelection::Power).per_vertex(LightSelection::Power, reach);
         assert_eq!(picker.local.len(), 3);
         let p = Vec3::new(0.0, 1.0, 0.0); // beside the near light, outside the spot's cone
         let probs: Vec<f32> = (0..3).map(|e| picker.prob_at(&emitters, p, e)).collect();
@@ -290,18 +300,14 @@ mod tests {
         assert!(picker.prob_at(&emitters, lit, 2) > 0.5);
         // The uniform rule, or too many lights, keep the choice global.
         let uniform = LightPicker::new(3, vec![0, 1, 2], |_| 1.0, LightSelection::Uniform)
-            .per_vertex(reach, LightSelection::Uniform);
+            .per_vertex(LightSelection::Uniform, reach);
         assert!(uniform.local.is_empty());
         assert_eq!(uniform.prob_at(&emitters, p, 0), uniform.prob[0]);
         let many: Vec<u32> = (0..LOCAL_MAX as u32 + 1).collect();
-        let far = vec![reach_of_point(); many.len()];
-        assert!(LightPicker::new(many.len(), many, |_| 1.0, LightSelection::Power)
-            .per_vertex(far, LightSelection::Power)
-            .local
-            .is_empty());
-    }
-
-    fn reach_of_point() -> LocalLight {
-        LocalLight { centre: Vec3::ZERO, min_dist2: 0.0, strength: 1.0, reach: Reach::Around }
+        let around = |_| Some(LocalLight { centre: Vec3::ZERO, min_dist2: 0.0, strength: 1.0, reach: Reach::Around });
+        let few = LightPicker::new(LOCAL_MAX, many[..LOCAL_MAX].to_vec(), |_| 1.0, LightSelection::Power);
+        assert_eq!(few.per_vertex(LightSelection::Power, around).local.len(), LOCAL_MAX);
+        let all = LightPicker::new(many.len(), many, |_| 1.0, LightSelection::Power);
+        assert!(all.per_vertex(LightSelection::Power, around).local.is_empty());
     }
 }

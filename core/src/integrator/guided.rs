@@ -12,9 +12,12 @@
 //!
 //! Next-event estimation (`light_sampling`): by default one light sample per vertex,
 //! its light picked among all of the scene's lights (point, spot, directional,
-//! projector, area) by estimated power (`light_selection`), plus one of the
-//! environment; so a vertex costs one shadow ray however many lights there are. With
-//! `each` it is `path`'s rule: every point light, and one area light.
+//! projector, area) by each one's reach at the vertex (by estimated power beyond 16
+//! lights, evenly with `light_selection="uniform"`: [`crate::emitter::LightPicker`]),
+//! plus one of the environment; so a vertex costs one shadow ray however many lights
+//! there are. A continuation that reaches an area light is weighted against that same
+//! choice at the vertex it left. With `each` it is `path`'s rule: every point light,
+//! and one area light.
 //!
 //! It learns in rounds (see [`crate::guiding`]): a render of N samples per pixel runs
 //! rounds of 1, 2, 4, ... samples, each guided by what the rounds before it recorded,
@@ -33,7 +36,7 @@
 //! </integrator>
 //! ```
 
-use super::path::{light_samples, one_light_sample};
+use super::path::{light_samples, picked_and_environment};
 use super::{Counters, Integrator, LastScatter, ShadingPoint};
 use crate::guiding::{Guide, Lookup, Recorder};
 use crate::math::{is_black, luminance, max_component, Spectrum, Vec3};
@@ -164,7 +167,8 @@ impl Integrator for GuidedIntegrator {
             };
 
             if smooth && self.one_light_sample {
-                radiance += beta * one_light_sample(scene, &sp, s, c, mixture_pdf);
+                let pick = |u| scene.all_lights.pick_at(&scene.emitters, p, u);
+                radiance += beta * picked_and_environment(Spectrum::ZERO, scene, &sp, s, c, pick, &mixture_pdf);
             } else if smooth {
                 radiance += beta * light_samples(scene, &sp, s, c, mixture_pdf);
             }

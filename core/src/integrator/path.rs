@@ -127,28 +127,11 @@ pub(super) fn light_samples(
     picked_and_environment(radiance, scene, sp, s, c, |u| scene.pick_area_light(u), &continuation_pdf)
 }
 
-/// One light sample at `sp`, its light picked among all the scene's lights (point, spot,
-/// directional, projector and area) by `scene.all_lights` at `sp`'s place
-/// ([`crate::emitter::LightPicker::pick_at`]), and one of the environment:
-/// `guided`'s rule (one shadow ray whatever the number of lights). A continuation that
-/// reaches an area light is weighted with [`super::LastScatter::emitted_picked`] over
-/// the same picker.
-pub(super) fn one_light_sample(
-    scene: &Scene,
-    sp: &ShadingPoint,
-    s: &mut SampleStream,
-    c: &mut Counters,
-    continuation_pdf: impl Fn(crate::math::Vec3) -> f32,
-) -> Spectrum {
-    let p = sp.hit.p;
-    let pick = |u| scene.all_lights.pick_at(&scene.emitters, p, u);
-    picked_and_environment(Spectrum::ZERO, scene, sp, s, c, pick, &continuation_pdf)
-}
-
 /// `radiance` plus a sample of the light `pick` chooses (with its probability) and one
-/// of the environment, added in that order.
+/// of the environment, added in that order: `path`'s area light, or `guided`'s one
+/// light among all.
 #[inline]
-fn picked_and_environment(
+pub(super) fn picked_and_environment(
     mut radiance: Spectrum,
     scene: &Scene,
     sp: &ShadingPoint,

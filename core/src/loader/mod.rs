@@ -258,12 +258,13 @@ fn build(root: &Node, resolver: &Resolver, opts: &LoadOptions) -> Result<Scene> 
     let geometry = Geometry::build(std::mem::take(&mut b.shapes));
     let bvh_seconds = t.elapsed().as_secs_f64();
     let radius = 0.5 * (geometry.bounds_max - geometry.bounds_min).length();
-    let shape = |s: u32| {
-        let shape = &geometry.shapes[s as usize];
-        let (centre, r) = shape.geom.bounding_sphere();
-        (shape.area, centre, r)
-    };
-    let (area_lights, all_lights) = Scene::light_pickers(&b.emitters, shape, radius, integrator.light_selection);
+    let (area_lights, all_lights) = Scene::light_pickers(
+        &b.emitters,
+        |s| geometry.shapes[s as usize].area,
+        |s| geometry.shapes[s as usize].geom.bounding_sphere(),
+        radius,
+        integrator.light_selection,
+    );
     Ok(Scene {
         geometry,
         bsdfs: b.bsdfs,

@@ -171,9 +171,7 @@ pub fn assert_matches_reference_in_blocks(
     k: usize,
 ) {
     let (mean, var) = render_runs(scene, params, integrator, spp, 8);
-    let reference = workspace().join("data/references").join(name);
-    let var_path = reference.with_file_name(name.replace(".exr", "_var.exr"));
-    let (rm, rv) = (read_exr(&reference).expect("reference"), read_exr(&var_path).expect("reference variance"));
+    let (rm, rv) = read_reference(&workspace().join("data/references").join(name));
     let (bm, bv) = blocks(&rm, &rv, k);
     // Pixels tested in blocks; the image-wide mean test (which sees a small bias spread
     // over all pixels) on the pixels, as everywhere.
@@ -218,11 +216,15 @@ fn blocks(mean: &RgbImage, var: &RgbImage, k: usize) -> (RgbImage, RgbImage) {
 
 /// Compare with a committed Mitsuba reference (REF.exr and REF_var.exr, 8 runs).
 pub fn against_reference(mean: &RgbImage, var: &RgbImage, runs: usize, reference: &Path) -> Comparison {
-    let rm = read_exr(reference).expect("reference");
+    let (rm, rv) = read_reference(reference);
+    compare((mean, var, runs), (&rm, &rv, 8), 0.01, 9.0)
+}
+
+/// A committed reference REF.exr and its variance REF_var.exr.
+fn read_reference(reference: &Path) -> (RgbImage, RgbImage) {
     let var_path =
         reference.with_file_name(reference.file_name().unwrap().to_str().unwrap().replace(".exr", "_var.exr"));
-    let rv = read_exr(&var_path).expect("reference variance");
-    compare((mean, var, runs), (&rm, &rv, 8), 0.01, 9.0)
+    (read_exr(reference).expect("reference"), read_exr(&var_path).expect("reference variance"))
 }
 
 /// The chi-square p-value, or an error when the binning leaves fewer than two bins to
