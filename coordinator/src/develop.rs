@@ -138,22 +138,9 @@ pub fn estimate_from_partials(
     rects: &[Rect],
     variance_factor: f64,
 ) -> Result<Vec<f64>, String> {
-    use kestrel_core::adaptive::{eps_for_mean, estimated_rel_mse, pixel_luminance};
-    // The image's mean luminance, pixel by pixel in row order as `block_eps` sums it.
-    let mut sum = 0.0;
-    for b in 0..bands.len() {
-        sum = bands.block(db, job, b)?.data.iter().map(pixel_luminance).fold(sum, |a, b| a + b);
-    }
-    let eps = eps_for_mean(sum / (bands.width as f64 * bands.height as f64).max(1.0));
-    let mut tile_mse = vec![f64::INFINITY; rects.len()];
-    for b in 0..bands.len() {
-        let block = bands.block(db, job, b)?;
-        let r = block.rect;
-        for (t, rect) in rects.iter().enumerate().filter(|(_, t)| t.y0 >= r.y0 && t.y0 + t.h <= r.y0 + r.h) {
-            tile_mse[t] = estimated_rel_mse(&block, std::slice::from_ref(rect), variance_factor, eps)[0];
-        }
-    }
-    Ok(tile_mse)
+    let size = (bands.width, bands.height);
+    let band = |b: usize| bands.block(db, job, b).map(std::borrow::Cow::Owned);
+    Ok(kestrel_core::adaptive::summarize_in_bands(size, bands.len(), band, rects, variance_factor)?.tile_mse)
 }
 
 #[cfg(test)]

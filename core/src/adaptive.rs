@@ -19,13 +19,16 @@
 //! round to what the measured throughput says still fits, and stops starting work at
 //! the deadline.
 
-use crate::film::{from_fixed, luminance, square_from_fixed, Block, PixelSums, Rect, N, SUM_Y, SUM_YY, W};
+use crate::error::Error;
+use crate::film::{from_fixed, luminance, square_from_fixed, Block, PixelSums, Rect, SumsFile, N, SUM_Y, SUM_YY, W};
 use crate::integrator::Integrator;
 use crate::math::Spectrum;
 use crate::render::{render_tile, tiles, RenderStats};
 use crate::scene::Scene;
 use rayon::prelude::*;
+use std::borrow::Cow;
 use std::ops::Range;
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -241,7 +244,7 @@ impl StopReason {
     }
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct AdaptiveReport {
     pub rounds: u32,
     /// The estimated relative standard error of the final image.
@@ -374,11 +377,10 @@ impl RoundPlanner {
         Ok(self.advance_to(next))
     }
 
-    /// The image's estimated relative standard error from `sums` (recorded as the
-    /// planner's estimate).
-    pub fn estimate(&mut self, sums: &Block) -> f64 {
-        let tile_mse = estimated_rel_mse(sums, &self.rects, self.variance_factor, block_eps(sums));
-        self.estimated_error = area_mean(&self.rects, &tile_mse).sqrt();
+    /// The image's estimated relative standard error from each tile's estimated
+    /// relative MSE (recorded as the planner's estimate).
+    pub fn estimate_from(&mut self, tile_mse: &[f64]) -> f64 {
+        self.estimated_error = area_mean(&self.rects, tile_mse).sqrt();
         self.estimated_error
     }
 
@@ -410,7 +412,161 @@ impl RoundPlanner {
 /// Units of at most this many samples per pixel, so a deadline is noticed soon.
 const UNIT_SPP: u64 = 16;
 
-/// Render the whole image adaptively on rayon's pool.
+/// What planning needs from the sums of every round so far.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SumsSummary {
+    /// Each tile's estimated relative MSE ([`estimated_rel_mse`] with the image's eps).
+    pub tile_mse: Vec<f64>,
+    /// Fewest and most samples started in a pixel, and their total.
+    pub min_spp: u64,
+    pub max_spp: u64,
+    pub total_spp: u64,
+}
+
+/// [`SumsSummary`] of a `width x height` image from its sums read band by band:
+/// `band(i)` for i in `0..bands` gives full-width blocks from the top, every rectangle
+/// of `rects` inside one of them. The same additions in the same order as from the whole
+/// image at once (the mean luminance is one running sum in row order), so the same bits
+/// however the image is cut.
+pub fn summarize_in_bands<'a, E>(
+    (width, height): (u32, u32),
+    bands: usize,
+    mut band: impl FnMut(usize) -> Result<Cow<'a, Block>, E>,
+    rects: &[Rect],
+    variance_factor: f64,
+) -> Result<SumsSummary, E> {
+    let mut sum = 0.0;
+    for b in 0..bands {
+        sum = band(b)?.data.iter().map(pixel_luminance).fold(sum, |a, b| a + b);
+    }
+    let eps = eps_for_mean(sum / (width as f64 * height as f64).max(1.0));
+    let mut s = SumsSummary { tile_mse: vec![f64::INFINITY; rects.len()], min_spp: u64::MAX, max_spp: 0, total_spp: 0 };
+    for b in 0..bands {
+        let block = band(b)?;
+        let r = block.rect;
+        for (t, rect) in rects.iter().enumerate().filter(|(_, t)| t.y0 >= r.y0 && t.y0 + t.h <= r.y0 + r.h) {
+            s.tile_mse[t] = estimated_rel_mse(&block, std::slice::from_ref(rect), variance_factor, eps)[0];
+        }
+        for px in &block.data {
+            let n = px[N] as u64;
+            (s.min_spp, s.max_spp, s.total_spp) = (s.min_spp.min(n), s.max_spp.max(n), s.total_spp + n);
+        }
+    }
+    s.min_spp = s.min_spp.min(s.max_spp);
+    Ok(s)
+}
+
+/// Where an adaptive render keeps the sums of its rounds: in memory, or, for images
+/// whose sums do not fit, in a [`SumsFile`] read and written a band of rows at a time
+/// (the same bits either way: the sums are exact and planning sums in the same order).
+pub enum AdaptiveSums {
+    Memory(Block),
+    File { file: SumsFile, band_rows: u32 },
+}
+
+impl AdaptiveSums {
+    /// Sums of the scene's whole image, in memory.
+    pub fn in_memory(scene: &Scene) -> AdaptiveSums {
+        let crop = scene.film.crop;
+        AdaptiveSums::Memory(Block::with_alpha(Rect { x0: 0, y0: 0, w: crop.w, h: crop.h }, scene.film.alpha))
+    }
+
+    /// Sums of the scene's whole image in a file at `path` (removed when dropped),
+    /// handled in bands of about `band_pixels` pixels (whole rows of 64).
+    pub fn in_file(scene: &Scene, path: &Path, band_pixels: u64) -> Result<AdaptiveSums, Error> {
+        let crop = scene.film.crop;
+        let rows = (band_pixels / crop.w.max(1) as u64).min(crop.h as u64) as u32;
+        // Whole tile rows (64 is a multiple of ADAPTIVE_TILE), as EXR tiles straddle at
+        // most two bands.
+        let band_rows = (rows / 64 * 64).max(64);
+        Ok(AdaptiveSums::File { file: SumsFile::create(path, crop.w, crop.h, scene.film.alpha)?, band_rows })
+    }
+
+    /// Bytes the sums of the scene's image take.
+    pub fn bytes(scene: &Scene) -> u64 {
+        scene.film.crop.area() * SumsFile::pixel_bytes(scene.film.alpha)
+    }
+
+    /// Rows handed out at a time by [`Self::rows`] (the image's height in memory).
+    pub fn band_rows(&self) -> u32 {
+        match self {
+            AdaptiveSums::Memory(b) => b.rect.h.max(1),
+            AdaptiveSums::File { band_rows, .. } => *band_rows,
+        }
+    }
+
+    /// The sums of rows [y0, y1).
+    pub fn rows(&mut self, y0: u32, y1: u32) -> Result<Block, Error> {
+        match self {
+            AdaptiveSums::Memory(b) => Ok(b.rows(y0, y1)),
+            AdaptiveSums::File { file, .. } => file.read_rows(y0, y1),
+        }
+    }
+
+    /// Merge the block `render` makes of each unit (None: skipped) into the sums. In a
+    /// file, band by band: a band's rows and the filter's reach beyond them are read,
+    /// its units rendered in parallel and merged, and the rows written back (once
+    /// `skip()` says so, the bands left are not read at all).
+    fn add_units(
+        &mut self,
+        units: Vec<(Rect, Range<u64>)>,
+        margin: u32,
+        skip: &(dyn Fn() -> bool + Sync),
+        render: &(dyn Fn(Rect, Range<u64>) -> Option<Block> + Sync),
+    ) -> Result<(), Error> {
+        let merge_all = |units: Vec<(Rect, Range<u64>)>, into: &mut Block| {
+            let into = Mutex::new(into);
+            units.into_par_iter().for_each(|(tile, range)| {
+                if let Some(b) = render(tile, range) {
+                    into.lock().unwrap().merge(&b);
+                }
+            });
+        };
+        match self {
+            AdaptiveSums::Memory(block) => merge_all(units, block),
+            AdaptiveSums::File { file, band_rows } => {
+                let height = file.size().1;
+                let mut units = units.into_iter().peekable();
+                while let Some(&(first, _)) = units.peek() {
+                    let band = first.y0 / *band_rows;
+                    let mut these = Vec::new();
+                    while let Some(u) = units.next_if(|(t, _)| t.y0 / *band_rows == band) {
+                        these.push(u);
+                    }
+                    if skip() {
+                        continue;
+                    }
+                    let y0 = (band * *band_rows).saturating_sub(margin);
+                    let y1 = ((band + 1) * *band_rows).saturating_add(margin).min(height);
+                    let mut rows = file.read_rows(y0, y1)?;
+                    merge_all(these, &mut rows);
+                    file.write_rows(&rows)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn summary(&mut self, rects: &[Rect], variance_factor: f64) -> Result<SumsSummary, Error> {
+        match self {
+            AdaptiveSums::Memory(b) => {
+                let size = (b.rect.w, b.rect.h);
+                summarize_in_bands(size, 1, |_| Ok(Cow::Borrowed(&*b)), rects, variance_factor)
+            }
+            AdaptiveSums::File { file, band_rows } => {
+                let (size, rows) = (file.size(), *band_rows);
+                let bands = size.1.div_ceil(rows) as usize;
+                let band = |b: usize| {
+                    let y0 = b as u32 * rows;
+                    file.read_rows(y0, (y0 + rows).min(size.1)).map(Cow::Owned)
+                };
+                summarize_in_bands(size, bands, band, rects, variance_factor)
+            }
+        }
+    }
+}
+
+/// Render the whole image adaptively on rayon's pool, its sums in memory.
 pub fn render_adaptive(
     scene: &Scene,
     integ: &dyn Integrator,
@@ -418,16 +574,35 @@ pub fn render_adaptive(
     controls: &Controls,
     progress: &(dyn Fn(u64) + Sync),
 ) -> (Block, RenderStats, AdaptiveReport) {
+    let mut sums = AdaptiveSums::in_memory(scene);
+    let (stats, report) =
+        render_adaptive_into(scene, integ, seed, controls, &mut sums, progress).expect("sums in memory cannot fail");
+    match sums {
+        AdaptiveSums::Memory(block) => (block, stats, report),
+        AdaptiveSums::File { .. } => unreachable!("the sums were made in memory"),
+    }
+}
+
+/// Render the whole image adaptively on rayon's pool into `sums` (fresh, all zero).
+/// Fails only when a file holding the sums cannot be read or written.
+pub fn render_adaptive_into(
+    scene: &Scene,
+    integ: &dyn Integrator,
+    seed: u64,
+    controls: &Controls,
+    sums: &mut AdaptiveSums,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<(RenderStats, AdaptiveReport), Error> {
     let crop = scene.film.crop;
-    let image = Rect { x0: 0, y0: 0, w: crop.w, h: crop.h };
-    let mut planner = RoundPlanner::new(crop.w, crop.h, controls.clone(), scene.film.filter.variance_factor());
+    let factor = scene.film.filter.variance_factor();
+    let mut planner = RoundPlanner::new(crop.w, crop.h, controls.clone(), factor);
     let start = Instant::now();
     let deadline = controls.time_budget.map(|s| start + Duration::from_secs_f64(s));
-    let block = Mutex::new(Block::new(image));
     let total = Mutex::new(RenderStats::default());
     let done = AtomicU64::new(0);
     let mut round = Some(planner.first_round());
     let mut learned: Option<Box<dyn Integrator>> = None;
+    let mut summary: Option<SumsSummary> = None;
     let stopped = loop {
         let r = match round.take() {
             Some(r) => r,
@@ -440,7 +615,8 @@ pub fn render_adaptive(
                         start.elapsed().as_secs_f64(),
                     ),
                 };
-                match planner.next_round(&block.lock().unwrap(), budget) {
+                let s = summary.as_ref().expect("a summary after every round");
+                match planner.next_round_from(&s.tile_mse, budget) {
                     Ok(r) => {
                         // A learning integrator's next round is guided by what the rounds
                         // before it recorded.
@@ -456,35 +632,41 @@ pub fn render_adaptive(
         let skipped = AtomicBool::new(false);
         let first_round = r.number == 1;
         let integ = learned.as_deref().unwrap_or(integ);
-        r.units(UNIT_SPP).into_par_iter().for_each(|(tile, range)| {
-            // The first round always completes, so every pixel has a sample.
-            if !first_round && deadline.is_some_and(|d| Instant::now() >= d) {
+        // The first round always completes, so every pixel has a sample.
+        let skip = || {
+            let late = !first_round && deadline.is_some_and(|d| Instant::now() >= d);
+            if late {
                 skipped.store(true, Ordering::Relaxed);
-                return;
+            }
+            late
+        };
+        let render = |tile: Rect, range: Range<u64>| {
+            if skip() {
+                return None;
             }
             let (b, st) = render_tile(scene, integ, tile, range, seed);
-            block.lock().unwrap().merge(&b);
             total.lock().unwrap().add(&st);
             let d = done.fetch_add(st.samples, Ordering::Relaxed) + st.samples;
             progress(d);
-        });
+            Some(b)
+        };
+        sums.add_units(r.units(UNIT_SPP), scene.film.filter.margin(), &skip, &render)?;
+        summary = Some(sums.summary(planner.rects(), factor)?);
         if skipped.into_inner() {
-            planner.estimate(&block.lock().unwrap());
+            planner.estimate_from(&summary.as_ref().unwrap().tile_mse);
             break StopReason::TimeBudget;
         }
     };
-    let block = block.into_inner().unwrap();
-    let stats = total.into_inner().unwrap();
-    let spp: Vec<u64> = block.data.iter().map(|p| p[N] as u64).collect();
+    let s = summary.expect("a summary after every round");
     let report = AdaptiveReport {
         rounds: planner.rounds(),
         estimated_error: planner.estimated_error(),
-        min_spp: spp.iter().copied().min().unwrap_or(0),
-        max_spp: spp.iter().copied().max().unwrap_or(0),
-        mean_spp: spp.iter().sum::<u64>() as f64 / spp.len().max(1) as f64,
+        min_spp: s.min_spp,
+        max_spp: s.max_spp,
+        mean_spp: s.total_spp as f64 / crop.area().max(1) as f64,
         stopped,
     };
-    (block, stats, report)
+    Ok((total.into_inner().unwrap(), report))
 }
 
 #[cfg(test)]

@@ -75,3 +75,41 @@ fn time_budget_stops_with_a_whole_image() {
     assert_eq!(report.stopped, StopReason::TimeBudget);
     assert!(report.min_spp >= 2 && secs < 4.0, "{report:?} in {secs} s");
 }
+
+/// Sums too large for memory are kept in a file and handled a band of rows at a time;
+/// the rounds planned from them and the image are the in-memory render's bits (several
+/// 64-row bands, filters whose reach crosses a band's edge, an alpha plane). Mutations
+/// that fail it: a band read without the filter's reach below it, planning that sums
+/// the mean luminance band by band instead of in one running sum.
+#[test]
+fn adaptive_sums_kept_in_a_file_make_the_same_bits_as_in_memory() {
+    use kestrel_core::adaptive::{render_adaptive_into, AdaptiveSums};
+    let dir = tempfile::tempdir().unwrap();
+    let alpha = loader::load_file(&workspace().join("data/scenes/geometry/alpha.xml"), &opts(&[], None, 1, 8)).unwrap();
+    for (scene, target) in [(cornell(136, 1, 7), 0.07), (alpha, 0.04)] {
+        let integ = integrator::create(&scene);
+        let c = Controls { target_error: Some(target), time_budget: None, max_spp: 512 };
+        let (memory, _, expected) = render_adaptive(&scene, integ.as_ref(), scene.seed, &c, &|_| {});
+        let path = dir.path().join("sums");
+        let mut sums = AdaptiveSums::in_file(&scene, &path, 1).unwrap();
+        assert_eq!(sums.band_rows(), 64);
+        let (_, report) = render_adaptive_into(&scene, integ.as_ref(), scene.seed, &c, &mut sums, &|_| {}).unwrap();
+        eprintln!("{expected:?}");
+        assert!(expected.rounds >= 3, "{expected:?}");
+        assert_eq!(report, expected);
+        let h = scene.film.crop.h;
+        let from_file = sums.rows(0, h).unwrap();
+        assert_eq!(from_file.alpha.is_some(), scene.film.alpha);
+        assert!(from_file == memory, "the file's sums differ from memory's");
+        drop(sums);
+        assert!(!path.exists(), "the sums file is removed");
+    }
+    // A time budget's first round always completes, in a file too.
+    let scene = cornell(100, 1, 3);
+    let integ = integrator::create(&scene);
+    let tiny = Controls { target_error: None, time_budget: Some(1e-6), max_spp: 1 << 16 };
+    let mut sums = AdaptiveSums::in_file(&scene, &dir.path().join("budget"), 1).unwrap();
+    let (_, report) = render_adaptive_into(&scene, integ.as_ref(), scene.seed, &tiny, &mut sums, &|_| {}).unwrap();
+    assert_eq!(report.stopped, StopReason::TimeBudget);
+    assert!(sums.rows(0, 100).unwrap().data.iter().all(|p| p[N] >= 1), "a pixel without samples");
+}

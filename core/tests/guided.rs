@@ -185,6 +185,20 @@ fn a_guided_render_to_an_error_target_is_the_same_bits_on_any_number_of_threads(
     assert!(ra.rounds >= 3, "{} rounds", ra.rounds);
     assert_eq!(ra.rounds, rb.rounds);
     assert!(a.data == b.data, "1 and 3 threads differ");
+    // With its sums in a file, rendered band by band (the guide learns from every unit
+    // whatever the order): the same bits.
+    use kestrel_core::adaptive::{render_adaptive_into, AdaptiveSums};
+    let dir = tempfile::tempdir().unwrap();
+    let scene = loader::load_str(&gap(72), Path::new("gap.xml"), &opts(&[], Some("guided"), 24, 6)).unwrap();
+    let integ = integrator::create(&scene);
+    let (a, _, ra) = kestrel_core::adaptive::render_adaptive(&scene, integ.as_ref(), 6, &controls, &|_| {});
+    let mut sums = AdaptiveSums::in_file(&scene, &dir.path().join("sums"), 1).unwrap();
+    assert!(scene.film.crop.h > sums.band_rows(), "several bands");
+    let integ = integrator::create(&scene);
+    let (_, rc) = render_adaptive_into(&scene, integ.as_ref(), 6, &controls, &mut sums, &|_| {}).unwrap();
+    assert!(ra.rounds >= 3, "{} rounds", ra.rounds);
+    assert_eq!(rc, ra);
+    assert!(sums.rows(0, scene.film.crop.h).unwrap().data == a.data, "the file's sums differ");
 }
 
 /// What the farm does with a guided job, in one process: each round split into units

@@ -242,6 +242,19 @@ fn adaptive_jobs_on_the_farm() {
     assert!(ok, "{err}");
     single(&scene, &reference, &args);
     same_pixels(&farm, &reference).unwrap();
+    // Sums kept in a file beside the output (bands of 64 rows) instead of memory: the
+    // same bits, as EXR and PNG, and the file is gone afterwards.
+    let on_disk = ["--max-adaptive-sums-bytes", "1"];
+    for out in ["on_disk.exr", "on_disk.png"].map(|f| dir.path().join(f)) {
+        let (ok, _, err) = run(bin("kestrel").arg(&scene).arg("-o").arg(&out).args(args).args(on_disk));
+        assert!(ok && err.contains("keeps its sums (0.0 GB) in an unnamed file in"), "{err}");
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name()).collect();
+        assert!(left.iter().all(|n| !n.to_string_lossy().contains("kestrel-sums")), "left behind: {left:?}");
+    }
+    same_pixels(&dir.path().join("on_disk.exr"), &reference).unwrap();
+    let in_memory = dir.path().join("in_memory.png");
+    single(&scene, &in_memory, &args);
+    assert_eq!(std::fs::read(&in_memory).unwrap(), std::fs::read(dir.path().join("on_disk.png")).unwrap());
     let status = run_ok(bin("kestrel-coord").args(["status", "--coordinator", &url]));
     assert!(status.contains("job-1"), "{status}");
 

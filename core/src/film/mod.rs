@@ -12,7 +12,10 @@
 
 use crate::math::{Spectrum, Vec2};
 
+pub mod sums_file;
 pub mod wire;
+
+pub use sums_file::SumsFile;
 
 /// The shape of a reconstruction filter, with Mitsuba's radii and formulas.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -28,6 +28,12 @@ struct Args {
     /// address to open, with its token, is printed on stderr).
     #[arg(long, value_name = "ADDR")]
     preview: Option<std::net::SocketAddr>,
+    /// An adaptive render (--target-error, --time-budget) whose sums take more than
+    /// this keeps them in a file beside the output instead of memory (112 bytes a
+    /// pixel, 128 with alpha; the file's name is removed once it is open, so nothing is
+    /// left behind).
+    #[arg(long, value_name = "BYTES", default_value_t = 1 << 30)]
+    max_adaptive_sums_bytes: u64,
     #[command(flatten)]
     job: kestrel_cli::JobArgs,
 }
@@ -43,49 +49,67 @@ fn finish(bar: &Option<ProgressBar>) {
     }
 }
 
-/// An image too large to hold as sums, written as it renders: the EXR writer asks for
-/// rows from the top, and each band is rendered, developed and dropped in turn (the
-/// sums of about two bands are held at once). A PNG is encoded band by band too.
+/// An image too large to hold as sums, written a band at a time: the writer asks for
+/// rows from the top, and `rows(y0, y1)` gives their final sums (rendering them, or
+/// reading them back), at most `band_rows` rows at once; each band is developed and
+/// dropped in turn. A PNG is encoded band by band too.
 fn write_banded(
     out: &std::path::Path,
-    banded: &mut render::Banded,
+    (width, height): (u32, u32),
+    band_rows: u32,
+    mut rows: impl FnMut(u32, u32) -> Result<kestrel_core::film::Block> + Send,
     channels: imageio::Channels,
     alpha: bool,
 ) -> Result<()> {
-    let (w, h) = (banded.size().0 as usize, banded.size().1 as usize);
-    let rows = banded.band_rows();
+    let (w, h) = (width as usize, height as usize);
     let is_exr = out.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    if !is_exr {
-        let mut y0 = 0u32;
-        return Ok(imageio::write_png_banded(out, w, h, alpha, channels, || {
-            let y1 = (y0 + rows).min(h as u32);
-            let band = banded.rows(y0, y1).develop();
-            y0 = y1;
-            band
-        })?);
-    }
-    // The writer's pixel function is Fn + Sync and runs on this thread. It walks the
-    // file's blocks in order, but a block (a tile of 64 rows) can straddle two bands, so
-    // the last two developed bands are kept.
-    let state = std::sync::Mutex::new((banded, Vec::<(usize, imageio::RgbImage)>::new()));
-    let pixel = |x: usize, y: usize| -> (kestrel_core::math::Spectrum, f32) {
-        let mut guard = state.lock().unwrap();
-        let (banded, developed) = &mut *guard;
-        let holds = |(y0, img): &(usize, imageio::RgbImage)| y >= *y0 && y < *y0 + img.height;
-        if !developed.iter().any(holds) {
-            let y0 = developed.last().map_or(0, |(y0, img)| y0 + img.height);
-            assert!(y >= y0, "row {y} asked for after its band was dropped");
-            let y1 = (y0 + rows as usize).min(h);
-            developed.push((y0, banded.rows(y0 as u32, y1 as u32).develop()));
-            if developed.len() > 2 {
-                developed.remove(0);
-            }
+    // The encoders' callbacks cannot fail: the first error is kept, black rows go on,
+    // and the file is removed.
+    let error: std::sync::Mutex<Option<anyhow::Error>> = std::sync::Mutex::new(None);
+    let mut band = |y0: usize, y1: usize| match rows(y0 as u32, y1 as u32) {
+        Ok(b) => b.develop(),
+        Err(e) => {
+            error.lock().unwrap().get_or_insert(e);
+            imageio::RgbImage::new(w, y1 - y0)
         }
-        let (y0, img) = developed.iter().find(|b| holds(b)).expect("the band holding the row");
-        let i = (y - y0) * img.width + x;
-        (img.data[i], img.alpha.as_ref().map_or(1.0, |a| a[i]))
     };
-    Ok(imageio::write_exr_as(out, w, h, channels, alpha, pixel)?)
+    let written = if !is_exr {
+        let mut y0 = 0usize;
+        imageio::write_png_banded(out, w, h, alpha, channels, || {
+            let y1 = (y0 + band_rows as usize).min(h);
+            let img = band(y0, y1);
+            y0 = y1;
+            img
+        })
+    } else {
+        // The writer's pixel function is Fn + Sync and runs on this thread. It walks the
+        // file's blocks in order, but a block (a tile of 64 rows) can straddle two bands,
+        // so the last two developed bands are kept.
+        let state = std::sync::Mutex::new((&mut band, Vec::<(usize, imageio::RgbImage)>::new()));
+        let pixel = |x: usize, y: usize| -> (kestrel_core::math::Spectrum, f32) {
+            let mut guard = state.lock().unwrap();
+            let (band, developed) = &mut *guard;
+            let holds = |(y0, img): &(usize, imageio::RgbImage)| y >= *y0 && y < *y0 + img.height;
+            if !developed.iter().any(holds) {
+                let y0 = developed.last().map_or(0, |(y0, img)| y0 + img.height);
+                assert!(y >= y0, "row {y} asked for after its band was dropped");
+                let y1 = (y0 + band_rows as usize).min(h);
+                developed.push((y0, band(y0, y1)));
+                if developed.len() > 2 {
+                    developed.remove(0);
+                }
+            }
+            let (y0, img) = developed.iter().find(|b| holds(b)).expect("the band holding the row");
+            let i = (y - y0) * img.width + x;
+            (img.data[i], img.alpha.as_ref().map_or(1.0, |a| a[i]))
+        };
+        imageio::write_exr_as(out, w, h, channels, alpha, pixel)
+    };
+    if let Some(e) = error.into_inner().unwrap() {
+        let _ = std::fs::remove_file(out);
+        return Err(e);
+    }
+    Ok(written?)
 }
 
 pub(crate) fn set_threads(threads: Option<usize>) -> Result<()> {
@@ -144,10 +168,32 @@ fn run() -> Result<()> {
     // The time reported is the render's; a banded image renders as it is written, so
     // its time includes the writing.
     let (stats, report, secs) = if let Some(controls) = &job.adaptive {
-        let (b, st, r) = adaptive::render_adaptive(&scene, integ.as_ref(), scene.seed, controls, &progress);
+        // Sums too large for memory go to a file beside the output, gone when done.
+        let bytes = adaptive::AdaptiveSums::bytes(&scene);
+        let mut sums = if bytes > args.max_adaptive_sums_bytes {
+            let mut name = args.output.file_name().unwrap_or_default().to_os_string();
+            name.push(".kestrel-sums");
+            let path = args.output.with_file_name(name);
+            let (gb, dir) = (bytes as f64 / 1e9, path.parent().unwrap_or(std::path::Path::new(".")));
+            eprintln!("the adaptive render keeps its sums ({gb:.1} GB) in an unnamed file in {}", dir.display());
+            adaptive::AdaptiveSums::in_file(&scene, &path, render::BAND_PIXELS)?
+        } else {
+            adaptive::AdaptiveSums::in_memory(&scene)
+        };
+        let (st, r) =
+            adaptive::render_adaptive_into(&scene, integ.as_ref(), scene.seed, controls, &mut sums, &progress)?;
         let secs = t1.elapsed().as_secs_f64();
         finish(&bar);
-        imageio::write_image_as(&args.output, &b.develop(), scene.film.channels)?;
+        match &mut sums {
+            adaptive::AdaptiveSums::Memory(b) => {
+                imageio::write_image_as(&args.output, &b.develop(), scene.film.channels)?
+            }
+            adaptive::AdaptiveSums::File { .. } => {
+                let band_rows = sums.band_rows();
+                let rows = |y0, y1| Ok(sums.rows(y0, y1)?);
+                write_banded(&args.output, (crop.w, crop.h), band_rows, rows, scene.film.channels, scene.film.alpha)?
+            }
+        }
         (st, Some(r), secs)
     } else {
         let mut banded = render::Banded::new(&scene, integ.as_ref(), &progress, render::BAND_PIXELS);
@@ -158,7 +204,9 @@ fn run() -> Result<()> {
             imageio::write_image_as(&args.output, &b.develop(), scene.film.channels)?;
             secs
         } else {
-            write_banded(&args.output, &mut banded, scene.film.channels, scene.film.alpha)?;
+            let band_rows = banded.band_rows();
+            let rows = |y0, y1| Ok(banded.rows(y0, y1));
+            write_banded(&args.output, (crop.w, crop.h), band_rows, rows, scene.film.channels, scene.film.alpha)?;
             finish(&bar);
             t1.elapsed().as_secs_f64()
         };
