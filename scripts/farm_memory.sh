@@ -3,7 +3,9 @@
 # the Cornell box at RES x RES, 1 spp, direct lighting; prints each process's peak
 # resident memory (VmHWM) and the disk the partials took. Needs ~RES^2 x 115 bytes of
 # free disk for the partials (31 GB at 16384).
-# Usage: scripts/farm_memory.sh [RES] [TILE]
+# Usage: [ADAPTIVE="--time-budget 60"] scripts/farm_memory.sh [RES] [TILE]
+# ADAPTIVE replaces "-s 1 --tile TILE --spp-per-unit 1": an adaptive job (32-pixel tiles),
+# whose sums above the coordinator's --max-adaptive-sums-bytes (1 GiB) stay on disk.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 res=${1:-16384}
@@ -25,8 +27,8 @@ done
 base=$(df --output=used -B1 "$dir" | tail -1)
 ( while sleep 1; do df --output=used -B1 "$dir" | tail -1; done > "$dir/disk.log" ) &
 t0=$(date +%s.%N)
-$bin/kestrel-coord submit data/scenes/cornell/cornell.xml -o "$dir/out.exr" -D res="$res" -i direct -s 1 \
-    --tile "$tile" --spp-per-unit 1 --coordinator "$url" 2>&1 | tail -1
+$bin/kestrel-coord submit data/scenes/cornell/cornell.xml -o "$dir/out.exr" -D res="$res" -i direct \
+    ${ADAPTIVE:--s 1 --tile $tile --spp-per-unit 1} --coordinator "$url" 2>&1 | tail -1
 t1=$(date +%s.%N)
 hwm() { awk '/VmHWM/ {printf "%.0f MiB", $2 / 1024}' "/proc/$1/status"; }
 echo "${res}x${res}, tiles of $tile: $(echo "$t1 - $t0" | bc) s"

@@ -303,7 +303,47 @@ impl Round {
         }
         out
     }
+
+    /// [`Self::units`], with neighbouring tiles of a row whose ranges are the same
+    /// sharing a unit (at most [`MAX_SHARED_TILES`]) until it holds [`UNIT_MIN_SAMPLES`]:
+    /// a round of few samples per pixel (a time budget's first is 1 spp) would otherwise
+    /// be a unit per 1024 samples, more overhead than work on the farm. The same
+    /// samples either way, so the same bits.
+    pub fn shared_units(&self, per_unit: u64) -> Vec<(Rect, Range<u64>)> {
+        let per_unit = per_unit.max(1);
+        let mut out = Vec::new();
+        let mut i = 0;
+        while i < self.ranges.len() {
+            let (mut rect, range) = self.ranges[i].clone();
+            let piece = (range.end - range.start).min(per_unit);
+            let mut j = i + 1;
+            while let Some((next, r)) = self.ranges.get(j) {
+                let beside = next.y0 == rect.y0 && next.h == rect.h && next.x0 == rect.x0 + rect.w;
+                let full = rect.area() * piece >= UNIT_MIN_SAMPLES || j - i >= MAX_SHARED_TILES;
+                if !beside || *r != range || full {
+                    break;
+                }
+                rect.w += next.w;
+                j += 1;
+            }
+            let mut s = range.start;
+            while s < range.end {
+                let e = (s + per_unit).min(range.end);
+                out.push((rect, s..e));
+                s = e;
+            }
+            i = j;
+        }
+        out
+    }
 }
+
+/// Samples a unit of an adaptive round is filled to from neighbouring tiles (a 32 x 32
+/// tile at 64 spp, the farm's default unit).
+pub const UNIT_MIN_SAMPLES: u64 = 1 << 16;
+/// Most tiles one unit of an adaptive round spans (a row of 512 pixels: its partial
+/// stays near 2 MB).
+pub const MAX_SHARED_TILES: usize = 16;
 
 /// The rounds of an adaptive render, planned from exact merged sums only, so that
 /// `kestrel` and the farm (which persists the rounds and leases their units) plan the
@@ -384,11 +424,30 @@ impl RoundPlanner {
         self.estimated_error
     }
 
-    /// Take back a round planned before (restoring a job): its ranges, as planned.
+    /// Take back a round planned before (restoring a job) from its units: each a range
+    /// over one tile or a row of neighbouring tiles ([`Round::shared_units`]).
     pub fn replay_round(&mut self, ranges: &[(Rect, Range<u64>)]) -> Result<(), String> {
+        let cols = self.rects.iter().take_while(|t| t.y0 == 0).count().max(1);
+        let unknown = |r: &Rect| format!("no adaptive tile or row of tiles {r:?}");
         for (r, range) in ranges {
-            let t = self.rects.iter().position(|t| t == r).ok_or_else(|| format!("no adaptive tile {r:?}"))?;
-            self.counts[t] = self.counts[t].max(range.end);
+            if r.x0 % ADAPTIVE_TILE != 0 || r.y0 % ADAPTIVE_TILE != 0 {
+                return Err(unknown(r));
+            }
+            let mut t = (r.y0 / ADAPTIVE_TILE) as usize * cols + (r.x0 / ADAPTIVE_TILE) as usize;
+            let mut x = r.x0;
+            while x < r.x0 + r.w {
+                match self.rects.get(t) {
+                    Some(tile) if tile.x0 == x && tile.y0 == r.y0 && tile.h == r.h && x + tile.w <= r.x0 + r.w => {
+                        self.counts[t] = self.counts[t].max(range.end);
+                        x += tile.w;
+                        t += 1;
+                    }
+                    _ => return Err(unknown(r)),
+                }
+            }
+            if r.w == 0 {
+                return Err(unknown(r));
+            }
         }
         self.rounds += 1;
         Ok(())
@@ -650,7 +709,7 @@ pub fn render_adaptive_into(
             progress(d);
             Some(b)
         };
-        sums.add_units(r.units(UNIT_SPP), scene.film.filter.margin(), &skip, &render)?;
+        sums.add_units(r.shared_units(UNIT_SPP), scene.film.filter.margin(), &skip, &render)?;
         summary = Some(sums.summary(planner.rects(), factor)?);
         if skipped.into_inner() {
             planner.estimate_from(&summary.as_ref().unwrap().tile_mse);
@@ -701,6 +760,63 @@ mod tests {
         assert_eq!(next_counts(&[16, 16], &r, &[1.0, 1.0], 1.0, &c), None);
         // Without a target (time budget only) every tile doubles.
         assert_eq!(next_counts(&[8, 4], &r, &[0.0, 0.0], 0.0, &controls(None, 1024)), Some(vec![16, 8]));
+    }
+
+    /// Shared units cover each (pixel, sample) of a round exactly once, span only
+    /// neighbouring tiles of a row with the same range, and a planner restored from them
+    /// has the counts of the one that planned the round.
+    #[test]
+    fn shared_units_cover_the_round_once_and_replay_it() {
+        for (w, h) in [(200u32, 70u32), (1000, 40), (31, 5)] {
+            let c = Controls { target_error: None, time_budget: Some(1.0), max_spp: 64 };
+            let mut planner = RoundPlanner::new(w, h, c, 1.0);
+            let first = planner.first_round();
+            // A second round whose ranges differ from tile to tile.
+            let mut uneven = first.clone();
+            for (i, (_, r)) in uneven.ranges.iter_mut().enumerate() {
+                *r = 1..2 + (i as u64 / 3) % 2;
+            }
+            for (round, per_unit, even) in
+                [(&first, 1u64, true), (&first, 16, true), (&uneven, 1, false), (&uneven, 16, false)]
+            {
+                let units = round.shared_units(per_unit);
+                let mut covered = vec![0u64; (w * h) as usize];
+                for (r, range) in &units {
+                    assert!(r.w <= MAX_SHARED_TILES as u32 * ADAPTIVE_TILE && range.end - range.start <= per_unit);
+                    for y in r.y0..r.y0 + r.h {
+                        for x in r.x0..r.x0 + r.w {
+                            let t = round
+                                .ranges
+                                .iter()
+                                .find(|(t, _)| t.x0 <= x && x < t.x0 + t.w && t.y0 <= y && y < t.y0 + t.h);
+                            let tr = &t.unwrap().1;
+                            assert!(tr.start <= range.start && range.end <= tr.end, "a unit beyond its tile's range");
+                            covered[(y * w + x) as usize] += range.end - range.start;
+                        }
+                    }
+                }
+                for (t, range) in &round.ranges {
+                    for y in t.y0..t.y0 + t.h {
+                        for x in t.x0..t.x0 + t.w {
+                            assert_eq!(covered[(y * w + x) as usize], range.end - range.start);
+                        }
+                    }
+                }
+                if even && w == 1000 {
+                    assert!(
+                        units.len() < round.ranges.len() / 8,
+                        "{} units for {} tiles",
+                        units.len(),
+                        round.ranges.len()
+                    );
+                }
+            }
+            let mut restored = RoundPlanner::new(w, h, planner.controls().clone(), 1.0);
+            restored.replay_round(&first.shared_units(1)).unwrap();
+            assert_eq!((restored.counts.clone(), restored.rounds), (planner.counts.clone(), planner.rounds));
+            let bad = Rect { x0: 16, y0: 0, w: 32, h: 32.min(h) };
+            assert!(restored.replay_round(&[(bad, 0..1)]).is_err());
+        }
     }
 
     #[test]

@@ -59,10 +59,11 @@ pub struct Adaptive {
     pub history: Vec<(f64, f64)>,
 }
 
-/// A round's work as units numbered from `first_index`.
+/// A round's work as units numbered from `first_index` (neighbouring tiles with the same
+/// range sharing a unit, `Round::shared_units`).
 pub(super) fn round_units(round: &Round, per_unit: u32, first_index: usize) -> Vec<UnitSpec> {
     round
-        .units(per_unit as u64)
+        .shared_units(per_unit as u64)
         .into_iter()
         .enumerate()
         .map(|(i, (tile, samples))| UnitSpec { index: (first_index + i) as u32, tile, samples })

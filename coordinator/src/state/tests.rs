@@ -59,6 +59,18 @@ pub(crate) fn submit(s: &mut FarmState, spec: JobSpec) -> Result<(String, u32), 
 /// luminance `mean +- sqrt(var)` alternately (so the moments hold exactly that mean
 /// and, for an even count, that per-sample variance), through the film's own API.
 pub(crate) fn noisy_partial(s: &FarmState, worker: &str, l: &LeaseGrant, mean: f64, var: f64) -> (PartialMeta, Block) {
+    noisy_partial_by(s, worker, l, mean, |_| var)
+}
+
+/// [`noisy_partial`] with a per-sample variance that depends on the pixel's column (a
+/// unit of an adaptive round can span tiles of different noise).
+pub(crate) fn noisy_partial_by(
+    s: &FarmState,
+    worker: &str,
+    l: &LeaseGrant,
+    mean: f64,
+    var_at: impl Fn(u32) -> f64,
+) -> (PartialMeta, Block) {
     let job = s.job(&l.job_id).unwrap();
     let rect = job.expected_block(l.unit.index as usize);
     let mut b = Block::new(rect);
@@ -67,8 +79,9 @@ pub(crate) fn noisy_partial(s: &FarmState, worker: &str, l: &LeaseGrant, mean: f
     let box_filter = Filter::box_filter();
     for y in tile.y0..tile.y0 + tile.h {
         for x in tile.x0..tile.x0 + tile.w {
+            let sd = var_at(x).sqrt();
             for i in 0..n {
-                let v = if i % 2 == 0 { mean + var.sqrt() } else { mean - var.sqrt() };
+                let v = if i % 2 == 0 { mean + sd } else { mean - sd };
                 let v = Spectrum::splat(v as f32);
                 b.splat(&box_filter, Vec2::new(x as f32 + 0.5, y as f32 + 0.5), v);
                 b.add_moment(x, y, v);
@@ -127,16 +140,16 @@ fn commit(s: &mut FarmState, h: &PartialMeta, b: &Block) -> Result<Committed, Re
     })
 }
 
-/// Lease and complete every leasable unit; the partial's noise depends on its tile.
+/// Lease and complete every leasable unit; the partial's noise depends on the column.
 fn drain(
     s: &mut FarmState,
     w: &str,
-    var_of: impl Fn(Rect) -> f64,
+    var_at: impl Fn(u32) -> f64,
 ) -> (Vec<Committed>, Vec<(Rect, std::ops::Range<u64>)>) {
     let (mut out, mut rendered) = (Vec::new(), Vec::new());
     while let Some(l) = s.lease(w).unwrap() {
         rendered.push((l.unit.tile, l.unit.samples.clone()));
-        let (h, b) = noisy_partial(s, w, &l, 1.0, var_of(l.unit.tile));
+        let (h, b) = noisy_partial_by(s, w, &l, 1.0, &var_at);
         out.push(commit(s, &h, &b).unwrap());
     }
     (out, rendered)
@@ -145,22 +158,23 @@ fn drain(
 #[test]
 fn adaptive_rounds_give_noisy_tiles_more_until_the_target_holds() {
     let (mut s, _clock) = farm(FarmConfig::default());
-    // Two 32-pixel tiles; 8 spp in units of 4 for the first round.
+    // Two 32-pixel tiles; 8 spp in units of 4 for the first round, both tiles in each
+    // (the same range: they share units).
     let (job, n) = submit(&mut s, adaptive_spec(64, 32, 4, Some(0.1), None)).unwrap();
-    assert_eq!(n, 4);
+    assert_eq!(n, 2);
     let w = s.register("a", 1);
-    let left = |r: Rect| r.x0 == 0;
     // Left tile: no noise. Right tile: per-sample variance 1 (relMSE 1/(8 x 1.01) at 8 spp).
-    let (done, _) = drain(&mut s, &w, |r| if left(r) { 0.0 } else { 1.0 });
+    let noise = |x: u32| if x < 32 { 0.0 } else { 1.0 };
+    let (done, _) = drain(&mut s, &w, noise);
     let Some(Committed::Round(Advance::Round { round: 2, units, .. })) = done.last() else {
         panic!("expected a second round, got {done:?}")
     };
-    assert!(units.iter().all(|u| !left(u.tile) && u.samples.start >= 8), "{units:?}");
+    assert!(units.iter().all(|u| u.tile.x0 == 32 && u.samples.start >= 8), "{units:?}");
     // Not leasable until the round is durable.
     assert!(s.lease(&w).unwrap().is_none());
     s.activate(&job);
     // The image needs relMSE 0.01: the right tile must reach 0.02, i.e. ~50 spp (x margin).
-    let (done, rendered) = drain(&mut s, &w, |r| if left(r) { 0.0 } else { 1.0 });
+    let (done, rendered) = drain(&mut s, &w, noise);
     let end = rendered.iter().map(|(_, r)| r.end).max().unwrap();
     assert!((50..=64).contains(&end), "{rendered:?}");
     assert_eq!(done.last(), Some(&Committed::JobComplete(job.clone())));
@@ -174,9 +188,10 @@ fn adaptive_rounds_give_noisy_tiles_more_until_the_target_holds() {
 fn past_the_deadline_unleased_units_are_skipped() {
     let (mut s, clock) = farm(FarmConfig::default());
     let w = s.register("a", 1);
-    // Deadline during the first round (1 spp): that round still completes, then the
-    // job is done.
-    let (job, _) = submit(&mut s, adaptive_spec(64, 32, 1, None, Some(3600.0))).unwrap();
+    // Deadline during the first round (1 spp; 17 tiles, two units): that round still
+    // completes, then the job is done.
+    let (job, n) = submit(&mut s, adaptive_spec(17 * 32, 32, 1, None, Some(3600.0))).unwrap();
+    assert_eq!(n, 2);
     assert!(s.job(&job).unwrap().spec.schedule.deadline_unix_ms.unwrap() >= clock.unix_ms() + 3_599_000);
     let l = s.lease(&w).unwrap().unwrap();
     assert!({
@@ -191,10 +206,11 @@ fn past_the_deadline_unleased_units_are_skipped() {
     assert!(s.job(&job).unwrap().unit_state.iter().all(|u| *u == UnitState::Done));
     // Deadline during the second round: the unleased unit is skipped, the leased one
     // still counts, and then the job is done.
-    let (job, _) = submit(&mut s, adaptive_spec(64, 32, 1, None, Some(3600.0))).unwrap();
+    // 17 tiles in a row: a unit spans at most 16.
+    let (job, _) = submit(&mut s, adaptive_spec(17 * 32, 32, 1, None, Some(3600.0))).unwrap();
     let (done, _) = drain(&mut s, &w, |_| 1.0);
     let Some(Committed::Round(Advance::Round { units, .. })) = done.last() else { panic!("{done:?}") };
-    assert_eq!(units.len(), 2, "both tiles double to 2 spp, one unit each");
+    assert_eq!(units.len(), 2, "every tile doubles to 2 spp: 16 tiles in one unit, 1 in the other");
     s.activate(&job);
     let held = s.lease(&w).unwrap().unwrap();
     assert!({
@@ -218,8 +234,7 @@ fn restored_adaptive_jobs_keep_their_rounds_and_their_sums() {
     let mut partials = std::collections::HashMap::new();
     let mut last = None;
     while let Some(l) = s.lease(&w).unwrap() {
-        let tile = l.unit.tile;
-        let (h, b) = noisy_partial(&s, &w, &l, 1.0, if tile.x0 == 0 { 0.0 } else { 1.0 });
+        let (h, b) = noisy_partial_by(&s, &w, &l, 1.0, |x| if x < 32 { 0.0 } else { 1.0 });
         partials.insert(h.unit_index, b.clone());
         last = Some(commit(&mut s, &h, &b).unwrap());
     }
@@ -714,7 +729,7 @@ fn adaptive_rounds_are_sized_from_the_speed_so_far() {
     let (mut out, mut rendered) = (Vec::new(), Vec::new());
     while let Some(l) = s.lease(&w).unwrap() {
         rendered.push(l.unit.clone());
-        let (mut h, b) = noisy_partial(&s, &w, &l, 1.0, if l.unit.tile.x0 == 0 { 0.0 } else { 1.0 });
+        let (mut h, b) = noisy_partial_by(&s, &w, &l, 1.0, |x| if x < 32 { 0.0 } else { 1.0 });
         h.render_seconds = h.samples as f64 / 4096.0;
         out.push(commit(&mut s, &h, &b).unwrap());
     }
