@@ -114,13 +114,6 @@ pub fn eps_for_mean(mean_luminance: f64) -> f64 {
     (EPS_FRACTION * mean_luminance).powi(2).max(1e-30)
 }
 
-/// `eps` from a block's own developed image.
-pub fn block_eps(block: &Block) -> f64 {
-    // One running sum in row order (the farm sums band by band in the same order).
-    let sum = block.data.iter().map(pixel_luminance).fold(0.0, |a, b| a + b);
-    eps_for_mean(sum / block.data.len().max(1) as f64)
-}
-
 /// Relative squared error of one value against a mean.
 #[inline]
 pub fn rel_mse_of(squared_error: f64, mean: f64, eps: f64) -> f64 {
@@ -292,16 +285,7 @@ impl Round {
     /// The round as work: each tile's range cut into pieces of at most `per_unit`
     /// samples per pixel, tile by tile.
     pub fn units(&self, per_unit: u64) -> Vec<(Rect, Range<u64>)> {
-        let mut out = Vec::new();
-        for (r, range) in &self.ranges {
-            let mut s = range.start;
-            while s < range.end {
-                let e = (s + per_unit.max(1)).min(range.end);
-                out.push((*r, s..e));
-                s = e;
-            }
-        }
-        out
+        self.units_sharing(per_unit, 1)
     }
 
     /// [`Self::units`], with neighbouring tiles of a row whose ranges are the same
@@ -310,6 +294,11 @@ impl Round {
     /// be a unit per 1024 samples, more overhead than work on the farm. The same
     /// samples either way, so the same bits.
     pub fn shared_units(&self, per_unit: u64) -> Vec<(Rect, Range<u64>)> {
+        self.units_sharing(per_unit, MAX_SHARED_TILES)
+    }
+
+    /// Units of at most `per_unit` samples per pixel over at most `max_tiles` tiles.
+    fn units_sharing(&self, per_unit: u64, max_tiles: usize) -> Vec<(Rect, Range<u64>)> {
         let per_unit = per_unit.max(1);
         let mut out = Vec::new();
         let mut i = 0;
@@ -319,7 +308,7 @@ impl Round {
             let mut j = i + 1;
             while let Some((next, r)) = self.ranges.get(j) {
                 let beside = next.y0 == rect.y0 && next.h == rect.h && next.x0 == rect.x0 + rect.w;
-                let full = rect.area() * piece >= UNIT_MIN_SAMPLES || j - i >= MAX_SHARED_TILES;
+                let full = rect.area() * piece >= UNIT_MIN_SAMPLES || j - i >= max_tiles;
                 if !beside || *r != range || full {
                     break;
                 }
@@ -393,8 +382,10 @@ impl RoundPlanner {
     /// The next round from the merged sums of every round so far, within `budget`; or
     /// why the render is done.
     pub fn next_round(&mut self, sums: &Block, budget: Budget) -> Result<Round, StopReason> {
-        let tile_mse = estimated_rel_mse(sums, &self.rects, self.variance_factor, block_eps(sums));
-        self.next_round_from(&tile_mse, budget)
+        let size = (sums.rect.w, sums.rect.h);
+        let whole = |_| Ok::<_, std::convert::Infallible>(Cow::Borrowed(sums));
+        let Ok(s) = summarize_in_bands(size, 1, whole, &self.rects, self.variance_factor);
+        self.next_round_from(&s.tile_mse, budget)
     }
 
     /// [`Self::next_round`] from each tile's estimated relative MSE (for sums too large
@@ -530,7 +521,7 @@ impl AdaptiveSums {
         AdaptiveSums::Memory(Block::with_alpha(Rect { x0: 0, y0: 0, w: crop.w, h: crop.h }, scene.film.alpha))
     }
 
-    /// Sums of the scene's whole image in a file at `path` (removed when dropped),
+    /// Sums of the scene's whole image in a file at `path` (its name removed once open),
     /// handled in bands of about `band_pixels` pixels (whole rows of 64).
     pub fn in_file(scene: &Scene, path: &Path, band_pixels: u64) -> Result<AdaptiveSums, Error> {
         let crop = scene.film.crop;
