@@ -1,8 +1,10 @@
 //! Shapes and the acceleration structure over all of them.
 //!
-//! Meshes (`obj`, `ply`, `rectangle`, `cube`) are triangles in one obvhs CWBVH,
-//! analytic `sphere`, `disk` and `cylinder` primitives sit in the same tree as boxes.
+//! Meshes (`obj`, `ply`, `rectangle`, `cube`) are triangles in one obvhs CWBVH (built
+//! by `bvh.rs`), analytic `sphere`, `disk` and `cylinder` primitives sit in the same
+//! tree as boxes.
 
+mod bvh;
 pub mod cube;
 pub mod cylinder;
 pub mod disk;
@@ -19,7 +21,7 @@ use cylinder::Cylinder;
 use disk::Disk;
 use instance::Instance;
 use mesh::Mesh;
-use obvhs::{aabb::Aabb, cwbvh::CwBvh, ray::RayHit, BvhBuildParams};
+use obvhs::{aabb::Aabb, cwbvh::CwBvh, ray::RayHit};
 use sphere::Sphere;
 
 #[derive(Debug, Clone)]
@@ -196,9 +198,13 @@ struct PrimRef {
 
 pub struct Geometry {
     pub shapes: Vec<Shape>,
+    /// Each primitive's shape and index in the tree's leaf order (the id the traversal
+    /// reports), beside `tri_verts`.
     prims: Vec<PrimRef>,
-    /// Triangle corners by primitive (zero for analytic ones), for cache-friendly tests.
-    tri_verts: Vec<[Vec3A; 3]>,
+    /// Triangle corners by primitive (zero for analytic ones), for cache-friendly tests:
+    /// 36 bytes, widened to SIMD vectors only when tested (the same arithmetic); a big
+    /// mesh's largest array.
+    tri_verts: Vec<[Vec3; 3]>,
     bvh: CwBvh,
     pub bounds_min: Vec3,
     pub bounds_max: Vec3,
@@ -287,26 +293,6 @@ impl ShapeGeom {
     }
 }
 
-/// obvhs's `build_cwbvh`, step for step (the same tree), but the primitives' boxes are
-/// dropped once the binary tree is built (the conversion to the wide tree is the peak of
-/// a big mesh's memory, and they are not needed there) and the tree keeps no spare room.
-fn build_cwbvh(aabbs: Vec<Aabb>, config: BvhBuildParams) -> CwBvh {
-    let mut bvh2 = obvhs::ploc::PlocBuilder::with_capacity(aabbs.len()).build(
-        config.ploc_search_distance,
-        &aabbs,
-        (0..aabbs.len() as u32).collect::<Vec<_>>(),
-        config.sort_precision,
-        config.search_depth_threshold,
-    );
-    drop(aabbs);
-    obvhs::bvh2::reinsertion::ReinsertionOptimizer::default().run(&mut bvh2, config.reinsertion_batch_ratio, None);
-    let mut bvh = obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&bvh2, config.max_prims_per_leaf.clamp(1, 3), true, false);
-    // The converter reserves a node per primitive; the tree uses a fraction of them.
-    bvh.nodes.shrink_to_fit();
-    bvh.primitive_indices.shrink_to_fit();
-    bvh
-}
-
 impl Geometry {
     pub fn build(shapes: Vec<Shape>) -> Self {
         // Sized exactly: a vector grown by doubling holds up to twice its bytes, and
@@ -343,23 +329,36 @@ impl Geometry {
             a.min *= bvh_scale;
             a.max *= bvh_scale;
         }
-        let bvh = if aabbs.is_empty() { CwBvh::default() } else { build_cwbvh(aabbs, BvhBuildParams::medium_build()) };
+        let mut bvh = bvh::build(aabbs);
+        // The primitives' records go in the tree's leaf order: a leaf's triangles sit
+        // side by side in memory, and tracing needs no look-up through the tree's index
+        // list, which is dropped.
+        let starts: Vec<usize> = std::iter::once(0)
+            .chain(shapes.iter().scan(0, |at, s| {
+                *at += if let ShapeGeom::Mesh(m) = &s.geom { m.indices.len() } else { 1 };
+                Some(*at)
+            }))
+            .collect();
         let mut prims = Vec::with_capacity(n);
         let mut tri_verts = Vec::with_capacity(n);
-        for (si, s) in shapes.iter().enumerate() {
-            match &s.geom {
+        for &id in &bvh.primitive_indices {
+            let id = id as usize;
+            // The last shape starting at or before `id` (shapes without triangles share
+            // their start with the next one).
+            let si = starts.partition_point(|&start| start <= id) - 1;
+            match &shapes[si].geom {
                 ShapeGeom::Mesh(m) => {
-                    for i in 0..m.indices.len() {
-                        prims.push(PrimRef { shape: si as u32, index: i as u32 });
-                        tri_verts.push(m.tri(i).map(Vec3A::from));
-                    }
+                    let i = id - starts[si];
+                    prims.push(PrimRef { shape: si as u32, index: i as u32 });
+                    tri_verts.push(m.tri(i));
                 }
                 _ => {
                     prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
-                    tri_verts.push([Vec3A::ZERO; 3]);
+                    tri_verts.push([Vec3::ZERO; 3]);
                 }
             }
         }
+        bvh.primitive_indices = Vec::new();
         Geometry {
             shapes,
             prims,
@@ -381,7 +380,9 @@ impl Geometry {
         let pr = self.prims[pid];
         // Triangles, the common case, never touch their shape.
         if pr.index != ANALYTIC {
-            return intersect_tri(&self.tri_verts[pid], o, d, tmin, tmax).map(|h| h.0).unwrap_or(f32::INFINITY);
+            return intersect_tri(&self.tri_verts[pid].map(Vec3A::from), o, d, tmin, tmax)
+                .map(|h| h.0)
+                .unwrap_or(f32::INFINITY);
         }
         self.analytic_t(pr.shape, o, d, tmin, tmax)
     }
@@ -422,15 +423,11 @@ impl Geometry {
         let mut hit = RayHit::none();
         let (o, d, tmin) = (Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin);
         // Primitives are tested in world space; obvhs compares distances in its own.
-        let found = self.bvh.ray_traverse(r, &mut hit, |rr, id| {
-            let pid = self.bvh.primitive_indices[id] as usize;
-            self.prim_t(pid, o, d, tmin, rr.tmax / k) * k
-        });
+        let found = self.bvh.ray_traverse(r, &mut hit, |rr, id| self.prim_t(id, o, d, tmin, rr.tmax / k) * k);
         if !found {
             return None;
         }
-        let pid = self.bvh.primitive_indices[hit.primitive_id as usize] as usize;
-        Some((hit.t / k, pid))
+        Some((hit.t / k, hit.primitive_id as usize))
     }
 
     /// True if anything blocks the ray inside (tmin, tmax).
@@ -442,10 +439,7 @@ impl Geometry {
         let r = self.obvhs_ray(ray);
         let (o, d, tmin, tmax) = (Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin, ray.tmax);
         // As in `intersect`: obvhs compares the distance with its own, scaled, tmax.
-        !self.bvh.ray_traverse_miss(r, |_, id| {
-            let pid = self.bvh.primitive_indices[id] as usize;
-            self.prim_t(pid, o, d, tmin, tmax) * k
-        })
+        !self.bvh.ray_traverse_miss(r, |_, id| self.prim_t(id, o, d, tmin, tmax) * k)
     }
 
     pub(crate) fn hit_record(&self, pid: usize, ray: &Ray, t: f32) -> Hit {
@@ -469,8 +463,8 @@ impl Geometry {
         };
         match &s.geom {
             ShapeGeom::Mesh(m) => {
-                let v = &self.tri_verts[pid];
-                let (_, b1, b2) = intersect_tri(v, ray.o.into(), ray.d.into(), f32::NEG_INFINITY, f32::INFINITY)
+                let v = self.tri_verts[pid].map(Vec3A::from);
+                let (_, b1, b2) = intersect_tri(&v, ray.o.into(), ray.d.into(), f32::NEG_INFINITY, f32::INFINITY)
                     .unwrap_or((t, 1.0 / 3.0, 1.0 / 3.0));
                 let b0 = 1.0 - b1 - b2;
                 let [a, b, c] = v.map(Vec3::from);
