@@ -1,6 +1,7 @@
 //! Triangle meshes: what `obj`, `ply`, `rectangle` and `cube` become after loading.
 
 use crate::math::{DMat4, Vec2, Vec3};
+use rayon::prelude::*;
 
 #[derive(Debug, Clone, Default)]
 pub struct Mesh {
@@ -143,20 +144,26 @@ impl Mesh {
     }
 
     /// Mitsuba's smooth normals for meshes without them: angle-weighted face normals.
+    /// Each face's three weighted normals are computed in parallel, a block of faces at a
+    /// time, and summed into the vertices in face order: the same bits on any number of
+    /// threads as one loop over the faces.
     pub fn recompute_vertex_normals(&mut self) {
-        let mut acc = vec![Vec3::ZERO; self.positions.len()];
-        for &[a, b, c] in &self.indices {
-            let idx = [a as usize, b as usize, c as usize];
-            let p = idx.map(|i| self.positions[i]);
-            let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
-            if n == Vec3::ZERO {
-                continue;
-            }
-            for k in 0..3 {
-                let e1 = (p[(k + 1) % 3] - p[k]).normalize_or_zero();
-                let e2 = (p[(k + 2) % 3] - p[k]).normalize_or_zero();
-                let angle = e1.dot(e2).clamp(-1.0, 1.0).acos();
-                acc[idx[k]] += n * angle;
+        const FACES_PER_BLOCK: usize = 1 << 16;
+        let positions = &self.positions;
+        let mut acc = vec![Vec3::ZERO; positions.len()];
+        let mut weighted = Vec::with_capacity(self.indices.len().min(FACES_PER_BLOCK));
+        for block in self.indices.chunks(FACES_PER_BLOCK) {
+            block
+                .par_iter()
+                .with_min_len(1024)
+                .map(|&face| corner_normals(positions, face))
+                .collect_into_vec(&mut weighted);
+            for (face, corners) in block.iter().zip(&weighted) {
+                if let Some(corners) = corners {
+                    for (&v, n) in face.iter().zip(corners) {
+                        acc[v as usize] += *n;
+                    }
+                }
             }
         }
         let normals = acc.into_iter().map(|n| n.normalize_or(Vec3::Z)).collect();
@@ -170,5 +177,69 @@ impl Mesh {
         if let Some(ns) = self.normals.as_mut() {
             ns.iter_mut().for_each(|n| *n = -*n);
         }
+    }
+}
+
+/// A face's normal weighted by its angle at each corner (None for a degenerate face,
+/// which adds nothing).
+fn corner_normals(positions: &[Vec3], face: [u32; 3]) -> Option<[Vec3; 3]> {
+    let p = face.map(|i| positions[i as usize]);
+    let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+    if n == Vec3::ZERO {
+        return None;
+    }
+    Some(std::array::from_fn(|k| {
+        let e1 = (p[(k + 1) % 3] - p[k]).normalize_or_zero();
+        let e2 = (p[(k + 2) % 3] - p[k]).normalize_or_zero();
+        n * e1.dot(e2).clamp(-1.0, 1.0).acos()
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vertex_normals_are_the_same_bits_on_any_number_of_threads_as_one_loop_over_the_faces() {
+        // A bumpy grid larger than a block, with a degenerate face: vertices shared by
+        // faces of different blocks.
+        let side = 300u32;
+        let positions: Vec<Vec3> = (0..side * side)
+            .map(|i| {
+                let (x, y) = ((i % side) as f32, (i / side) as f32);
+                Vec3::new(x, y, (x * 0.37).sin() * (y * 0.21).cos() * 3.0)
+            })
+            .collect();
+        let mut indices = Vec::new();
+        for y in 0..side - 1 {
+            for x in 0..side - 1 {
+                let i = y * side + x;
+                indices.push([i, i + 1, i + side]);
+                indices.push([i + 1, i + side + 1, i + side]);
+            }
+        }
+        indices.push([0, 0, 1]);
+        assert!(indices.len() > 1 << 17, "faces in several blocks");
+        let mut acc = vec![Vec3::ZERO; positions.len()];
+        for &face in &indices {
+            if let Some(corners) = corner_normals(&positions, face) {
+                for k in 0..3 {
+                    acc[face[k] as usize] += corners[k];
+                }
+            }
+        }
+        let expected: Vec<Vec3> = acc.into_iter().map(|n| n.normalize_or(Vec3::Z)).collect();
+        for threads in [1, 3] {
+            let mut mesh = Mesh { positions: positions.clone(), indices: indices.clone(), ..Default::default() };
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| mesh.recompute_vertex_normals());
+            let got = mesh.normals.unwrap();
+            assert!(got
+                .iter()
+                .zip(&expected)
+                .all(|(a, b)| a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits)));
+        }
+        // Not a stub: the bumps tilt the normals, the flat corner's face adds nothing.
+        assert!(expected.iter().filter(|n| n.z < 0.99).count() > 10_000);
     }
 }
