@@ -19,8 +19,9 @@ use rayon::prelude::*;
 use std::ops::Range;
 
 /// The most primitives obvhs builds into one tree. A chunk's build holds ~250 bytes a
-/// primitive while it runs (32 MiB here, per thread); more primitives a chunk make the
-/// top of the tree follow obvhs's surface-area heuristic further down.
+/// primitive while it runs (8 MiB here, per thread; chunks of 2^17 made the peak of a
+/// 1M-triangle scene ~47 bytes a triangle higher); more primitives a chunk would let
+/// obvhs's surface-area heuristic shape more of the tree.
 pub(super) const CHUNK_PRIMS: usize = 1 << 15;
 
 /// The tree over these boxes (indices into them are the primitives' ids).
