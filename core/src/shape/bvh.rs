@@ -113,8 +113,9 @@ fn bounds_of(aabbs: &[Aabb], ids: &[u32], of: impl Fn(&Aabb) -> Aabb + Sync) -> 
         .reduce(Aabb::empty, |a, b| a.union(&b))
 }
 
-/// Cuts `ids` (at `offset` in the whole order) into chunks: a part of more than `chunk_prims` primitives gets eight children
-/// (the large primitives, if any, and runs of equal counts).
+/// Cuts `ids` (at `offset` in the whole order) into chunks: a part of more than
+/// `chunk_prims` primitives gets eight children (the large primitives, if any, and runs
+/// of equal counts).
 fn plan(aabbs: &[Aabb], ids: &mut [u32], offset: usize, chunk_prims: usize) -> Part {
     let bounds = bounds_of(aabbs, ids, |b| *b);
     if ids.len() <= chunk_prims {
@@ -138,11 +139,11 @@ fn plan(aabbs: &[Aabb], ids: &mut [u32], offset: usize, chunk_prims: usize) -> P
     let parts = (ids.len() - rest).min(8 - pieces.len());
     split_at_medians(aabbs, &mut ids[rest..], rest, parts, &mut pieces);
     let mut slices = Vec::with_capacity(pieces.len());
-    let mut rest = ids;
+    let mut remaining = ids;
     for r in &pieces {
-        let (piece, after) = std::mem::take(&mut rest).split_at_mut(r.len());
+        let (piece, after) = std::mem::take(&mut remaining).split_at_mut(r.len());
         slices.push((offset + r.start, piece));
-        rest = after;
+        remaining = after;
     }
     let children = slices.into_par_iter().map(|(at, piece)| plan(aabbs, piece, at, chunk_prims)).collect();
     Part { bounds, kind: PartKind::Top(children) }
@@ -172,7 +173,10 @@ fn split_at_medians(aabbs: &[Aabb], ids: &mut [u32], start: usize, parts: usize,
     let left_parts = parts / 2;
     let mid = ids.len() * left_parts / parts;
     let centre = |i: u32| aabbs[i as usize].min + aabbs[i as usize].max;
-    let spread = bounds_of(aabbs, ids, |b| Aabb::new(b.min + b.max, b.min + b.max));
+    let spread = bounds_of(aabbs, ids, |b| {
+        let c = b.min + b.max;
+        Aabb::new(c, c)
+    });
     let axis = (spread.max - spread.min).max_position();
     ids.select_nth_unstable_by(mid, |&a, &b| centre(a)[axis].total_cmp(&centre(b)[axis]).then(a.cmp(&b)));
     let (left, right) = ids.split_at_mut(mid);

@@ -295,10 +295,17 @@ impl ShapeGeom {
 
 impl Geometry {
     pub fn build(shapes: Vec<Shape>) -> Self {
+        // Where each shape's primitives start in the order the boxes are listed.
+        let starts: Vec<usize> = std::iter::once(0)
+            .chain(shapes.iter().scan(0, |at, s| {
+                *at += if let ShapeGeom::Mesh(m) = &s.geom { m.indices.len() } else { 1 };
+                Some(*at)
+            }))
+            .collect();
+        let n = starts[shapes.len()];
         // Sized exactly: a vector grown by doubling holds up to twice its bytes, and
         // these are the largest arrays a big mesh makes. The primitives' records are made
         // after the tree, so they do not add to the build's peak.
-        let n: usize = shapes.iter().map(|s| if let ShapeGeom::Mesh(m) = &s.geom { m.indices.len() } else { 1 }).sum();
         let mut aabbs = Vec::with_capacity(n);
         for s in &shapes {
             match &s.geom {
@@ -333,12 +340,6 @@ impl Geometry {
         // The primitives' records go in the tree's leaf order: a leaf's triangles sit
         // side by side in memory, and tracing needs no look-up through the tree's index
         // list, which is dropped.
-        let starts: Vec<usize> = std::iter::once(0)
-            .chain(shapes.iter().scan(0, |at, s| {
-                *at += if let ShapeGeom::Mesh(m) = &s.geom { m.indices.len() } else { 1 };
-                Some(*at)
-            }))
-            .collect();
         let mut prims = Vec::with_capacity(n);
         let mut tri_verts = Vec::with_capacity(n);
         for &id in &bvh.primitive_indices {
