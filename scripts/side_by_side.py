@@ -6,7 +6,7 @@ resolution, spp, max_depth and thread count, and compare their speed and efficie
     cargo build --release --bin kestrel
     python3 scripts/side_by_side.py data/scenes/cornell/cornell.xml --spp 64 --res 256 \
         [-D key=value ...] [--max-depth 8] [--threads 2] [--ref-spp 1024] [--sampler sobol]
-        [--integrator guided] [--reference REF.exr]
+        [--integrator guided] [--reference REF.exr] [--runs N]
 
 Prints, for each renderer: wall time, paths/s (one path per sample), and relMSE against
 a common reference (Mitsuba at --ref-spp, or --reference: an EXR of the same size,
@@ -27,6 +27,7 @@ def main():
     ap.add_argument("--sampler", help="kestrel's sampler (independent or sobol; default: the scene's)")
     ap.add_argument("--integrator", help="kestrel's integrator (-i; default: the scene's, which Mitsuba renders)")
     ap.add_argument("--reference", help="reference EXR instead of a Mitsuba render at --ref-spp")
+    ap.add_argument("--runs", type=int, default=1, help="render each this many times, alternating, seeds 1..N; print medians")
     ap.add_argument("--kestrel", default=os.path.join(os.path.dirname(__file__), "..", "target", "release", "kestrel"))
     a = ap.parse_args()
 
@@ -72,11 +73,20 @@ def main():
     rel = lambda x: float(np.mean((x - ref) ** 2 / den))
     h, w = ref.shape[:2]
     paths = w * h * a.spp
-    mi_img, t_m = mitsuba(a.spp, 1)
-    k_img, t_k = kestrel(a.spp, 1)
-    e_m, e_k = rel(mi_img), rel(k_img)
+    runs_m, runs_k = [], []
+    for seed in range(1, a.runs + 1):
+        img, t = mitsuba(a.spp, seed)
+        runs_m.append((t, rel(img)))
+        img, t = kestrel(a.spp, seed)
+        runs_k.append((t, rel(img)))
+    median = lambda xs: float(np.median(xs))
+    t_m, e_m = median([t for t, _ in runs_m]), median([e for _, e in runs_m])
+    t_k, e_k = median([t for t, _ in runs_k]), median([e for _, e in runs_k])
     what = a.reference or f"Mitsuba, {a.ref_spp} spp, {tref:.1f} s"
     print(f"{a.scene}: {w}x{h}, {a.spp} spp, {a.threads} threads (reference: {what})")
+    if a.runs > 1:
+        print(f"  medians of {a.runs} alternating runs; paths/s ratio per pair: "
+              + " ".join(f"{m[0] / k[0]:.2f}" for m, k in zip(runs_m, runs_k)))
     print(f"  mitsuba {t_m:7.2f} s  {paths / t_m / 1e6:7.3f} Mpaths/s  relMSE {e_m:.4e}")
     print(f"  kestrel {t_k:7.2f} s  {paths / t_k / 1e6:7.3f} Mpaths/s  relMSE {e_k:.4e}  (wall time, scene loading included{', ' + a.integrator if a.integrator else ''})")
     print(f"  paths/s ratio (kestrel / mitsuba): {t_m / t_k:.2f}")

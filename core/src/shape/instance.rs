@@ -15,7 +15,7 @@
 //! As in Mitsuba, a shape group holds no emitters and no other groups or instances.
 
 use super::{Geometry, Hit, Ray};
-use crate::math::{Mat3, Mat4, Vec3};
+use crate::math::{Mat3, Mat4, Vec2, Vec3};
 use std::sync::Arc;
 
 #[derive(Clone)]
@@ -53,7 +53,7 @@ impl Instance {
     pub fn intersect(&self, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
         let (ray, len) = self.local_ray(o, d, tmin, tmax);
         match self.group.closest(&ray) {
-            Some((t, _)) if len > 0.0 => t / len,
+            Some((t, ..)) if len > 0.0 => t / len,
             _ => f32::INFINITY,
         }
     }
@@ -62,8 +62,8 @@ impl Instance {
     pub fn hit(&self, ray: &Ray, t: f32) -> Hit {
         let (local, len) = self.local_ray(ray.o, ray.d, ray.tmin, ray.tmax);
         // The same traversal as `intersect` made: the same closest primitive.
-        let (tl, pid) = self.group.closest(&local).unwrap_or((t * len, 0));
-        let h = self.group.hit_record(pid, &local, tl);
+        let (tl, pid, bary) = self.group.closest(&local).unwrap_or((t * len, 0, Vec2::splat(1.0 / 3.0)));
+        let h = self.group.hit_record(pid, &local, tl, bary);
         let n = |v: Vec3| (self.normal_to_world * v).normalize_or(v);
         Hit {
             t,

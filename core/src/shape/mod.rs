@@ -376,16 +376,19 @@ impl Geometry {
         self.prims.len()
     }
 
+    /// Distance to primitive `pid` along the ray inside (tmin, tmax) (infinite if
+    /// missed), with a triangle's barycentrics (zero for analytic shapes).
     #[inline]
-    fn prim_t(&self, pid: usize, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
+    fn prim_hit(&self, pid: usize, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> (f32, Vec2) {
         let pr = self.prims[pid];
         // Triangles, the common case, never touch their shape.
         if pr.index != ANALYTIC {
-            return intersect_tri(&self.tri_verts[pid].map(Vec3A::from), o, d, tmin, tmax)
-                .map(|h| h.0)
-                .unwrap_or(f32::INFINITY);
+            return match intersect_tri(&self.tri_verts[pid].map(Vec3A::from), o, d, tmin, tmax) {
+                Some((t, b1, b2)) => (t, Vec2::new(b1, b2)),
+                None => (f32::INFINITY, Vec2::ZERO),
+            };
         }
-        self.analytic_t(pr.shape, o, d, tmin, tmax)
+        (self.analytic_t(pr.shape, o, d, tmin, tmax), Vec2::ZERO)
     }
 
     #[inline(never)]
@@ -410,12 +413,14 @@ impl Geometry {
 
     /// Closest hit along the ray.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let (t, pid) = self.closest(ray)?;
-        Some(self.hit_record(pid, ray, t))
+        let (t, pid, bary) = self.closest(ray)?;
+        Some(self.hit_record(pid, ray, t, bary))
     }
 
-    /// Distance to the closest hit and the primitive hit.
-    pub fn closest(&self, ray: &Ray) -> Option<(f32, usize)> {
+    /// Distance to the closest hit, the primitive hit and, on a triangle, the hit's
+    /// barycentrics (b1, b2), kept from the test that found it so that the hit record
+    /// need not test the triangle again.
+    pub fn closest(&self, ray: &Ray) -> Option<(f32, usize, Vec2)> {
         if self.prims.is_empty() {
             return None;
         }
@@ -424,11 +429,20 @@ impl Geometry {
         let mut hit = RayHit::none();
         let (o, d, tmin) = (Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin);
         // Primitives are tested in world space; obvhs compares distances in its own.
-        let found = self.bvh.ray_traverse(r, &mut hit, |rr, id| self.prim_t(id, o, d, tmin, rr.tmax / k) * k);
+        let mut bary = Vec2::ZERO;
+        let found = self.bvh.ray_traverse(r, &mut hit, |rr, id| {
+            let (t, b) = self.prim_hit(id, o, d, tmin, rr.tmax / k);
+            let t = t * k;
+            // obvhs keeps this primitive exactly when it is nearer than its tmax.
+            if t < rr.tmax {
+                bary = b;
+            }
+            t
+        });
         if !found {
             return None;
         }
-        Some((hit.t / k, hit.primitive_id as usize))
+        Some((hit.t / k, hit.primitive_id as usize, bary))
     }
 
     /// True if anything blocks the ray inside (tmin, tmax).
@@ -440,10 +454,12 @@ impl Geometry {
         let r = self.obvhs_ray(ray);
         let (o, d, tmin, tmax) = (Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin, ray.tmax);
         // As in `intersect`: obvhs compares the distance with its own, scaled, tmax.
-        !self.bvh.ray_traverse_miss(r, |_, id| self.prim_t(id, o, d, tmin, tmax) * k)
+        !self.bvh.ray_traverse_miss(r, |_, id| self.prim_hit(id, o, d, tmin, tmax).0 * k)
     }
 
-    pub(crate) fn hit_record(&self, pid: usize, ray: &Ray, t: f32) -> Hit {
+    /// The hit on primitive `pid` at distance `t`, with the barycentrics (b1, b2)
+    /// [`Self::closest`] found there (unused on analytic shapes).
+    pub(crate) fn hit_record(&self, pid: usize, ray: &Ray, t: f32, bary: Vec2) -> Hit {
         let pr = self.prims[pid];
         let s = &self.shapes[pr.shape as usize];
         let bsdf = s.bsdf;
@@ -464,11 +480,9 @@ impl Geometry {
         };
         match &s.geom {
             ShapeGeom::Mesh(m) => {
-                let v = self.tri_verts[pid].map(Vec3A::from);
-                let (_, b1, b2) = intersect_tri(&v, ray.o.into(), ray.d.into(), f32::NEG_INFINITY, f32::INFINITY)
-                    .unwrap_or((t, 1.0 / 3.0, 1.0 / 3.0));
+                let (b1, b2) = (bary.x, bary.y);
                 let b0 = 1.0 - b1 - b2;
-                let [a, b, c] = v.map(Vec3::from);
+                let [a, b, c] = self.tri_verts[pid];
                 // Interpolated from the vertices: far more precise than o + t d for offsets.
                 let p = a * b0 + b * b1 + c * b2;
                 let e1 = b - a;
