@@ -326,3 +326,75 @@ fn rays_with_negative_zero_directions_hit() {
         }
     }
 }
+
+/// Rays aimed at the shared edges and vertices of a tilted triangle grid, from both
+/// sides and at grazing angles, all hit it where they were aimed (and rays at the
+/// triangles' insides too). Möller-Trumbore, kestrel's triangle test before the
+/// watertight one, lost 284 of these 4,840 rays, none of them aimed inside.
+#[test]
+fn rays_through_shared_edges_and_vertices_hit() {
+    use kestrel_core::shape::{mesh::Mesh, Geometry, Ray, Shape, ShapeGeom};
+    let n = 12u32;
+    let rot = glam::Mat3::from_euler(glam::EulerRot::XYZ, 0.3, -0.7, 1.1);
+    let at =
+        |i: u32, j: u32| rot * Vec3::new(i as f32 * 0.37 - 2.0, j as f32 * 0.29 - 1.5, 0.0) + Vec3::new(0.1, 0.2, 3.0);
+    let positions: Vec<Vec3> = (0..=n).flat_map(|j| (0..=n).map(move |i| (i, j))).map(|(i, j)| at(i, j)).collect();
+    let v = |i: u32, j: u32| j * (n + 1) + i;
+    let mut indices = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            // Alternating diagonals, so that edges meet in fans of four and of eight.
+            if (i + j) % 2 == 0 {
+                indices.extend([[v(i, j), v(i + 1, j), v(i + 1, j + 1)], [v(i, j), v(i + 1, j + 1), v(i, j + 1)]]);
+            } else {
+                indices.extend([[v(i, j), v(i + 1, j), v(i, j + 1)], [v(i + 1, j), v(i + 1, j + 1), v(i, j + 1)]]);
+            }
+        }
+    }
+    let mesh = Mesh { positions, normals: None, uvs: None, indices, attributes: Vec::new() };
+    let geometry = Geometry::build(vec![Shape::new(ShapeGeom::Mesh(mesh), 0, None)]);
+    let normal = rot * Vec3::Z;
+    let mut state = 7u64;
+    let mut next = move || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((state >> 40) as f32) / (1u64 << 24) as f32
+    };
+    let (mut rays, mut missed) = (0, Vec::new());
+    for j in 1..n {
+        for i in 1..n {
+            // The vertex, points on the edges leaving it (along the grid lines and the
+            // diagonals) as the interpolation of two vertices, and a point inside.
+            let p = at(i, j);
+            let targets = [
+                p,
+                p.lerp(at(i + 1, j), 0.5),
+                p.lerp(at(i, j + 1), 0.3),
+                p.lerp(at(i + 1, j + 1), 0.7),
+                (p + at(i + 1, j) + at(i, j + 1) * 0.9 + at(i + 1, j + 1) * 1.1) * 0.25,
+            ];
+            for target in targets {
+                for k in 0..8 {
+                    let side = if k % 2 == 0 { 1.0 } else { -1.0 };
+                    // Steep to grazing (cosine down to ~0.05).
+                    let tilt = 0.05 + 0.95 * next();
+                    let tangent = rot * Vec3::new(next() - 0.5, next() - 0.5, 0.0).normalize_or(Vec3::X);
+                    let dir = (tangent * (1.0 - tilt * tilt).sqrt() + normal * tilt * side).normalize();
+                    let o = target + dir * (1.0 + 4.0 * next());
+                    let ray = Ray::new(o, -dir);
+                    rays += 1;
+                    match geometry.intersect(&ray) {
+                        Some(h) if (h.p - target).length() < 1e-4 => {}
+                        h => missed.push((targets.iter().position(|t| *t == target), target, dir, h.map(|h| h.p))),
+                    }
+                }
+            }
+        }
+    }
+    let kinds: Vec<usize> = (0..5).map(|k| missed.iter().filter(|m| m.0 == Some(k)).count()).collect();
+    assert!(
+        missed.is_empty(),
+        "{} of {rays} rays lost (by target: vertex, three edges, inside: {kinds:?}): {:?}",
+        missed.len(),
+        &missed[..missed.len().min(4)]
+    );
+}

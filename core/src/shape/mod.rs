@@ -202,8 +202,7 @@ pub struct Geometry {
     /// reports), beside `tri_verts`.
     prims: Vec<PrimRef>,
     /// Triangle corners by primitive (zero for analytic ones), for cache-friendly tests:
-    /// 36 bytes, widened to SIMD vectors only when tested (the same arithmetic); a big
-    /// mesh's largest array.
+    /// 36 bytes; a big mesh's largest array.
     tri_verts: Vec<[Vec3; 3]>,
     bvh: CwBvh,
     pub bounds_min: Vec3,
@@ -214,30 +213,82 @@ pub struct Geometry {
     bvh_scale: f32,
 }
 
-/// Möller-Trumbore; returns (t, b1, b2) for t in (tmin, tmax).
+/// A ray prepared for testing primitives: in world space, and set up for the
+/// watertight triangle test (Woop, Benthin and Wald 2013, the test pbrt uses): axes
+/// permuted so that the direction's largest component is the third, and the shear
+/// that takes the direction to that axis.
+#[derive(Debug, Clone, Copy)]
+struct PrimRay {
+    o: Vec3A,
+    d: Vec3A,
+    tmin: f32,
+    /// The permutation: the triangle's coordinates are read in this order.
+    axes: [usize; 3],
+    /// Shear (x, y) and scale (z) taking the permuted direction to (0, 0, 1).
+    shear: Vec3,
+}
+
+impl PrimRay {
+    fn new(o: Vec3, d: Vec3, tmin: f32) -> Self {
+        let a = d.abs();
+        let kz = if a.x > a.y && a.x > a.z {
+            0
+        } else if a.y > a.z {
+            1
+        } else {
+            2
+        };
+        let (kx, ky) = ((kz + 1) % 3, (kz + 2) % 3);
+        let d_arr = d.to_array();
+        let (dx, dy, dz) = (d_arr[kx], d_arr[ky], d_arr[kz]);
+        let shear = Vec3::new(-dx / dz, -dy / dz, 1.0 / dz);
+        PrimRay { o: o.into(), d: d.into(), tmin, axes: [kx, ky, kz], shear }
+    }
+}
+
+/// Watertight ray-triangle test; returns (t, b1, b2) (the barycentrics of corners 1
+/// and 2) for t in (tmin, tmax). Each edge's function depends only on its two corners,
+/// computed the same way for the two triangles that share it, so a ray through an edge
+/// or a vertex of a closed mesh meets at least one of them: no ray slips between
+/// triangles. (Möller-Trumbore, used before, lost ~7% of rays aimed at shared edges
+/// and vertices: `rays_through_shared_edges_and_vertices_hit`.)
 #[inline]
-fn intersect_tri(v: &[Vec3A; 3], o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(f32, f32, f32)> {
-    let e1 = v[1] - v[0];
-    let e2 = v[2] - v[0];
-    let pv = d.cross(e2);
-    let det = e1.dot(pv);
+fn intersect_tri(v: &[Vec3; 3], r: &PrimRay, tmax: f32) -> Option<(f32, f32, f32)> {
+    let [kx, ky, kz] = r.axes;
+    let o = Vec3::from(r.o);
+    // Corners relative to the origin, permuted and sheared: the ray is now the +z axis
+    // and the test is 2-D.
+    let corner = |p: Vec3| {
+        let q = (p - o).to_array();
+        let z = q[kz];
+        (q[kx] + r.shear.x * z, q[ky] + r.shear.y * z, z)
+    };
+    let (x0, y0, z0) = corner(v[0]);
+    let (x1, y1, z1) = corner(v[1]);
+    let (x2, y2, z2) = corner(v[2]);
+    let mut e0 = x1 * y2 - y1 * x2;
+    let mut e1 = x2 * y0 - y2 * x0;
+    let mut e2 = x0 * y1 - y0 * x1;
+    // On an edge in single precision: decide in double, as pbrt does.
+    if e0 == 0.0 || e1 == 0.0 || e2 == 0.0 {
+        let f = |a: f32, b: f32, c: f32, d: f32| (a as f64 * b as f64 - c as f64 * d as f64) as f32;
+        e0 = f(x1, y2, y1, x2);
+        e1 = f(x2, y0, y2, x0);
+        e2 = f(x0, y1, y0, x1);
+    }
+    if (e0 < 0.0 || e1 < 0.0 || e2 < 0.0) && (e0 > 0.0 || e1 > 0.0 || e2 > 0.0) {
+        return None;
+    }
+    let det = e0 + e1 + e2;
     if det == 0.0 || !det.is_finite() {
         return None;
     }
+    let sz = r.shear.z;
+    let t_scaled = (e0 * z0 + e1 * z1 + e2 * z2) * sz;
     let inv = 1.0 / det;
-    let tv = o - v[0];
-    let b1 = tv.dot(pv) * inv;
-    if !(0.0..=1.0).contains(&b1) {
-        return None;
-    }
-    let qv = tv.cross(e1);
-    let b2 = d.dot(qv) * inv;
-    if b2 < 0.0 || b1 + b2 > 1.0 {
-        return None;
-    }
-    let t = e2.dot(qv) * inv;
-    if t > tmin && t < tmax {
-        Some((t, b1, b2))
+    let t = t_scaled * inv;
+    if t > r.tmin && t < tmax {
+        Some((t, e1 * inv, e2 * inv))
     } else {
         None
     }
@@ -379,16 +430,16 @@ impl Geometry {
     /// Distance to primitive `pid` along the ray inside (tmin, tmax) (infinite if
     /// missed), with a triangle's barycentrics (zero for analytic shapes).
     #[inline]
-    fn prim_hit(&self, pid: usize, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> (f32, Vec2) {
+    fn prim_hit(&self, pid: usize, r: &PrimRay, tmax: f32) -> (f32, Vec2) {
         let pr = self.prims[pid];
         // Triangles, the common case, never touch their shape.
         if pr.index != ANALYTIC {
-            return match intersect_tri(&self.tri_verts[pid].map(Vec3A::from), o, d, tmin, tmax) {
+            return match intersect_tri(&self.tri_verts[pid], r, tmax) {
                 Some((t, b1, b2)) => (t, Vec2::new(b1, b2)),
                 None => (f32::INFINITY, Vec2::ZERO),
             };
         }
-        (self.analytic_t(pr.shape, o, d, tmin, tmax), Vec2::ZERO)
+        (self.analytic_t(pr.shape, r.o, r.d, r.tmin, tmax), Vec2::ZERO)
     }
 
     #[inline(never)]
@@ -427,11 +478,11 @@ impl Geometry {
         let k = self.bvh_scale;
         let r = self.obvhs_ray(ray);
         let mut hit = RayHit::none();
-        let (o, d, tmin) = (Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin);
+        let pr = PrimRay::new(ray.o, ray.d, ray.tmin);
         // Primitives are tested in world space; obvhs compares distances in its own.
         let mut bary = Vec2::ZERO;
         let found = self.bvh.ray_traverse(r, &mut hit, |rr, id| {
-            let (t, b) = self.prim_hit(id, o, d, tmin, rr.tmax / k);
+            let (t, b) = self.prim_hit(id, &pr, rr.tmax / k);
             let t = t * k;
             // obvhs keeps this primitive exactly when it is nearer than its tmax.
             if t < rr.tmax {
@@ -452,9 +503,9 @@ impl Geometry {
         }
         let k = self.bvh_scale;
         let r = self.obvhs_ray(ray);
-        let (o, d, tmin, tmax) = (Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin, ray.tmax);
+        let pr = PrimRay::new(ray.o, ray.d, ray.tmin);
         // As in `intersect`: obvhs compares the distance with its own, scaled, tmax.
-        !self.bvh.ray_traverse_miss(r, |_, id| self.prim_hit(id, o, d, tmin, tmax).0 * k)
+        !self.bvh.ray_traverse_miss(r, |_, id| self.prim_hit(id, &pr, ray.tmax).0 * k)
     }
 
     /// The hit on primitive `pid` at distance `t`, with the barycentrics (b1, b2)
