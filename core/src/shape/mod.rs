@@ -252,7 +252,7 @@ impl PrimRay {
 /// or a vertex of a closed mesh meets at least one of them: no ray slips between
 /// triangles. (Möller-Trumbore, used before, lost ~7% of rays aimed at shared edges
 /// and vertices: `rays_through_shared_edges_and_vertices_hit`.)
-#[inline]
+#[inline(always)]
 fn intersect_tri(v: &[Vec3; 3], r: &PrimRay, tmax: f32) -> Option<(f32, f32, f32)> {
     let [kx, ky, kz] = r.axes;
     let o = Vec3::from(r.o);
@@ -429,7 +429,7 @@ impl Geometry {
 
     /// Distance to primitive `pid` along the ray inside (tmin, tmax) (infinite if
     /// missed), with a triangle's barycentrics (zero for analytic shapes).
-    #[inline]
+    #[inline(always)]
     fn prim_hit(&self, pid: usize, r: &PrimRay, tmax: f32) -> (f32, Vec2) {
         let pr = self.prims[pid];
         // Triangles, the common case, never touch their shape.
