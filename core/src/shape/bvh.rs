@@ -44,7 +44,7 @@ fn build_in_chunks(aabbs: Vec<Aabb>, chunk_prims: usize) -> CwBvh {
     drop(aabbs);
     let node_count = top.top_nodes() + built.iter().flatten().map(|b| b.nodes.len() - 1).sum::<usize>();
     let mut out = CwBvh {
-        nodes: Vec::with_capacity(node_count),
+        nodes: super::huge_pages::vec_with_capacity(node_count),
         primitive_indices: Vec::with_capacity(order.len()),
         total_aabb: top.bounds,
         exact_node_aabbs: None,

@@ -8,6 +8,7 @@ mod bvh;
 pub mod cube;
 pub mod cylinder;
 pub mod disk;
+mod huge_pages;
 pub mod instance;
 pub mod mesh;
 pub mod obj;
@@ -391,8 +392,8 @@ impl Geometry {
         // The primitives' records go in the tree's leaf order: a leaf's triangles sit
         // side by side in memory, and tracing needs no look-up through the tree's index
         // list, which is dropped.
-        let mut prims = Vec::with_capacity(n);
-        let mut tri_verts = Vec::with_capacity(n);
+        let mut prims = huge_pages::vec_with_capacity(n);
+        let mut tri_verts = huge_pages::vec_with_capacity(n);
         for &id in &bvh.primitive_indices {
             let id = id as usize;
             // The last shape starting at or before `id` (shapes without triangles share
