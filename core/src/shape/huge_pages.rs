@@ -69,6 +69,11 @@ mod tests {
 
     #[test]
     fn large_arrays_are_advised_to_huge_pages_and_small_ones_are_not() {
+        // A kernel built without transparent huge pages refuses the advice.
+        if !std::path::Path::new("/sys/kernel/mm/transparent_hugepage").exists() {
+            eprintln!("no transparent huge pages in this kernel: nothing to check");
+            return;
+        }
         let big: Vec<u64> = vec_with_capacity(8 << 20); // 64 MiB
         let middle = big.as_ptr() as usize + (32 << 20);
         let flags = vm_flags(middle).expect("the vector's mapping is in smaps");
