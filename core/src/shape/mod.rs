@@ -220,8 +220,8 @@ pub struct Geometry {
 /// that takes the direction to that axis.
 #[derive(Debug, Clone, Copy)]
 struct PrimRay {
-    o: Vec3A,
-    d: Vec3A,
+    o: Vec3,
+    d: Vec3,
     tmin: f32,
     /// The permutation: the triangle's coordinates are read in this order.
     axes: [usize; 3],
@@ -243,7 +243,7 @@ impl PrimRay {
         let d_arr = d.to_array();
         let (dx, dy, dz) = (d_arr[kx], d_arr[ky], d_arr[kz]);
         let shear = Vec3::new(-dx / dz, -dy / dz, 1.0 / dz);
-        PrimRay { o: o.into(), d: d.into(), tmin, axes: [kx, ky, kz], shear }
+        PrimRay { o, d, tmin, axes: [kx, ky, kz], shear }
     }
 }
 
@@ -256,7 +256,7 @@ impl PrimRay {
 #[inline(always)]
 fn intersect_tri(v: &[Vec3; 3], r: &PrimRay, tmax: f32) -> Option<(f32, f32, f32)> {
     let [kx, ky, kz] = r.axes;
-    let o = Vec3::from(r.o);
+    let o = r.o;
     // Corners relative to the origin, permuted and sheared: the ray is now the +z axis
     // and the test is 2-D.
     let corner = |p: Vec3| {
@@ -444,13 +444,13 @@ impl Geometry {
     }
 
     #[inline(never)]
-    fn analytic_t(&self, shape: u32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
+    fn analytic_t(&self, shape: u32, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
         match &self.shapes[shape as usize].geom {
             ShapeGeom::Mesh(_) => f32::INFINITY,
-            ShapeGeom::Sphere(sp) => sp.intersect(o.into(), d.into(), tmin, tmax),
-            ShapeGeom::Disk(dk) => dk.intersect(o.into(), d.into(), tmin, tmax),
-            ShapeGeom::Cylinder(c) => c.intersect(o.into(), d.into(), tmin, tmax),
-            ShapeGeom::Instance(inst) => inst.intersect(o.into(), d.into(), tmin, tmax),
+            ShapeGeom::Sphere(sp) => sp.intersect(o, d, tmin, tmax),
+            ShapeGeom::Disk(dk) => dk.intersect(o, d, tmin, tmax),
+            ShapeGeom::Cylinder(c) => c.intersect(o, d, tmin, tmax),
+            ShapeGeom::Instance(inst) => inst.intersect(o, d, tmin, tmax),
         }
     }
 
