@@ -372,7 +372,7 @@ fn rays_through_shared_edges_and_vertices_hit() {
                 p.lerp(at(i + 1, j + 1), 0.7),
                 (p + at(i + 1, j) + at(i, j + 1) * 0.9 + at(i + 1, j + 1) * 1.1) * 0.25,
             ];
-            for target in targets {
+            for (kind, target) in targets.into_iter().enumerate() {
                 for k in 0..8 {
                     let side = if k % 2 == 0 { 1.0 } else { -1.0 };
                     // Steep to grazing (cosine down to ~0.05).
@@ -384,13 +384,13 @@ fn rays_through_shared_edges_and_vertices_hit() {
                     rays += 1;
                     match geometry.intersect(&ray) {
                         Some(h) if (h.p - target).length() < 1e-4 => {}
-                        h => missed.push((targets.iter().position(|t| *t == target), target, dir, h.map(|h| h.p))),
+                        h => missed.push((kind, target, dir, h.map(|h| h.p))),
                     }
                 }
             }
         }
     }
-    let kinds: Vec<usize> = (0..5).map(|k| missed.iter().filter(|m| m.0 == Some(k)).count()).collect();
+    let kinds: Vec<usize> = (0..5).map(|k| missed.iter().filter(|m| m.0 == k).count()).collect();
     assert!(
         missed.is_empty(),
         "{} of {rays} rays lost (by target: vertex, three edges, inside: {kinds:?}): {:?}",
