@@ -9,7 +9,7 @@
 //! encodes its own. The result is one CWBVH, traversed like any other, and a pure
 //! function of the boxes: the same tree on any number of threads.
 
-use crate::math::Vec3A;
+use crate::math::{Vec3, Vec3A};
 use obvhs::{
     aabb::Aabb,
     cwbvh::{node::CwBvhNode, CwBvh},
@@ -24,24 +24,31 @@ use std::ops::Range;
 /// obvhs's surface-area heuristic shape more of the tree.
 pub(super) const CHUNK_PRIMS: usize = 1 << 15;
 
-/// The tree over these boxes (indices into them are the primitives' ids).
-pub(super) fn build(aabbs: Vec<Aabb>) -> CwBvh {
-    build_in_chunks(aabbs, CHUNK_PRIMS)
+/// The tree over `count` boxes, primitive `i`'s given by `box_of(i)` (the ids the tree
+/// holds). The boxes are asked for once, in parallel; the caller keeps no copy of them.
+pub(super) fn build(count: usize, box_of: impl Fn(usize) -> Aabb + Sync) -> CwBvh {
+    build_in_chunks(count, box_of, CHUNK_PRIMS)
 }
 
-fn build_in_chunks(aabbs: Vec<Aabb>, chunk_prims: usize) -> CwBvh {
-    if aabbs.len() <= chunk_prims {
-        return if aabbs.is_empty() { CwBvh::default() } else { build_whole(aabbs) };
+fn build_in_chunks(count: usize, box_of: impl Fn(usize) -> Aabb + Sync, chunk_prims: usize) -> CwBvh {
+    if count <= chunk_prims {
+        return if count == 0 { CwBvh::default() } else { build_whole((0..count).map(box_of).collect()) };
     }
-    let mut order: Vec<u32> = (0..aabbs.len() as u32).collect();
-    let top = plan(&aabbs, &mut order, 0, chunk_prims);
+    let mut items: Vec<Item> = (0..count)
+        .into_par_iter()
+        .with_min_len(1 << 12)
+        .map(|id| {
+            let b = box_of(id);
+            Item { min: b.min.into(), max: b.max.into(), id: id as u32 }
+        })
+        .collect();
+    let top = plan(&mut items, 0, chunk_prims);
     let mut chunks = Vec::new();
     top.chunks(&mut chunks);
-    let mut built: Vec<Option<CwBvh>> = chunks
-        .par_iter()
-        .map(|r| Some(build_whole(order[r.clone()].iter().map(|&i| aabbs[i as usize]).collect())))
-        .collect();
-    drop(aabbs);
+    let mut built: Vec<Option<CwBvh>> =
+        chunks.par_iter().map(|r| Some(build_whole(items[r.clone()].iter().map(Item::aabb).collect()))).collect();
+    let order: Vec<u32> = items.par_iter().map(|it| it.id).collect();
+    drop(items);
     let node_count = top.top_nodes() + built.iter().flatten().map(|b| b.nodes.len() - 1).sum::<usize>();
     let mut out = CwBvh {
         nodes: super::huge_pages::vec_with_capacity(node_count),
@@ -105,29 +112,56 @@ impl Part {
     }
 }
 
-/// The union of boxes (exact, so the same in any grouping).
-fn bounds_of(aabbs: &[Aabb], ids: &[u32], of: impl Fn(&Aabb) -> Aabb + Sync) -> Aabb {
-    ids.par_iter()
-        .with_min_len(1 << 14)
-        .fold(Aabb::empty, |b, &i| b.union(&of(&aabbs[i as usize])))
-        .reduce(Aabb::empty, |a, b| a.union(&b))
+/// A primitive's box and id, as the planning of the top tree reads them: held
+/// contiguously (and reordered), so that the median cuts move records rather than chase
+/// ids into the boxes, and the chunks' boxes are runs of the array.
+#[derive(Clone, Copy)]
+struct Item {
+    min: Vec3,
+    max: Vec3,
+    id: u32,
 }
 
-/// Cuts `ids` (at `offset` in the whole order) into chunks: a part of more than
+impl Item {
+    fn aabb(&self) -> Aabb {
+        Aabb::new(self.min.into(), self.max.into())
+    }
+
+    /// The box's centre, doubled.
+    fn centre(&self) -> Vec3 {
+        self.min + self.max
+    }
+}
+
+/// The union of boxes (exact, so the same in any grouping).
+fn bounds_of(items: &[Item]) -> Aabb {
+    let (min, max) = items
+        .par_iter()
+        .with_min_len(1 << 14)
+        .fold(|| (Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), it| (lo.min(it.min), hi.max(it.max)))
+        .reduce(|| (Vec3::INFINITY, Vec3::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+    if items.is_empty() {
+        Aabb::empty()
+    } else {
+        Aabb::new(min.into(), max.into())
+    }
+}
+
+/// Cuts `items` (at `offset` in the whole order) into chunks: a part of more than
 /// `chunk_prims` primitives gets eight children (the large primitives, if any, and runs
 /// of equal counts).
-fn plan(aabbs: &[Aabb], ids: &mut [u32], offset: usize, chunk_prims: usize) -> Part {
-    let bounds = bounds_of(aabbs, ids, |b| *b);
-    if ids.len() <= chunk_prims {
-        return Part { bounds, kind: PartKind::Chunk(offset..offset + ids.len()) };
+fn plan(items: &mut [Item], offset: usize, chunk_prims: usize) -> Part {
+    let bounds = bounds_of(items);
+    if items.len() <= chunk_prims {
+        return Part { bounds, kind: PartKind::Chunk(offset..offset + items.len()) };
     }
     let mut pieces = Vec::with_capacity(8);
     // Primitives large against this part (a room's walls around a detailed mesh) get a
     // child of their own: among small ones, each would stretch its chunk's box over
     // the part, and rays would enter every such chunk.
     let reach = (bounds.max - bounds.min).max_element() / 4.0;
-    let large = partition(ids, |i| (aabbs[i as usize].max - aabbs[i as usize].min).max_element() > reach);
-    let rest = if large > 0 && large <= ids.len() / 2 {
+    let large = partition(items, |it| (it.max - it.min).max_element() > reach);
+    let rest = if large > 0 && large <= items.len() / 2 {
         pieces.push(0..large);
         large
     } else {
@@ -136,54 +170,75 @@ fn plan(aabbs: &[Aabb], ids: &mut [u32], offset: usize, chunk_prims: usize) -> P
     // Always as many children as a node holds: a node of two children would cost rays
     // a visit for little culling (chunks are then between an eighth of `chunk_prims`
     // and `chunk_prims`).
-    let parts = (ids.len() - rest).min(8 - pieces.len());
-    split_at_medians(aabbs, &mut ids[rest..], rest, parts, &mut pieces);
+    let parts = (items.len() - rest).min(8 - pieces.len());
+    split_at_medians(&mut items[rest..], rest, parts, &mut pieces);
     let mut slices = Vec::with_capacity(pieces.len());
-    let mut remaining = ids;
+    let mut remaining = items;
     for r in &pieces {
         let (piece, after) = std::mem::take(&mut remaining).split_at_mut(r.len());
         slices.push((offset + r.start, piece));
         remaining = after;
     }
-    let children = slices.into_par_iter().map(|(at, piece)| plan(aabbs, piece, at, chunk_prims)).collect();
+    let children = slices.into_par_iter().map(|(at, piece)| plan(piece, at, chunk_prims)).collect();
     Part { bounds, kind: PartKind::Top(children) }
 }
 
-/// Moves the ids for which `pred` holds to the front, keeping the order on both sides
-/// (so a pure function of the ids), and returns how many there are.
-fn partition(ids: &mut [u32], pred: impl Fn(u32) -> bool) -> usize {
-    let count = ids.iter().filter(|&&i| pred(i)).count();
-    if count == 0 || count == ids.len() {
+/// Moves the items for which `pred` holds to the front, keeping the order on both sides
+/// (so a pure function of the boxes), and returns how many there are. In place but for
+/// a copy of the smaller side (a few walls beside a big mesh).
+fn partition(items: &mut [Item], pred: impl Fn(&Item) -> bool + Sync) -> usize {
+    let count = items.par_iter().with_min_len(1 << 14).filter(|it| pred(it)).count();
+    if count == 0 || count == items.len() {
         return count;
     }
-    let (front, back): (Vec<u32>, Vec<u32>) = ids.iter().partition(|&&i| pred(i));
-    ids[..front.len()].copy_from_slice(&front);
-    ids[front.len()..].copy_from_slice(&back);
-    front.len()
+    if count <= items.len() / 2 {
+        // Lift out the front side, slide the rest to the back (from the end, so no item
+        // is overwritten before it moves), put the front side in.
+        let front: Vec<Item> = items.iter().filter(|it| pred(it)).copied().collect();
+        let mut to = items.len();
+        for from in (0..items.len()).rev() {
+            if !pred(&items[from]) {
+                to -= 1;
+                items[to] = items[from];
+            }
+        }
+        items[..count].copy_from_slice(&front);
+    } else {
+        let back: Vec<Item> = items.iter().filter(|it| !pred(it)).copied().collect();
+        let mut to = 0;
+        for from in 0..items.len() {
+            if pred(&items[from]) {
+                items[to] = items[from];
+                to += 1;
+            }
+        }
+        items[count..].copy_from_slice(&back);
+    }
+    count
 }
 
-/// Reorders `ids` into `parts` runs of (nearly) equal length, each cut at the median of
+/// Reorders `items` into `parts` runs of (nearly) equal length, each cut at the median of
 /// the boxes' centres along the axis where those centres spread most; ties go by id, so
 /// the cut is a pure function of the boxes.
-fn split_at_medians(aabbs: &[Aabb], ids: &mut [u32], start: usize, parts: usize, out: &mut Vec<Range<usize>>) {
+fn split_at_medians(items: &mut [Item], start: usize, parts: usize, out: &mut Vec<Range<usize>>) {
     if parts <= 1 {
-        out.push(start..start + ids.len());
+        out.push(start..start + items.len());
         return;
     }
     let left_parts = parts / 2;
-    let mid = ids.len() * left_parts / parts;
-    let centre = |i: u32| aabbs[i as usize].min + aabbs[i as usize].max;
-    let spread = bounds_of(aabbs, ids, |b| {
-        let c = b.min + b.max;
-        Aabb::new(c, c)
-    });
-    let axis = (spread.max - spread.min).max_position();
-    ids.select_nth_unstable_by(mid, |&a, &b| centre(a)[axis].total_cmp(&centre(b)[axis]).then(a.cmp(&b)));
-    let (left, right) = ids.split_at_mut(mid);
+    let mid = items.len() * left_parts / parts;
+    let spread = items
+        .par_iter()
+        .with_min_len(1 << 14)
+        .fold(|| (Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), it| (lo.min(it.centre()), hi.max(it.centre())))
+        .reduce(|| (Vec3::INFINITY, Vec3::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+    let axis = (spread.1 - spread.0).max_position();
+    items.select_nth_unstable_by(mid, |a, b| a.centre()[axis].total_cmp(&b.centre()[axis]).then(a.id.cmp(&b.id)));
+    let (left, right) = items.split_at_mut(mid);
     let mut right_pieces = Vec::new();
     rayon::join(
-        || split_at_medians(aabbs, left, start, left_parts, out),
-        || split_at_medians(aabbs, right, start + mid, parts - left_parts, &mut right_pieces),
+        || split_at_medians(left, start, left_parts, out),
+        || split_at_medians(right, start + mid, parts - left_parts, &mut right_pieces),
     );
     out.append(&mut right_pieces);
 }
@@ -319,7 +374,7 @@ mod tests {
     fn a_tree_built_in_chunks_holds_every_primitive_once_inside_its_nodes() {
         let tris = triangles(5000, 1);
         for chunk in [1, 7, 64, 700, 4999] {
-            let bvh = build_in_chunks(boxes(&tris), chunk);
+            let bvh = build_in_chunks(tris.len(), |i| Aabb::from_points(&tris[i]), chunk);
             let mut ids = bvh.primitive_indices.clone();
             ids.sort_unstable();
             assert_eq!(ids, (0..5000).collect::<Vec<u32>>(), "chunks of {chunk}");
@@ -333,8 +388,8 @@ mod tests {
     #[test]
     fn rays_find_the_same_closest_hit_in_chunks_as_in_one_tree_and_by_brute_force() {
         let tris = triangles(3000, 2);
-        let whole = build_in_chunks(boxes(&tris), usize::MAX);
-        let chunked = build_in_chunks(boxes(&tris), 50);
+        let whole = build_in_chunks(tris.len(), |i| Aabb::from_points(&tris[i]), usize::MAX);
+        let chunked = build_in_chunks(tris.len(), |i| Aabb::from_points(&tris[i]), 50);
         assert!(chunked.nodes.len() > whole.nodes.len() / 2, "a tree, not a stub");
         let mut misses = 0;
         for i in 0..4000 {
@@ -361,7 +416,7 @@ mod tests {
         let tris = triangles(4000, 3);
         let on = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            pool.install(|| build_in_chunks(boxes(&tris), 100))
+            pool.install(|| build_in_chunks(tris.len(), |i| Aabb::from_points(&tris[i]), 100))
         };
         let (one, four) = (on(1), on(4));
         assert!(one.nodes == four.nodes, "nodes");

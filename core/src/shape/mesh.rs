@@ -52,14 +52,15 @@ impl MeshAttribute {
 impl Mesh {
     /// Apply `to_world` to positions (and normals by the inverse transpose).
     pub fn transform(&mut self, m: &DMat4) {
-        for p in self.positions.iter_mut() {
-            *p = m.transform_point3(p.as_dvec3()).as_vec3();
-        }
+        self.positions
+            .par_iter_mut()
+            .with_min_len(1 << 12)
+            .for_each(|p| *p = m.transform_point3(p.as_dvec3()).as_vec3());
         if let Some(ns) = self.normals.as_mut() {
             let nt = m.inverse().transpose();
-            for n in ns.iter_mut() {
-                *n = nt.transform_vector3(n.as_dvec3()).normalize_or_zero().as_vec3();
-            }
+            ns.par_iter_mut()
+                .with_min_len(1 << 12)
+                .for_each(|n| *n = nt.transform_vector3(n.as_dvec3()).normalize_or_zero().as_vec3());
         }
         // A mirroring transform turns the winding, and with it the face normals, inside out;
         // Mitsuba keeps the winding as it is, and so do we.
@@ -111,6 +112,18 @@ impl Mesh {
         0.5 * (b - a).cross(c - a).length()
     }
 
+    /// Calls `f` with each triangle's area in order, the areas worked out in parallel a
+    /// block at a time (so sums over them are the same bits as one loop's).
+    pub fn for_each_tri_area(&self, mut f: impl FnMut(f32)) {
+        const BLOCK: usize = 1 << 16;
+        let mut areas = Vec::with_capacity(self.indices.len().min(BLOCK));
+        for start in (0..self.indices.len()).step_by(BLOCK) {
+            let end = (start + BLOCK).min(self.indices.len());
+            (start..end).into_par_iter().with_min_len(1024).map(|i| self.tri_area(i)).collect_into_vec(&mut areas);
+            areas.iter().for_each(|&a| f(a));
+        }
+    }
+
     /// Drop triangles that are degenerate, not finite, or so far out (beyond 1e15) that
     /// their area or bounds overflow f32; they can never be hit sensibly and would only
     /// poison the BVH. Returns how many were dropped.
@@ -120,7 +133,8 @@ impl Mesh {
         let pos = &self.positions;
         let keep: Vec<bool> = self
             .indices
-            .iter()
+            .par_iter()
+            .with_min_len(1 << 12)
             .map(|&[a, b, c]| {
                 let (a, b, c) = (pos[a as usize], pos[b as usize], pos[c as usize]);
                 let sane = |v: Vec3| v.is_finite() && v.abs().max_element() < LIMIT;
@@ -200,7 +214,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn vertex_normals_are_the_same_bits_on_any_number_of_threads_as_one_loop_over_the_faces() {
+    fn vertex_normals_and_areas_are_the_same_bits_on_any_number_of_threads_as_one_loop_over_the_faces() {
         // A bumpy grid larger than a block, with a degenerate face: vertices shared by
         // faces of different blocks.
         let side = 300u32;
@@ -241,5 +255,26 @@ mod tests {
         }
         // Not a stub: the bumps tilt the normals, the flat corner's face adds nothing.
         assert!(expected.iter().filter(|n| n.z < 0.99).count() > 10_000);
+
+        // The areas come in order, whatever the threads: a running sum is one loop's bits.
+        let mesh = Mesh { positions, indices, ..Default::default() };
+        let serial: Vec<f64> = (0..mesh.indices.len())
+            .scan(0.0f64, |acc, i| {
+                *acc += mesh.tri_area(i) as f64;
+                Some(*acc)
+            })
+            .collect();
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut running = Vec::new();
+            let mut acc = 0.0f64;
+            pool.install(|| {
+                mesh.for_each_tri_area(|a| {
+                    acc += a as f64;
+                    running.push(acc)
+                })
+            });
+            assert_eq!(running, serial);
+        }
     }
 }

@@ -23,6 +23,7 @@ use disk::Disk;
 use instance::Instance;
 use mesh::Mesh;
 use obvhs::{aabb::Aabb, cwbvh::CwBvh, ray::RayHit};
+use rayon::prelude::*;
 use sphere::Sphere;
 
 #[derive(Debug, Clone)]
@@ -56,7 +57,11 @@ impl Shape {
         let mut s =
             Shape { geom, bsdf, emitter, area_cdf: Vec::new(), area: 0.0, id: None, interior: None, exterior: None };
         s.area = match &s.geom {
-            ShapeGeom::Mesh(m) => (0..m.indices.len()).map(|i| m.tri_area(i) as f64).sum::<f64>() as f32,
+            ShapeGeom::Mesh(m) => {
+                let mut sum = 0.0f64;
+                m.for_each_tri_area(|a| sum += a as f64);
+                sum as f32
+            }
             ShapeGeom::Sphere(sp) => sp.area(),
             ShapeGeom::Disk(d) => d.area,
             ShapeGeom::Cylinder(c) => c.area,
@@ -65,12 +70,11 @@ impl Shape {
         if emitter.is_some() {
             if let ShapeGeom::Mesh(m) = &s.geom {
                 let mut acc = 0.0f64;
-                s.area_cdf = (0..m.indices.len())
-                    .map(|i| {
-                        acc += m.tri_area(i) as f64;
-                        acc as f32
-                    })
-                    .collect();
+                s.area_cdf.reserve_exact(m.indices.len());
+                m.for_each_tri_area(|a| {
+                    acc += a as f64;
+                    s.area_cdf.push(acc as f32)
+                });
             }
         }
         s
@@ -339,7 +343,10 @@ impl ShapeGeom {
         let sane = |v: Vec3A| v.is_finite() && v.abs().max_element() < MAX_EXTENT;
         match self {
             // Only vertices of triangles: those of dropped ones are never used.
-            ShapeGeom::Mesh(m) => (0..m.indices.len()).all(|i| m.tri(i).into_iter().all(|p| sane(Vec3A::from(p)))),
+            ShapeGeom::Mesh(m) => (0..m.indices.len())
+                .into_par_iter()
+                .with_min_len(1 << 14)
+                .all(|i| m.tri(i).into_iter().all(|p| sane(Vec3A::from(p)))),
             other => other.analytic_corners().unwrap_or_default().into_iter().all(sane),
         }
     }
@@ -355,28 +362,32 @@ impl Geometry {
             }))
             .collect();
         let n = starts[shapes.len()];
-        // Sized exactly: a vector grown by doubling holds up to twice its bytes, and
-        // these are the largest arrays a big mesh makes. The primitives' records are made
-        // after the tree, so they do not add to the build's peak.
-        let mut aabbs = Vec::with_capacity(n);
-        for s in &shapes {
-            match &s.geom {
-                ShapeGeom::Mesh(m) => {
-                    aabbs.extend((0..m.indices.len()).map(|i| Aabb::from_points(&m.tri(i).map(Vec3A::from))))
-                }
-                analytic => aabbs.push(Aabb::from_points(&analytic.analytic_corners().expect("not a mesh"))),
+        // The shape of primitive `id`: the last starting at or before it (shapes without
+        // triangles share their start with the next one).
+        let shape_of = |id: usize| {
+            let si = starts.partition_point(|&start| start <= id) - 1;
+            (si, id - starts[si])
+        };
+        let unscaled_box = |id: usize| {
+            let (si, i) = shape_of(id);
+            match &shapes[si].geom {
+                ShapeGeom::Mesh(m) => Aabb::from_points(&m.tri(i).map(Vec3A::from)),
+                analytic => Aabb::from_points(&analytic.analytic_corners().expect("not a mesh")),
             }
-        }
-        let mut bmin = Vec3::splat(f32::INFINITY);
-        let mut bmax = Vec3::splat(f32::NEG_INFINITY);
-        for a in &aabbs {
-            bmin = bmin.min(Vec3::from(a.min));
-            bmax = bmax.max(Vec3::from(a.max));
-        }
-        if aabbs.is_empty() {
-            bmin = Vec3::ZERO;
-            bmax = Vec3::ZERO;
-        }
+        };
+        let (bmin, bmax) = if n == 0 {
+            (Vec3::ZERO, Vec3::ZERO)
+        } else {
+            (0..n)
+                .into_par_iter()
+                .with_min_len(1 << 14)
+                .map(unscaled_box)
+                .fold(
+                    || (Vec3::INFINITY, Vec3::NEG_INFINITY),
+                    |(lo, hi), a| (lo.min(a.min.into()), hi.max(a.max.into())),
+                )
+                .reduce(|| (Vec3::INFINITY, Vec3::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)))
+        };
         let extent = (bmax - bmin).max_element().max(bmax.abs().max_element()).max(bmin.abs().max_element());
         // obvhs's node test ignores boxes nearer than an absolute 1e-4 along the ray. The BVH
         // lives in a space scaled by a power of two (exact, so no precision is lost) that
@@ -384,33 +395,27 @@ impl Geometry {
         // the scene, below f32 resolution, at any scene scale.
         let bvh_scale =
             if extent > 0.0 && extent.is_finite() { (2f32).powi(20 - extent.log2().round() as i32) } else { 1.0 };
-        for a in aabbs.iter_mut() {
-            a.min *= bvh_scale;
-            a.max *= bvh_scale;
-        }
-        let mut bvh = bvh::build(aabbs);
+        let mut bvh = bvh::build(n, |id| {
+            let a = unscaled_box(id);
+            Aabb::new(a.min * bvh_scale, a.max * bvh_scale)
+        });
         // The primitives' records go in the tree's leaf order: a leaf's triangles sit
         // side by side in memory, and tracing needs no look-up through the tree's index
-        // list, which is dropped.
+        // list, which is dropped. Sized exactly (the largest arrays a big mesh makes) and
+        // made after the tree, so they do not add to the build's peak.
         let mut prims = huge_pages::vec_with_capacity(n);
         let mut tri_verts = huge_pages::vec_with_capacity(n);
-        for &id in &bvh.primitive_indices {
-            let id = id as usize;
-            // The last shape starting at or before `id` (shapes without triangles share
-            // their start with the next one).
-            let si = starts.partition_point(|&start| start <= id) - 1;
-            match &shapes[si].geom {
-                ShapeGeom::Mesh(m) => {
-                    let i = id - starts[si];
-                    prims.push(PrimRef { shape: si as u32, index: i as u32 });
-                    tri_verts.push(m.tri(i));
+        bvh.primitive_indices
+            .par_iter()
+            .with_min_len(1 << 12)
+            .map(|&id| {
+                let (si, i) = shape_of(id as usize);
+                match &shapes[si].geom {
+                    ShapeGeom::Mesh(m) => (PrimRef { shape: si as u32, index: i as u32 }, m.tri(i)),
+                    _ => (PrimRef { shape: si as u32, index: ANALYTIC }, [Vec3::ZERO; 3]),
                 }
-                _ => {
-                    prims.push(PrimRef { shape: si as u32, index: ANALYTIC });
-                    tri_verts.push([Vec3::ZERO; 3]);
-                }
-            }
-        }
+            })
+            .unzip_into_vecs(&mut prims, &mut tri_verts);
         bvh.primitive_indices = Vec::new();
         Geometry {
             shapes,
