@@ -133,13 +133,16 @@ impl Item {
     }
 }
 
-/// The union of boxes (exact, so the same in any grouping).
+/// The union of boxes given as (min, max): exact, so the same in any grouping
+/// (infinities inside out if there are none).
+pub(super) fn union(boxes: impl ParallelIterator<Item = (Vec3, Vec3)>) -> (Vec3, Vec3) {
+    let empty = || (Vec3::INFINITY, Vec3::NEG_INFINITY);
+    boxes.fold(empty, |(lo, hi), (a, b)| (lo.min(a), hi.max(b))).reduce(empty, |a, b| (a.0.min(b.0), a.1.max(b.1)))
+}
+
+/// The union of the items' boxes.
 fn bounds_of(items: &[Item]) -> Aabb {
-    let (min, max) = items
-        .par_iter()
-        .with_min_len(1 << 14)
-        .fold(|| (Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), it| (lo.min(it.min), hi.max(it.max)))
-        .reduce(|| (Vec3::INFINITY, Vec3::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+    let (min, max) = union(items.par_iter().with_min_len(1 << 14).map(|it| (it.min, it.max)));
     if items.is_empty() {
         Aabb::empty()
     } else {
@@ -185,35 +188,23 @@ fn plan(items: &mut [Item], offset: usize, chunk_prims: usize) -> Part {
 
 /// Moves the items for which `pred` holds to the front, keeping the order on both sides
 /// (so a pure function of the boxes), and returns how many there are. In place but for
-/// a copy of the smaller side (a few walls beside a big mesh).
+/// a copy of the front side (a few walls beside a big mesh).
 fn partition(items: &mut [Item], pred: impl Fn(&Item) -> bool + Sync) -> usize {
     let count = items.par_iter().with_min_len(1 << 14).filter(|it| pred(it)).count();
     if count == 0 || count == items.len() {
         return count;
     }
-    if count <= items.len() / 2 {
-        // Lift out the front side, slide the rest to the back (from the end, so no item
-        // is overwritten before it moves), put the front side in.
-        let front: Vec<Item> = items.iter().filter(|it| pred(it)).copied().collect();
-        let mut to = items.len();
-        for from in (0..items.len()).rev() {
-            if !pred(&items[from]) {
-                to -= 1;
-                items[to] = items[from];
-            }
+    // Lift out the front side, slide the rest to the back (from the end, so no item is
+    // overwritten before it moves), put the front side in.
+    let front: Vec<Item> = items.iter().filter(|it| pred(it)).copied().collect();
+    let mut to = items.len();
+    for from in (0..items.len()).rev() {
+        if !pred(&items[from]) {
+            to -= 1;
+            items[to] = items[from];
         }
-        items[..count].copy_from_slice(&front);
-    } else {
-        let back: Vec<Item> = items.iter().filter(|it| !pred(it)).copied().collect();
-        let mut to = 0;
-        for from in 0..items.len() {
-            if pred(&items[from]) {
-                items[to] = items[from];
-                to += 1;
-            }
-        }
-        items[count..].copy_from_slice(&back);
     }
+    items[..count].copy_from_slice(&front);
     count
 }
 
@@ -227,12 +218,8 @@ fn split_at_medians(items: &mut [Item], start: usize, parts: usize, out: &mut Ve
     }
     let left_parts = parts / 2;
     let mid = items.len() * left_parts / parts;
-    let spread = items
-        .par_iter()
-        .with_min_len(1 << 14)
-        .fold(|| (Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), it| (lo.min(it.centre()), hi.max(it.centre())))
-        .reduce(|| (Vec3::INFINITY, Vec3::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
-    let axis = (spread.1 - spread.0).max_position();
+    let (lo, hi) = union(items.par_iter().with_min_len(1 << 14).map(|it| (it.centre(), it.centre())));
+    let axis = (hi - lo).max_position();
     items.select_nth_unstable_by(mid, |a, b| a.centre()[axis].total_cmp(&b.centre()[axis]).then(a.id.cmp(&b.id)));
     let (left, right) = items.split_at_mut(mid);
     let mut right_pieces = Vec::new();

@@ -378,15 +378,10 @@ impl Geometry {
         let (bmin, bmax) = if n == 0 {
             (Vec3::ZERO, Vec3::ZERO)
         } else {
-            (0..n)
-                .into_par_iter()
-                .with_min_len(1 << 14)
-                .map(unscaled_box)
-                .fold(
-                    || (Vec3::INFINITY, Vec3::NEG_INFINITY),
-                    |(lo, hi), a| (lo.min(a.min.into()), hi.max(a.max.into())),
-                )
-                .reduce(|| (Vec3::INFINITY, Vec3::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)))
+            bvh::union((0..n).into_par_iter().with_min_len(1 << 14).map(|id| {
+                let a = unscaled_box(id);
+                (a.min.into(), a.max.into())
+            }))
         };
         let extent = (bmax - bmin).max_element().max(bmax.abs().max_element()).max(bmin.abs().max_element());
         // obvhs's node test ignores boxes nearer than an absolute 1e-4 along the ray. The BVH

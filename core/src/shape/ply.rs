@@ -361,11 +361,7 @@ fn parse_with(bytes: &[u8], fixed_layouts: bool) -> std::result::Result<(Mesh, u
                 data: Vec::new(),
             });
         }
-        let face_lists = e
-            .props
-            .iter()
-            .filter(|p| matches!(p, Prop::List(n, _, _) if n == "vertex_indices" || n == "vertex_index"))
-            .count();
+        let face_lists = e.props.iter().filter(|p| is_index_list(p)).count();
         let fixed = match format {
             _ if !fixed_layouts => None,
             Format::Ascii => None,
@@ -387,9 +383,9 @@ fn parse_with(bytes: &[u8], fixed_layouts: bool) -> std::result::Result<(Mesh, u
             for (k, p) in e.props.iter().enumerate() {
                 match p {
                     Prop::Scalar(_, t) => vals[k] = cur.read(*t)?,
-                    Prop::List(name, ct, it) => {
+                    Prop::List(_, ct, it) => {
                         let n = cur.read(*ct)? as usize;
-                        let is_face = e.name == "face" && (name == "vertex_indices" || name == "vertex_index");
+                        let is_face = e.name == "face" && is_index_list(p);
                         for _ in 0..n {
                             let v = cur.read(*it)?;
                             if is_face {
@@ -443,6 +439,11 @@ fn parse_with(bytes: &[u8], fixed_layouts: bool) -> std::result::Result<(Mesh, u
     Ok((mesh, fixed_elements))
 }
 
+/// Whether a face's property is its list of vertex indices.
+fn is_index_list(p: &Prop) -> bool {
+    matches!(p, Prop::List(n, _, _) if n == "vertex_indices" || n == "vertex_index")
+}
+
 /// Which vertex properties hold the position, normal and texture coordinates.
 struct Wanted {
     x: [Option<usize>; 3],
@@ -493,10 +494,7 @@ fn decode_fixed(
             out.uvs.par_extend(recs().map(|r| Vec2::new(value(r, a) as f32, value(r, b) as f32)));
         }
     } else if e.name == "face" {
-        let list = e
-            .props
-            .iter()
-            .position(|p| matches!(p, Prop::List(n, _, _) if n == "vertex_indices" || n == "vertex_index"));
+        let list = e.props.iter().position(is_index_list);
         if let Some(li) = list.filter(|&li| layout.list_lens[li] >= 3) {
             let Prop::List(_, _, it) = e.props[li] else { unreachable!("a list") };
             let (at, len) = (layout.offsets[li], layout.list_lens[li]);
