@@ -16,6 +16,7 @@ pub mod ply;
 pub mod rectangle;
 pub mod serialized;
 pub mod sphere;
+mod traverse;
 
 use crate::math::{warp, Vec2, Vec3, Vec3A};
 use cylinder::Cylinder;
@@ -482,7 +483,7 @@ impl Geometry {
         let pr = PrimRay::new(ray.o, ray.d, ray.tmin);
         // Primitives are tested in world space; obvhs compares distances in its own.
         let mut bary = Vec2::ZERO;
-        let found = self.bvh.ray_traverse(r, &mut hit, |rr, id| {
+        let found = traverse::closest(&self.bvh, r, &mut hit, |rr, id| {
             let (t, b) = self.prim_hit(id, &pr, rr.tmax / k);
             let t = t * k;
             // obvhs keeps this primitive exactly when it is nearer than its tmax.
@@ -506,7 +507,7 @@ impl Geometry {
         let r = self.obvhs_ray(ray);
         let pr = PrimRay::new(ray.o, ray.d, ray.tmin);
         // As in `intersect`: obvhs compares the distance with its own, scaled, tmax.
-        !self.bvh.ray_traverse_miss(r, |_, id| self.prim_hit(id, &pr, ray.tmax).0 * k)
+        traverse::any_hit(&self.bvh, r, |_, id| self.prim_hit(id, &pr, ray.tmax).0 * k)
     }
 
     /// The hit on primitive `pid` at distance `t`, with the barycentrics (b1, b2)

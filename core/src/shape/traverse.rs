@@ -1,0 +1,185 @@
+//! Tracing rays through the scene's CWBVH: obvhs's traversal order and node test, with
+//! the node test done for all eight children at once where the CPU has AVX2.
+//!
+//! obvhs tests a node's children four at a time, building each group of four quantized
+//! planes from single bytes (its own notes call that the most expensive part of the
+//! test). With AVX2 the eight children's bytes of a plane widen to floats in two
+//! instructions. The arithmetic is obvhs's, operation for operation (a multiply then an
+//! add, no fused multiply-add; the same order of min and max, so a NaN falls out the
+//! same way): the same children are entered, the same primitives tested in the same
+//! order, and every hit is the one obvhs's traversal reports, to the bit
+//! (`traversal_matches_obvhs`). Without AVX2 it is obvhs's traversal.
+
+use obvhs::{
+    cwbvh::CwBvh,
+    ray::{Ray, RayHit},
+};
+
+/// The closest primitive along the ray: `hit_t(ray, id)` is the distance to primitive
+/// `id` (in the tree's order) inside the ray's (tmin, tmax), infinite if missed; `hit`
+/// keeps the nearest (`ray.tmax` shrinking as hits are found). True if anything was hit.
+#[inline(always)]
+pub(super) fn closest(bvh: &CwBvh, ray: Ray, hit: &mut RayHit, hit_t: impl FnMut(&Ray, usize) -> f32) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { avx2::closest(bvh, ray, hit, hit_t) };
+    }
+    bvh.ray_traverse(ray, hit, hit_t)
+}
+
+/// Whether any primitive lies along the ray inside its (tmin, tmax), `hit_t` as for
+/// [`closest`]; stops at the first found.
+#[inline(always)]
+pub(super) fn any_hit(bvh: &CwBvh, ray: Ray, hit_t: impl FnMut(&Ray, usize) -> f32) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: as in `closest`.
+        return unsafe { avx2::any_hit(bvh, ray, hit_t) };
+    }
+    !bvh.ray_traverse_miss(ray, hit_t)
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use glam::{UVec2, Vec3A};
+    use obvhs::{
+        cwbvh::{node::CwBvhNode, CwBvh},
+        ray::{Ray, RayHit},
+    };
+    use std::arch::x86_64::*;
+
+    /// obvhs's nearest distance at which a child's box counts (`cwbvh::node::EPSILON`).
+    const NODE_TMIN: f32 = 0.0001;
+
+    /// The children of `node` the ray's box test enters, as obvhs's `intersect_ray`
+    /// encodes them: inner children in the top byte (by traversal priority), leaves'
+    /// primitives in the low 24 bits.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn node_hits(node: &CwBvhNode, ray: &Ray, oct_inv4: u32) -> u32 {
+        let extent = node.compute_extent();
+        let dir_inv = extent * ray.inv_direction;
+        let origin = (Vec3A::from(node.p) - ray.origin) * ray.inv_direction;
+        // The eight children's quantized planes along one axis, as floats.
+        let planes = |bytes: &[u8; 8]| unsafe {
+            _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(bytes.as_ptr().cast())))
+        };
+        // Distances to the near and far planes along one axis (near and far swap when
+        // the ray runs backwards along it).
+        let slab = |lo: &[u8; 8], hi: &[u8; 8], negative: bool, dir_inv: f32, origin: f32| {
+            let (near, far) = if negative { (hi, lo) } else { (lo, hi) };
+            let (k, o) = (_mm256_set1_ps(dir_inv), _mm256_set1_ps(origin));
+            (_mm256_add_ps(_mm256_mul_ps(planes(near), k), o), _mm256_add_ps(_mm256_mul_ps(planes(far), k), o))
+        };
+        let d = ray.direction;
+        let (tmin_x, tmax_x) = slab(&node.child_min_x, &node.child_max_x, d.x < 0.0, dir_inv.x, origin.x);
+        let (tmin_y, tmax_y) = slab(&node.child_min_y, &node.child_max_y, d.y < 0.0, dir_inv.y, origin.y);
+        let (tmin_z, tmax_z) = slab(&node.child_min_z, &node.child_max_z, d.z < 0.0, dir_inv.z, origin.z);
+        let tmin = _mm256_max_ps(tmin_x, _mm256_max_ps(tmin_y, tmin_z));
+        let tmax = _mm256_min_ps(tmax_x, _mm256_min_ps(tmax_y, tmax_z));
+        let tmin = _mm256_max_ps(tmin, _mm256_set1_ps(NODE_TMIN));
+        let tmax = _mm256_min_ps(tmax, _mm256_set1_ps(ray.tmax));
+        let mut entered = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OS>(tmin, tmax)) as u32;
+        let (child_bits, bit_index) = node.get_child_and_index_bits(oct_inv4);
+        let mut hits = 0;
+        while entered != 0 {
+            let shift = entered.trailing_zeros() * 8;
+            entered &= entered - 1;
+            hits |= (((child_bits >> shift) as u32) & 0xff) << (((bit_index >> shift) as u32) & 0xff);
+        }
+        hits
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn closest(
+        bvh: &CwBvh,
+        ray: Ray,
+        hit: &mut RayHit,
+        mut hit_t: impl FnMut(&Ray, usize) -> f32,
+    ) -> bool {
+        let mut traverse_ray = ray;
+        let mut state = bvh.new_traversal(ray.direction);
+        let mut node;
+        obvhs::traverse!(bvh, node, state, unsafe { node_hits(node, &traverse_ray, state.oct_inv4) }, {
+            let t = hit_t(&traverse_ray, state.primitive_id as usize);
+            if t < traverse_ray.tmax {
+                hit.primitive_id = state.primitive_id;
+                hit.t = t;
+                traverse_ray.tmax = t;
+            }
+        });
+        hit.t < ray.tmax
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn any_hit(bvh: &CwBvh, ray: Ray, mut hit_t: impl FnMut(&Ray, usize) -> f32) -> bool {
+        let mut state = bvh.new_traversal(ray.direction);
+        let mut node;
+        let mut found = false;
+        'outer: {
+            obvhs::traverse!(bvh, node, state, unsafe { node_hits(node, &ray, state.oct_inv4) }, {
+                if hit_t(&ray, state.primitive_id as usize) < ray.tmax {
+                    found = true;
+                    break 'outer;
+                }
+            });
+        }
+        found
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Vec3A;
+    use obvhs::{aabb::Aabb, cwbvh::builder::build_cwbvh, triangle::Triangle, BvhBuildParams};
+
+    fn lcg(state: &mut u64) -> f32 {
+        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*state >> 40) as f32 / (1u64 << 24) as f32
+    }
+
+    /// Random triangles (some flat on an axis, as walls are, some tiny), random rays
+    /// (some along axes, some from inside boxes): every closest hit and every any-hit
+    /// answer equals obvhs's own traversal's, primitive and distance to the bit.
+    #[test]
+    fn traversal_matches_obvhs() {
+        let mut s = 7u64;
+        let mut tris = Vec::new();
+        for i in 0..3000 {
+            let c = Vec3A::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 100.0;
+            let size = if i % 3 == 0 { 0.01 } else { 4.0 };
+            let mut corner = || c + Vec3A::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5, lcg(&mut s) - 0.5) * size;
+            let mut t = Triangle { v0: corner(), v1: corner(), v2: corner() };
+            if i % 5 == 0 {
+                (t.v1.y, t.v2.y) = (t.v0.y, t.v0.y);
+            }
+            tris.push(t);
+        }
+        let aabbs: Vec<Aabb> = tris.iter().map(Triangle::aabb).collect();
+        let bvh = build_cwbvh(&aabbs, BvhBuildParams::medium_build(), &mut Default::default());
+        let hit_t = |r: &Ray, id: usize| tris[bvh.primitive_indices[id] as usize].intersect(r);
+        let (mut hits, mut blocked) = (0, 0);
+        for i in 0..20000 {
+            let o = Vec3A::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 120.0 - 10.0;
+            let mut d = Vec3A::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 2.0 - 1.0;
+            if i % 7 == 0 {
+                d = Vec3A::new(0.0, if i % 2 == 0 { 1.0 } else { -1.0 }, 0.0);
+            }
+            let tmax = if i % 3 == 0 { 30.0 } else { f32::INFINITY };
+            let ray = Ray::new(o, d.normalize(), 0.0, tmax);
+            let (mut ours, mut theirs) = (RayHit::none(), RayHit::none());
+            let found = closest(&bvh, ray, &mut ours, hit_t);
+            assert_eq!(found, bvh.ray_traverse(ray, &mut theirs, hit_t), "ray {i}");
+            assert_eq!((ours.primitive_id, ours.t.to_bits()), (theirs.primitive_id, theirs.t.to_bits()), "ray {i}");
+            let blocked_here = any_hit(&bvh, ray, hit_t);
+            assert_eq!(blocked_here, !bvh.ray_traverse_miss(ray, hit_t), "ray {i}");
+            assert_eq!(blocked_here, found, "ray {i}");
+            hits += found as u32;
+            blocked += blocked_here as u32;
+        }
+        // Rays that meet something and rays that do not, both in number.
+        assert!(hits > 800 && hits < 18000 && blocked == hits, "{hits} hits");
+    }
+}
