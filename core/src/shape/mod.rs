@@ -221,34 +221,48 @@ pub struct Geometry {
 
 /// A ray prepared for testing primitives: in world space, and set up for the
 /// watertight triangle test (Woop, Benthin and Wald 2013, the test pbrt uses): axes
-/// permuted so that the direction's largest component is the third, and the shear
-/// that takes the direction to that axis.
+/// rotated so that the direction's largest component is the third, and the shear
+/// that takes the direction to that axis. The rotation is a type parameter (`KZ`, the
+/// axis made third), so that the triangle test reads the corners' coordinates in
+/// registers rather than by index through memory.
 #[derive(Debug, Clone, Copy)]
-struct PrimRay {
+struct PrimRay<const KZ: usize> {
     o: Vec3,
     d: Vec3,
     tmin: f32,
-    /// The permutation: the triangle's coordinates are read in this order.
-    axes: [usize; 3],
-    /// Shear (x, y) and scale (z) taking the permuted direction to (0, 0, 1).
+    /// Shear (x, y) and scale (z) taking the rotated direction to (0, 0, 1).
     shear: Vec3,
 }
 
-impl PrimRay {
+/// The axis of `d`'s largest component (the first of equals but the last axis, as the
+/// comparisons fall).
+fn dominant_axis(d: Vec3) -> usize {
+    let a = d.abs();
+    if a.x > a.y && a.x > a.z {
+        0
+    } else if a.y > a.z {
+        1
+    } else {
+        2
+    }
+}
+
+/// `v`'s coordinates rotated so that axis `KZ` comes last: (kx, ky, kz) with
+/// kx = (kz + 1) % 3, ky = (kz + 2) % 3.
+#[inline(always)]
+fn rotated<const KZ: usize>(v: Vec3) -> (f32, f32, f32) {
+    match KZ {
+        0 => (v.y, v.z, v.x),
+        1 => (v.z, v.x, v.y),
+        _ => (v.x, v.y, v.z),
+    }
+}
+
+impl<const KZ: usize> PrimRay<KZ> {
     fn new(o: Vec3, d: Vec3, tmin: f32) -> Self {
-        let a = d.abs();
-        let kz = if a.x > a.y && a.x > a.z {
-            0
-        } else if a.y > a.z {
-            1
-        } else {
-            2
-        };
-        let (kx, ky) = ((kz + 1) % 3, (kz + 2) % 3);
-        let d_arr = d.to_array();
-        let (dx, dy, dz) = (d_arr[kx], d_arr[ky], d_arr[kz]);
+        let (dx, dy, dz) = rotated::<KZ>(d);
         let shear = Vec3::new(-dx / dz, -dy / dz, 1.0 / dz);
-        PrimRay { o, d, tmin, axes: [kx, ky, kz], shear }
+        PrimRay { o, d, tmin, shear }
     }
 }
 
@@ -259,15 +273,13 @@ impl PrimRay {
 /// triangles. (Möller-Trumbore, used before, lost ~7% of rays aimed at shared edges
 /// and vertices: `rays_through_shared_edges_and_vertices_hit`.)
 #[inline(always)]
-fn intersect_tri(v: &[Vec3; 3], r: &PrimRay, tmax: f32) -> Option<(f32, f32, f32)> {
-    let [kx, ky, kz] = r.axes;
+fn intersect_tri<const KZ: usize>(v: &[Vec3; 3], r: &PrimRay<KZ>, tmax: f32) -> Option<(f32, f32, f32)> {
     let o = r.o;
-    // Corners relative to the origin, permuted and sheared: the ray is now the +z axis
+    // Corners relative to the origin, rotated and sheared: the ray is now the +z axis
     // and the test is 2-D.
     let corner = |p: Vec3| {
-        let q = (p - o).to_array();
-        let z = q[kz];
-        (q[kx] + r.shear.x * z, q[ky] + r.shear.y * z, z)
+        let (x, y, z) = rotated::<KZ>(p - o);
+        (x + r.shear.x * z, y + r.shear.y * z, z)
     };
     let (x0, y0, z0) = corner(v[0]);
     let (x1, y1, z1) = corner(v[1]);
@@ -432,7 +444,7 @@ impl Geometry {
     /// Distance to primitive `pid` along the ray inside (tmin, tmax) (infinite if
     /// missed), with a triangle's barycentrics (zero for analytic shapes).
     #[inline(always)]
-    fn prim_hit(&self, pid: usize, r: &PrimRay, tmax: f32) -> (f32, Vec2) {
+    fn prim_hit<const KZ: usize>(&self, pid: usize, r: &PrimRay<KZ>, tmax: f32) -> (f32, Vec2) {
         let pr = self.prims[pid];
         // Triangles, the common case, never touch their shape.
         if pr.index != ANALYTIC {
@@ -477,10 +489,19 @@ impl Geometry {
         if self.prims.is_empty() {
             return None;
         }
+        match dominant_axis(ray.d) {
+            0 => self.closest_along::<0>(ray),
+            1 => self.closest_along::<1>(ray),
+            _ => self.closest_along::<2>(ray),
+        }
+    }
+
+    /// [`Self::closest`] for a ray whose direction is largest along axis `KZ`.
+    fn closest_along<const KZ: usize>(&self, ray: &Ray) -> Option<(f32, usize, Vec2)> {
         let k = self.bvh_scale;
         let r = self.obvhs_ray(ray);
         let mut hit = RayHit::none();
-        let pr = PrimRay::new(ray.o, ray.d, ray.tmin);
+        let pr = PrimRay::<KZ>::new(ray.o, ray.d, ray.tmin);
         // Primitives are tested in world space; obvhs compares distances in its own.
         let mut bary = Vec2::ZERO;
         let found = traverse::closest(&self.bvh, r, &mut hit, |rr, id| {
@@ -503,9 +524,18 @@ impl Geometry {
         if self.prims.is_empty() {
             return false;
         }
+        match dominant_axis(ray.d) {
+            0 => self.occluded_along::<0>(ray),
+            1 => self.occluded_along::<1>(ray),
+            _ => self.occluded_along::<2>(ray),
+        }
+    }
+
+    /// [`Self::occluded`] for a ray whose direction is largest along axis `KZ`.
+    fn occluded_along<const KZ: usize>(&self, ray: &Ray) -> bool {
         let k = self.bvh_scale;
         let r = self.obvhs_ray(ray);
-        let pr = PrimRay::new(ray.o, ray.d, ray.tmin);
+        let pr = PrimRay::<KZ>::new(ray.o, ray.d, ray.tmin);
         // As in `intersect`: obvhs compares the distance with its own, scaled, tmax.
         traverse::any_hit(&self.bvh, r, |_, id| self.prim_hit(id, &pr, ray.tmax).0 * k)
     }
