@@ -144,6 +144,32 @@ fn guiding_cuts_the_variance_of_hard_indirect_light() {
     assert!(r > 1.2, "guiding should lower the variance here: path / guided = {r:.2}");
 }
 
+/// Splitting: a camera sample's path splits where guiding learned brighter light than at
+/// its first vertex (the room lit through a gap), so it shoots more rays than with
+/// `splitting` off from the same seed, and its image still agrees with `path`'s.
+#[test]
+fn guided_splitting_splits_and_agrees_with_path() {
+    let with = |on: bool| {
+        gap(24).replace(
+            r#"<integrator type="$integrator"/>"#,
+            &format!(r#"<integrator type="$integrator"><boolean name="splitting" value="{on}"/></integrator>"#),
+        )
+    };
+    let rays = |xml: &str| {
+        let scene = loader::load_str(xml, Path::new("gap.xml"), &opts(&[], Some("guided"), 64, 7)).unwrap();
+        let stats = render::render_image(&scene, integrator::create(&scene).as_ref(), &|_| {}).1;
+        stats.rays as f64 / stats.samples as f64
+    };
+    let (on, off) = (rays(&with(true)), rays(&with(false)));
+    println!("gap, rays a sample: splitting {on:.3}, without {off:.3}");
+    assert!(on > off * 1.01, "splitting should shoot more rays here: {on:.3} against {off:.3}");
+    let p = runs_str(&gap(24), Some("path"), 64, 8, 230);
+    let g = runs_str(&with(true), Some("guided"), 64, 8, 231);
+    let cmp = compare_runs(&p, &g, 0.01, 1.0);
+    println!("gap, path vs guided with splitting: {cmp}");
+    assert!(cmp.passed(), "gap, path vs guided with splitting: {cmp}");
+}
+
 /// The same bits on one thread and on three, and through the banded writer's path.
 #[test]
 fn a_guided_render_is_the_same_bits_on_any_number_of_threads() {

@@ -19,6 +19,15 @@
 //! choice at the vertex it left. With `each` it is `path`'s rule: every point light,
 //! and one area light.
 //!
+//! Splitting (`splitting`, off by default: measured, it costs more than it saves on
+//! the project's scenes, see the README): where a vertex is expected to bring back
+//! more than the path's share (the throughput arriving times the mean radiance learned
+//! there, at least twice what the path's first vertex promised), it continues along
+//! that many independent directions (at most 4, at most 8 branches a camera sample),
+//! each carrying its share of the throughput: adjoint-driven splitting (Vorba and
+//! Krivanek 2016), with the first vertex's estimate for the pixel's. Russian roulette
+//! is the same estimate's other side (below). Neither changes the expected image.
+//!
 //! It learns in rounds (see [`crate::guiding`]): a render of N samples per pixel runs
 //! rounds of 1, 2, 4, ... samples, each guided by what the rounds before it recorded,
 //! and every sample of every round is kept in the image. Each vertex of a path that
@@ -33,6 +42,7 @@
 //!     <string name="light_selection" value="power"/>
 //!     <float name="bsdf_fraction" value="0.5"/>    <!-- share of BSDF sampling once guided, in (0, 1] -->
 //!     <string name="light_sampling" value="one"/>  <!-- or "each", path's rule -->
+//!     <boolean name="splitting" value="false"/>    <!-- split where more is expected -->
 //! </integrator>
 //! ```
 
@@ -54,6 +64,7 @@ pub struct GuidedIntegrator {
     pub hide_emitters: bool,
     pub bsdf_fraction: f32,
     pub one_light_sample: bool,
+    pub splitting: bool,
     pub guide: Arc<Guide>,
     pub recorder: Recorder,
 }
@@ -74,6 +85,68 @@ struct Vertex {
     extra: Spectrum,
 }
 
+/// A vertex splits when it is expected to bring back this many times the path's share.
+const SPLIT_THRESHOLD: f32 = 2.0;
+/// Most continuations one vertex splits into.
+const MAX_SPLIT: u32 = 4;
+/// Most branches one camera sample's path may split into (so its cost stays bounded).
+const MAX_BRANCHES: u32 = 8;
+
+/// What the branches of one camera sample's path share.
+struct CameraSample {
+    radiance: Spectrum,
+    valid: bool,
+    /// The expected contribution Russian roulette and splitting measure against (see
+    /// there): set at the path's first guided vertex.
+    reference: Option<f32>,
+    /// What splitting measures against: the throughput arriving at the path's first
+    /// guided vertex times the mean radiance learned there.
+    split_reference: Option<f32>,
+    /// Vertices recorded, over all branches (at most [`MAX_RECORDED`]).
+    records: usize,
+    branches: u32,
+}
+
+/// Where a branch of a path goes on from: the ray leaving its last vertex.
+struct Branch {
+    ray: Ray,
+    beta: Spectrum,
+    depth: u32,
+    last: LastScatter,
+}
+
+/// A vertex being scattered from, with the guide's leaf there if it is guided.
+struct Scatter<'a, 'b> {
+    sp: &'b ShadingPoint<'a>,
+    guided: Option<u32>,
+    depth: u32,
+}
+
+impl Scatter<'_, '_> {
+    /// The share of BSDF sampling here.
+    fn alpha(&self, g: &GuidedIntegrator) -> f32 {
+        if self.guided.is_some() {
+            g.bsdf_fraction
+        } else {
+            1.0
+        }
+    }
+
+    /// Density of the mixture in local direction `wo` (its non-delta part), given where
+    /// the guide's tree has it.
+    fn mix(&self, alpha: f32, wo: Vec3, found: &Lookup) -> f32 {
+        alpha * self.sp.bsdf.pdf(&self.sp.ctx, self.sp.wi, wo) + (1.0 - alpha) * found.pdf
+    }
+
+    /// ...and for any direction: the density of the continuation.
+    fn mixture_pdf(&self, g: &GuidedIntegrator, alpha: f32, wo: Vec3) -> f32 {
+        match self.guided {
+            Some(l) => self.mix(alpha, wo, &g.guide.dtree(l).locate(self.sp.frame.to_world(wo))),
+            None => self.sp.bsdf.pdf(&self.sp.ctx, self.sp.wi, wo),
+        }
+    }
+}
+
 impl GuidedIntegrator {
     pub fn new(scene: &Scene, guide: Arc<Guide>) -> Self {
         let spec = &scene.integrator;
@@ -83,6 +156,7 @@ impl GuidedIntegrator {
             hide_emitters: spec.hide_emitters,
             bsdf_fraction: spec.bsdf_fraction,
             one_light_sample: spec.one_light_sample,
+            splitting: spec.splitting,
             recorder: Recorder::new(&guide),
             guide,
         }
@@ -102,29 +176,37 @@ impl GuidedIntegrator {
             self.recorder.record(&self.guide, v.leaf, v.slot, value);
         }
     }
-}
 
-impl Integrator for GuidedIntegrator {
-    fn li(&self, scene: &Scene, mut ray: Ray, s: &mut SampleStream, c: &mut Counters) -> Spectrum {
-        let mut radiance = Spectrum::ZERO;
-        let mut beta = Spectrum::ONE;
-        let mut depth = 0u32;
-        let mut last = LastScatter { p: ray.o, pdf: 0.0, delta: true };
-        let mut valid = scene.environment.is_some() && !self.hide_emitters;
+    /// Follow one branch of a camera sample's path to its end, adding what it finds to
+    /// `sample` and recording its vertices (`vertex` the one it left, if that records)
+    /// once everything after them is known.
+    fn walk(
+        &self,
+        scene: &Scene,
+        from: Branch,
+        vertex: Option<Vertex>,
+        s: &mut SampleStream,
+        c: &mut Counters,
+        sample: &mut CameraSample,
+    ) {
+        let Branch { mut ray, mut beta, mut depth, mut last } = from;
         let mut verts = [Vertex::default(); MAX_RECORDED];
         let mut nv = 0usize;
         // Whether the last scattering made a vertex (so the light its continuation
         // reaches is given back to it in full).
         let mut recording = false;
-        // The expected contribution Russian roulette measures against (see there).
-        let mut reference: Option<f32> = None;
+        if let Some(v) = vertex {
+            verts[0] = v;
+            nv = 1;
+            recording = true;
+        }
         loop {
             let hit = super::next_hit(scene, &ray, depth == 0, self.hide_emitters, c);
             let hidden = self.hide_emitters && depth == 0;
             let Some(hit) = hit else {
                 if !hidden {
                     let le = last.environment(scene, ray.d, beta);
-                    radiance += le;
+                    sample.radiance += le;
                     if recording {
                         let full = LastScatter { delta: true, ..last }.environment(scene, ray.d, beta);
                         verts[nv - 1].extra += full - le;
@@ -139,7 +221,7 @@ impl Integrator for GuidedIntegrator {
                     false => scene.area_lights.prob[e as usize],
                 };
                 let le = last.emitted_picked(scene, &hit, ray.d, beta, selection);
-                radiance += le;
+                sample.radiance += le;
                 if recording && !is_black(le) {
                     let full = LastScatter { delta: true, ..last }.emitted(scene, &hit, ray.d, beta);
                     verts[nv - 1].extra += full - le;
@@ -147,116 +229,186 @@ impl Integrator for GuidedIntegrator {
             }
             recording = false;
             if depth + 1 >= self.max_depth {
-                valid |= !self.hide_emitters && scene.emitter_of(&hit).is_some();
+                sample.valid |= !self.hide_emitters && scene.emitter_of(&hit).is_some();
                 break;
             }
             let sp = ShadingPoint::new(scene, hit, ray.d);
-            let (p, ng) = (hit.p, hit.ng);
             let smooth = sp.bsdf.has_smooth();
             // The normal on the side the path arrived from (wi is local: z is the normal).
             let facing = if sp.wi.z < 0.0 { -sp.frame.n } else { sp.frame.n };
-            let guided = if smooth { Some(self.guide.leaf_of(p, facing)) } else { None };
-            let alpha = if guided.is_some() { self.bsdf_fraction } else { 1.0 };
-            // Density of the mixture in local direction `wo` (its non-delta part), given
-            // where the guide's tree has it.
-            let mix = |wo: Vec3, at: &Lookup| alpha * sp.bsdf.pdf(&sp.ctx, sp.wi, wo) + (1.0 - alpha) * at.pdf;
-            // ...and for any direction: the density of the continuation.
-            let mixture_pdf = |wo: Vec3| match guided {
-                Some(l) => mix(wo, &self.guide.dtree(l).locate(sp.frame.to_world(wo))),
-                None => sp.bsdf.pdf(&sp.ctx, sp.wi, wo),
-            };
+            let at =
+                Scatter { sp: &sp, guided: if smooth { Some(self.guide.leaf_of(hit.p, facing)) } else { None }, depth };
+            let alpha = at.alpha(self);
 
             if smooth && self.one_light_sample {
-                let pick = |u| scene.all_lights.pick_at(&scene.emitters, p, u);
-                radiance += beta * picked_and_environment(Spectrum::ZERO, scene, &sp, s, c, pick, &mixture_pdf);
+                let pick = |u| scene.all_lights.pick_at(&scene.emitters, hit.p, u);
+                let mixture_pdf = |wo: Vec3| at.mixture_pdf(self, alpha, wo);
+                sample.radiance += beta * picked_and_environment(Spectrum::ZERO, scene, &sp, s, c, pick, &mixture_pdf);
             } else if smooth {
-                radiance += beta * light_samples(scene, &sp, s, c, mixture_pdf);
+                sample.radiance += beta * light_samples(scene, &sp, s, c, |wo: Vec3| at.mixture_pdf(self, alpha, wo));
             }
 
-            let u_pick = s.next_1d();
-            let u1 = s.next_1d();
-            let u2 = s.next_2d();
-            // (world direction, weight, density, delta, where the guide's tree has it)
-            let drawn = match guided {
-                Some(l) if u_pick >= alpha => {
-                    valid = true; // it scattered at a surface
-                    let (d, at) = self.guide.sample(l, u2);
-                    let wo = sp.frame.to_local(d);
-                    let pdf = mix(wo, &at);
-                    Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, wo) / pdf, pdf, false, Some(at)))
+            let n = self.split_count(&at, beta, sample);
+            if n > 1 {
+                // Several independent continuations, each carrying 1/n of the path: the
+                // expectation is the same, the variance of this bright part lower.
+                sample.branches += n - 1;
+                let share = beta / n as f32;
+                for _ in 0..n {
+                    match self.continue_from(scene, &at, alpha, share, s, sample) {
+                        (v, Some(b)) => self.walk(scene, b, v, s, c, sample),
+                        (Some(v), None) => self.commit(&[v], sample.radiance), // a record of nothing
+                        (None, None) => {}
+                    }
                 }
-                _ => match sp.bsdf.sample(&sp.ctx, sp.wi, u1, u2) {
-                    None => {
-                        valid = true; // as path: only a null crossing leaves it unset
-                        None
-                    }
-                    Some(bs) => {
-                        valid |= !bs.null;
-                        let d = sp.frame.to_world(bs.wo);
-                        match guided {
-                            _ if bs.delta => Some((d, bs.weight / alpha, bs.pdf, true, None)),
-                            Some(l) => {
-                                let at = self.guide.dtree(l).locate(d);
-                                let pdf = mix(bs.wo, &at);
-                                Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, bs.wo) / pdf, pdf, false, Some(at)))
-                            }
-                            None => Some((d, bs.weight, bs.pdf, false, None)),
-                        }
-                    }
-                },
-            };
-            let Some((wo, weight, pdf, delta, at)) = drawn else { break };
-            if is_black(weight) || !(pdf > 0.0) || !weight.is_finite() {
                 break;
             }
-            beta *= weight;
-            if reference.is_none() {
-                if let (Some(l), false) = (guided, delta) {
-                    let r = luminance(beta) * self.guide.dtree(l).mean_incident();
-                    reference = (r > 0.0 && r.is_finite()).then_some(r);
-                }
+            let (v, next) = self.continue_from(scene, &at, alpha, beta, s, sample);
+            if let Some(v) = v {
+                verts[nv] = v;
+                nv += 1;
+                recording = true;
             }
-            if let (Some(l), Some(at)) = (guided, at) {
-                if nv < MAX_RECORDED {
-                    let slot = at.slot;
-                    verts[nv] = Vertex { leaf: l, slot, pdf, beta, before: radiance, extra: Spectrum::ZERO };
-                    nv += 1;
-                    recording = true;
-                }
-            }
-            last = LastScatter { p, pdf, delta };
-            ray = scene.geometry.spawn_ray(p, ng, wo);
-            depth += 1;
+            let Some(next) = next else { break };
+            Branch { ray, beta, depth, last } = next;
+        }
+        self.commit(&verts[..nv], sample.radiance);
+    }
 
-            if depth >= self.rr_depth {
-                // Russian roulette that also weighs the contribution expected from here
-                // on, as adjoint-driven RR does (Vorba and Krivanek 2016): the throughput
-                // times the learned radiance along the continuation, over the path's
-                // reference (its first vertex's throughput times the mean radiance
-                // learned there). A guided continuation towards bright light has a small
-                // throughput, and path's rule (survival = throughput) would kill it. A
-                // path survives by whichever rule keeps it likelier, so no survivor
-                // weighs more than under path's rule (an underestimate cannot make a
-                // firefly).
-                let expected = match (reference, guided, at) {
-                    (Some(r), Some(l), Some(at)) => Some(luminance(beta) * self.guide.dtree(l).incident(&at) / r),
-                    _ => None,
-                };
-                let by_throughput = max_component(beta).min(0.95);
-                let q = match expected {
-                    Some(e) if e.is_finite() => e.min(0.95).max(by_throughput),
-                    _ => by_throughput,
-                };
-                if !(s.next_1d() < q) {
-                    break;
+    /// How many continuations the vertex `at` splits into: with `splitting`, as many as
+    /// its expected contribution (the throughput arriving, times the mean radiance
+    /// learned there) is times the path's reference, at most [`MAX_SPLIT`] and within
+    /// the camera sample's [`MAX_BRANCHES`]. Adjoint-driven splitting (Vorba and
+    /// Krivanek 2016), with the first vertex's estimate standing in for the pixel's.
+    fn split_count(&self, at: &Scatter, beta: Spectrum, sample: &mut CameraSample) -> u32 {
+        let (Some(leaf), true) = (at.guided, self.splitting) else { return 1 };
+        let here = luminance(beta) * self.guide.dtree(leaf).mean_incident();
+        let Some(reference) = sample.split_reference else {
+            sample.split_reference = (here > 0.0 && here.is_finite()).then_some(here);
+            return 1;
+        };
+        let expected = here / reference;
+        if !(expected >= SPLIT_THRESHOLD) {
+            return 1; // also NaN
+        }
+        let room = MAX_BRANCHES - sample.branches + 1;
+        (expected as u32).min(MAX_SPLIT).min(room)
+    }
+
+    /// Draw a continuation at `at` for a path (or a split's share of it) of throughput
+    /// `beta`, and play Russian roulette on it: the vertex it records, if any, and the
+    /// branch it starts, or None where the path ends there.
+    #[inline(always)]
+    fn continue_from(
+        &self,
+        scene: &Scene,
+        at: &Scatter,
+        alpha: f32,
+        mut beta: Spectrum,
+        s: &mut SampleStream,
+        sample: &mut CameraSample,
+    ) -> (Option<Vertex>, Option<Branch>) {
+        let sp = at.sp;
+        let u_pick = s.next_1d();
+        let u1 = s.next_1d();
+        let u2 = s.next_2d();
+        // (world direction, weight, density, delta, where the guide's tree has it)
+        let drawn = match at.guided {
+            Some(l) if u_pick >= alpha => {
+                sample.valid = true; // it scattered at a surface
+                let (d, found) = self.guide.sample(l, u2);
+                let wo = sp.frame.to_local(d);
+                let pdf = at.mix(alpha, wo, &found);
+                Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, wo) / pdf, pdf, false, Some(found)))
+            }
+            _ => match sp.bsdf.sample(&sp.ctx, sp.wi, u1, u2) {
+                None => {
+                    sample.valid = true; // as path: only a null crossing leaves it unset
+                    None
                 }
-                beta /= q;
+                Some(bs) => {
+                    sample.valid |= !bs.null;
+                    let d = sp.frame.to_world(bs.wo);
+                    match at.guided {
+                        _ if bs.delta => Some((d, bs.weight / alpha, bs.pdf, true, None)),
+                        Some(l) => {
+                            let found = self.guide.dtree(l).locate(d);
+                            let pdf = at.mix(alpha, bs.wo, &found);
+                            Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, bs.wo) / pdf, pdf, false, Some(found)))
+                        }
+                        None => Some((d, bs.weight, bs.pdf, false, None)),
+                    }
+                }
+            },
+        };
+        let Some((wo, weight, pdf, delta, found)) = drawn else { return (None, None) };
+        if is_black(weight) || !(pdf > 0.0) || !weight.is_finite() {
+            return (None, None);
+        }
+        beta *= weight;
+        if sample.reference.is_none() {
+            if let (Some(l), false) = (at.guided, delta) {
+                let r = luminance(beta) * self.guide.dtree(l).mean_incident();
+                sample.reference = (r > 0.0 && r.is_finite()).then_some(r);
             }
         }
-        self.commit(&verts[..nv], radiance);
-        c.valid = valid;
-        if valid {
-            radiance
+        let mut vertex = None;
+        if let (Some(l), Some(found)) = (at.guided, found) {
+            if sample.records < MAX_RECORDED {
+                sample.records += 1;
+                let before = sample.radiance;
+                vertex = Some(Vertex { leaf: l, slot: found.slot, pdf, beta, before, extra: Spectrum::ZERO });
+            }
+        }
+        let (p, ng) = (sp.hit.p, sp.hit.ng);
+        let last = LastScatter { p, pdf, delta };
+        let ray = scene.geometry.spawn_ray(p, ng, wo);
+        let depth = at.depth + 1;
+
+        if depth >= self.rr_depth {
+            // Russian roulette that also weighs the contribution expected from here
+            // on, as adjoint-driven RR does (Vorba and Krivanek 2016): the throughput
+            // times the learned radiance along the continuation, over the path's
+            // reference (its first vertex's throughput times the mean radiance
+            // learned there). A guided continuation towards bright light has a small
+            // throughput, and path's rule (survival = throughput) would kill it. A
+            // path survives by whichever rule keeps it likelier, so no survivor
+            // weighs more than under path's rule (an underestimate cannot make a
+            // firefly).
+            let expected = match (sample.reference, at.guided, found) {
+                (Some(r), Some(l), Some(found)) => Some(luminance(beta) * self.guide.dtree(l).incident(&found) / r),
+                _ => None,
+            };
+            let by_throughput = max_component(beta).min(0.95);
+            let q = match expected {
+                Some(e) if e.is_finite() => e.min(0.95).max(by_throughput),
+                _ => by_throughput,
+            };
+            if !(s.next_1d() < q) {
+                return (vertex, None); // its record (of nothing) still counts
+            }
+            beta /= q;
+        }
+        (vertex, Some(Branch { ray, beta, depth, last }))
+    }
+}
+
+impl Integrator for GuidedIntegrator {
+    fn li(&self, scene: &Scene, ray: Ray, s: &mut SampleStream, c: &mut Counters) -> Spectrum {
+        let mut sample = CameraSample {
+            radiance: Spectrum::ZERO,
+            valid: scene.environment.is_some() && !self.hide_emitters,
+            reference: None,
+            split_reference: None,
+            records: 0,
+            branches: 1,
+        };
+        let last = LastScatter { p: ray.o, pdf: 0.0, delta: true };
+        let start = Branch { ray, beta: Spectrum::ONE, depth: 0, last };
+        self.walk(scene, start, None, s, c, &mut sample);
+        c.valid = sample.valid;
+        if sample.valid {
+            sample.radiance
         } else {
             Spectrum::ZERO
         }

@@ -46,6 +46,7 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
         light_selection: LightSelection::Power,
         bsdf_fraction: 0.5,
         one_light_sample: true,
+        splitting: false,
     };
     match name.as_str() {
         "path" | "volpath" | "guided" => {
@@ -65,6 +66,7 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
                     "each" => false,
                     o => return Err(p.err(format!("light_sampling '{o}' (use one or each)"))),
                 };
+                spec.splitting = p.bool_or("splitting", false)?;
             }
             let md = p.int_or("max_depth", -1)?;
             if md < -1 {
@@ -120,7 +122,7 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
                     let path_like = ["max_depth", "rr_depth", "hide_emitters", "light_selection"].contains(&n);
                     let known = match name.as_str() {
                         "path" | "volpath" => path_like,
-                        "guided" => path_like || n == "bsdf_fraction" || n == "light_sampling",
+                        "guided" => path_like || ["bsdf_fraction", "light_sampling", "splitting"].contains(&n),
                         _ => ["emitter_samples", "bsdf_samples", "shading_samples", "hide_emitters"].contains(&n),
                     };
                     if !known {
