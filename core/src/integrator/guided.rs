@@ -119,29 +119,22 @@ struct Branch {
 struct Scatter<'a, 'b> {
     sp: &'b ShadingPoint<'a>,
     guided: Option<u32>,
+    /// The share of BSDF sampling here: 1 where the vertex is not guided.
+    alpha: f32,
     depth: u32,
 }
 
 impl Scatter<'_, '_> {
-    /// The share of BSDF sampling here.
-    fn alpha(&self, g: &GuidedIntegrator) -> f32 {
-        if self.guided.is_some() {
-            g.bsdf_fraction
-        } else {
-            1.0
-        }
-    }
-
     /// Density of the mixture in local direction `wo` (its non-delta part), given where
     /// the guide's tree has it.
-    fn mix(&self, alpha: f32, wo: Vec3, found: &Lookup) -> f32 {
-        alpha * self.sp.bsdf.pdf(&self.sp.ctx, self.sp.wi, wo) + (1.0 - alpha) * found.pdf
+    fn mix(&self, wo: Vec3, found: &Lookup) -> f32 {
+        self.alpha * self.sp.bsdf.pdf(&self.sp.ctx, self.sp.wi, wo) + (1.0 - self.alpha) * found.pdf
     }
 
     /// ...and for any direction: the density of the continuation.
-    fn mixture_pdf(&self, g: &GuidedIntegrator, alpha: f32, wo: Vec3) -> f32 {
+    fn mixture_pdf(&self, g: &GuidedIntegrator, wo: Vec3) -> f32 {
         match self.guided {
-            Some(l) => self.mix(alpha, wo, &g.guide.dtree(l).locate(self.sp.frame.to_world(wo))),
+            Some(l) => self.mix(wo, &g.guide.dtree(l).locate(self.sp.frame.to_world(wo))),
             None => self.sp.bsdf.pdf(&self.sp.ctx, self.sp.wi, wo),
         }
     }
@@ -236,16 +229,16 @@ impl GuidedIntegrator {
             let smooth = sp.bsdf.has_smooth();
             // The normal on the side the path arrived from (wi is local: z is the normal).
             let facing = if sp.wi.z < 0.0 { -sp.frame.n } else { sp.frame.n };
-            let at =
-                Scatter { sp: &sp, guided: if smooth { Some(self.guide.leaf_of(hit.p, facing)) } else { None }, depth };
-            let alpha = at.alpha(self);
+            let guided = smooth.then(|| self.guide.leaf_of(hit.p, facing));
+            let alpha = if guided.is_some() { self.bsdf_fraction } else { 1.0 };
+            let at = Scatter { sp: &sp, guided, alpha, depth };
 
             if smooth && self.one_light_sample {
                 let pick = |u| scene.all_lights.pick_at(&scene.emitters, hit.p, u);
-                let mixture_pdf = |wo: Vec3| at.mixture_pdf(self, alpha, wo);
+                let mixture_pdf = |wo: Vec3| at.mixture_pdf(self, wo);
                 sample.radiance += beta * picked_and_environment(Spectrum::ZERO, scene, &sp, s, c, pick, &mixture_pdf);
             } else if smooth {
-                sample.radiance += beta * light_samples(scene, &sp, s, c, |wo: Vec3| at.mixture_pdf(self, alpha, wo));
+                sample.radiance += beta * light_samples(scene, &sp, s, c, |wo: Vec3| at.mixture_pdf(self, wo));
             }
 
             let n = self.split_count(&at, beta, sample);
@@ -255,7 +248,7 @@ impl GuidedIntegrator {
                 sample.branches += n - 1;
                 let share = beta / n as f32;
                 for _ in 0..n {
-                    match self.continue_from(scene, &at, alpha, share, s, sample) {
+                    match self.continue_from(scene, &at, share, s, sample) {
                         (v, Some(b)) => self.walk(scene, b, v, s, c, sample),
                         (Some(v), None) => self.commit(&[v], sample.radiance), // a record of nothing
                         (None, None) => {}
@@ -263,7 +256,7 @@ impl GuidedIntegrator {
                 }
                 break;
             }
-            let (v, next) = self.continue_from(scene, &at, alpha, beta, s, sample);
+            let (v, next) = self.continue_from(scene, &at, beta, s, sample);
             if let Some(v) = v {
                 verts[nv] = v;
                 nv += 1;
@@ -303,7 +296,6 @@ impl GuidedIntegrator {
         &self,
         scene: &Scene,
         at: &Scatter,
-        alpha: f32,
         mut beta: Spectrum,
         s: &mut SampleStream,
         sample: &mut CameraSample,
@@ -314,11 +306,11 @@ impl GuidedIntegrator {
         let u2 = s.next_2d();
         // (world direction, weight, density, delta, where the guide's tree has it)
         let drawn = match at.guided {
-            Some(l) if u_pick >= alpha => {
+            Some(l) if u_pick >= at.alpha => {
                 sample.valid = true; // it scattered at a surface
                 let (d, found) = self.guide.sample(l, u2);
                 let wo = sp.frame.to_local(d);
-                let pdf = at.mix(alpha, wo, &found);
+                let pdf = at.mix(wo, &found);
                 Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, wo) / pdf, pdf, false, Some(found)))
             }
             _ => match sp.bsdf.sample(&sp.ctx, sp.wi, u1, u2) {
@@ -330,10 +322,10 @@ impl GuidedIntegrator {
                     sample.valid |= !bs.null;
                     let d = sp.frame.to_world(bs.wo);
                     match at.guided {
-                        _ if bs.delta => Some((d, bs.weight / alpha, bs.pdf, true, None)),
+                        _ if bs.delta => Some((d, bs.weight / at.alpha, bs.pdf, true, None)),
                         Some(l) => {
                             let found = self.guide.dtree(l).locate(d);
-                            let pdf = at.mix(alpha, bs.wo, &found);
+                            let pdf = at.mix(bs.wo, &found);
                             Some((d, sp.bsdf.eval(&sp.ctx, sp.wi, bs.wo) / pdf, pdf, false, Some(found)))
                         }
                         None => Some((d, bs.weight, bs.pdf, false, None)),
