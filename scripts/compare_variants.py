@@ -3,7 +3,7 @@
 
     python3 scripts/compare_variants.py REF.exr SPP "EXTRA KESTREL ARGS" NAME:SCENE.xml:INTEGRATOR ... [--seeds 3]
 
-Renders each variant with seeds 1..N (2 threads) and prints, per run, the wall time,
+Renders each variant with seeds 1..N (2 threads; seed by seed, the variants alternated) and prints, per run, the wall time,
 relMSE against REF ((x - ref)^2 / (ref^2 + 1e-4), the mean over pixels and channels,
 as scripts/side_by_side.py) and its median over pixels (fireflies rule the mean on
 scenes with caustics; the median is the typical pixel), and time x median (lower is
@@ -35,12 +35,14 @@ def main():
     a = ap.parse_args()
     ref = read(a.reference)
     den = ref * ref + 1e-4
+    variants = [spec.rsplit(":", 2) for spec in a.variants]
+    rows = {name: [] for name, _, _ in variants}
     with tempfile.TemporaryDirectory() as d:
         out = os.path.join(d, "v.exr")
-        for spec in a.variants:
-            name, scene, integrator = spec.rsplit(":", 2)
-            rows = []
-            for seed in range(1, a.seeds + 1):
+        # Seed by seed, each variant in turn: the machine's speed drifts over minutes,
+        # so alternated runs keep the drift out of the comparison.
+        for seed in range(1, a.seeds + 1):
+            for name, scene, integrator in variants:
                 cmd = [a.kestrel, scene, "-o", out, "-s", a.spp, "--seed", str(seed), "-t", "2", "-i", integrator]
                 cmd += a.extra.split()
                 t = time.time()
@@ -48,11 +50,11 @@ def main():
                 dt = time.time() - t
                 err = (read(out) - ref) ** 2 / den
                 mean, median = float(err.mean()), float(np.median(err.mean(-1)))
-                rows.append((dt, mean, median))
+                rows[name].append((dt, mean, median))
                 print(f"{name:14s} seed {seed}  {dt:6.2f} s  relMSE {mean:.3e}  median {median:.3e}  time x median {dt * median:.3e}", flush=True)
-            dt, mean, median = (float(np.median([r[i] for r in rows])) for i in range(3))
-            print(f"{name:14s} median of {len(rows)}: {dt:6.2f} s  relMSE {mean:.3e}  median {median:.3e}  time x median {dt * median:.3e}", flush=True)
-
+    for name, runs in rows.items():
+        dt, mean, median = (float(np.median([r[i] for r in runs])) for i in range(3))
+        print(f"{name:14s} median of {len(runs)}: {dt:6.2f} s  relMSE {mean:.3e}  median {median:.3e}  time x median {dt * median:.3e}", flush=True)
 
 if __name__ == "__main__":
     sys.exit(main())
