@@ -67,7 +67,7 @@ pub struct IntegratorSpec {
     /// among all lights, picked per vertex ([`crate::emitter::LightPicker::pick_at`];
     /// true, the default), or `path`'s rule (every point light, one area light).
     pub one_light_sample: bool,
-    /// `guided`: `<boolean name="splitting" value="false|true"/>` (default false): split a path where
+    /// `guided`: `<boolean name="splitting" value="true|false"/>` (default true): split a path where
     /// it is expected to bring back more than its share (adjoint-driven splitting).
     pub splitting: bool,
 }

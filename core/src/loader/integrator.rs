@@ -66,7 +66,7 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
                     "each" => false,
                     o => return Err(p.err(format!("light_sampling '{o}' (use one or each)"))),
                 };
-                spec.splitting = p.bool_or("splitting", false)?;
+                spec.splitting = p.bool_or("splitting", true)?;
             }
             let md = p.int_or("max_depth", -1)?;
             if md < -1 {
