@@ -5,7 +5,7 @@
 # several kinds.
 #
 #   scripts/guided_option.sh TYPE NAME VALUE    e.g.  string light_sampling each
-#                                                     boolean splitting true
+#                                                     boolean splitting false
 #
 # The option goes into a copy of each scene's <integrator> as <TYPE name=NAME value=VALUE/>.
 # References: the committed docs/converge/guided_gap_reference.exr and
