@@ -300,3 +300,24 @@ fn bad_guided_parameters_are_refused_with_their_place() {
     let err = loader::load_str(xml, Path::new("g.xml"), &Default::default()).unwrap_err().to_string();
     assert!(err.contains("light_sampling 'all'") && err.contains("g.xml:1:"), "{err}");
 }
+
+/// The defaults the README documents, also when `-i guided` replaces a scene's `path`
+/// (whose file cannot name guided's parameters).
+#[test]
+fn guided_defaults_are_the_documented_ones() {
+    let scene = |integrator: &str| {
+        format!(r#"<scene version="3.0.0">{integrator}<sensor type="perspective"/><shape type="sphere"/></scene>"#)
+    };
+    let load = |xml: &str, override_with: Option<&str>| {
+        let opts = loader::LoadOptions { integrator: override_with.map(String::from), ..Default::default() };
+        loader::load_str(xml, Path::new("g.xml"), &opts).unwrap().integrator
+    };
+    for spec in [
+        load(&scene(r#"<integrator type="guided"/>"#), None),
+        load(&scene(r#"<integrator type="path"/>"#), Some("guided")),
+    ] {
+        assert_eq!((spec.bsdf_fraction, spec.one_light_sample, spec.splitting), (0.5, true, true));
+    }
+    let off = load(&scene(r#"<integrator type="guided"><boolean name="splitting" value="false"/></integrator>"#), None);
+    assert!(!off.splitting);
+}
