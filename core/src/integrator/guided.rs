@@ -19,13 +19,14 @@
 //! choice at the vertex it left. With `each` it is `path`'s rule: every point light,
 //! and one area light.
 //!
-//! Splitting (`splitting`, off by default: measured, it costs more than it saves on
-//! the project's scenes, see the README): where a vertex is expected to bring back
-//! more than the path's share (the throughput arriving times the mean radiance learned
-//! there, at least twice what the path's first vertex promised), it continues along
-//! that many independent directions (at most 4, at most 8 branches a camera sample),
-//! each carrying its share of the throughput: adjoint-driven splitting (Vorba and
-//! Krivanek 2016), with the first vertex's estimate for the pixel's. Russian roulette
+//! Splitting (`splitting`, on by default: measured, it lowers the image's relMSE for
+//! its time where it acts and hardly costs where it does not, see the README): where a
+//! vertex is expected to bring back more than the path's share (the throughput
+//! arriving times the mean radiance learned there, at least twice what the path's
+//! first vertex promised), it continues along that many independent directions (at
+//! most 4, at most 8 branches a camera sample), each carrying its share of the
+//! throughput: adjoint-driven splitting (Vorba and Krivanek 2016), with the first
+//! vertex's estimate for the pixel's. Russian roulette
 //! is the same estimate's other side (below). Neither changes the expected image.
 //!
 //! It learns in rounds (see [`crate::guiding`]): a render of N samples per pixel runs
@@ -42,7 +43,7 @@
 //!     <string name="light_selection" value="power"/>
 //!     <float name="bsdf_fraction" value="0.5"/>    <!-- share of BSDF sampling once guided, in (0, 1] -->
 //!     <string name="light_sampling" value="one"/>  <!-- or "each", path's rule -->
-//!     <boolean name="splitting" value="false"/>    <!-- split where more is expected -->
+//!     <boolean name="splitting" value="true"/>     <!-- split where more is expected -->
 //! </integrator>
 //! ```
 
