@@ -3,11 +3,12 @@
 
     python3 scripts/compare_variants.py REF.exr SPP "EXTRA KESTREL ARGS" NAME:SCENE.xml:INTEGRATOR ... [--seeds 3]
 
-Renders each variant with seeds 1..N (2 threads; seed by seed, the variants alternated) and prints, per run, the wall time,
-relMSE against REF ((x - ref)^2 / (ref^2 + 1e-4), the mean over pixels and channels,
-as scripts/side_by_side.py) and its median over pixels (fireflies rule the mean on
-scenes with caustics; the median is the typical pixel), and time x median (lower is
-better: the time to reach a given typical error scales with it). Needs numpy and
+Renders each variant with seeds 1..N (2 threads; seed by seed, the variants
+alternated) and prints, per run, the wall time, relMSE against REF ((x - ref)^2 /
+(ref^2 + 1e-4), the mean over pixels and channels, as scripts/side_by_side.py) and its
+median over pixels (fireflies rule the mean on scenes with caustics; the median is the
+typical pixel), and time x median (lower is better: the time to reach a given typical
+error scales with it). Needs numpy and
 OpenEXR (`pip install numpy OpenEXR`). A variant that needs a scene parameter the
 scene does not declare (e.g. `light_sampling`) takes a copy of the scene with it.
 """

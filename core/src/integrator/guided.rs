@@ -26,8 +26,8 @@
 //! first vertex promised), it continues along that many independent directions (at
 //! most 4, at most 8 branches a camera sample), each carrying its share of the
 //! throughput: adjoint-driven splitting (Vorba and Krivanek 2016), with the first
-//! vertex's estimate for the pixel's. Russian roulette
-//! is the same estimate's other side (below). Neither changes the expected image.
+//! vertex's estimate for the pixel's. Russian roulette is the same estimate's other
+//! side (below). Neither changes the expected image.
 //!
 //! It learns in rounds (see [`crate::guiding`]): a render of N samples per pixel runs
 //! rounds of 1, 2, 4, ... samples, each guided by what the rounds before it recorded,
