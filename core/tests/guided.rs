@@ -146,7 +146,8 @@ fn guiding_cuts_the_variance_of_hard_indirect_light() {
 
 /// Splitting: a camera sample's path splits where guiding learned brighter light than at
 /// its first vertex (the room lit through a gap), so it shoots more rays than with
-/// `splitting` off from the same seed, and its image still agrees with `path`'s.
+/// `splitting` off from the same seed, and its image still agrees with `path`'s, as
+/// does the image with `splitting` off.
 #[test]
 fn guided_splitting_splits_and_agrees_with_path() {
     let with = |on: bool| {
@@ -168,6 +169,12 @@ fn guided_splitting_splits_and_agrees_with_path() {
     let cmp = compare_runs(&p, &g, 0.01, 1.0);
     println!("gap, path vs guided with splitting: {cmp}");
     assert!(cmp.passed(), "gap, path vs guided with splitting: {cmp}");
+    // Splitting is the default, so the other tests render with it: the setting that
+    // turns it off must agree too.
+    let g = runs_str(&with(false), Some("guided"), 64, 8, 232);
+    let cmp = compare_runs(&p, &g, 0.01, 1.0);
+    println!("gap, path vs guided without splitting: {cmp}");
+    assert!(cmp.passed(), "gap, path vs guided without splitting: {cmp}");
 }
 
 /// The same bits on one thread and on three, and through the banded writer's path.
