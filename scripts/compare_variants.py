@@ -2,6 +2,7 @@
 """Time and error of kestrel variants on one scene, against a reference image.
 
     python3 scripts/compare_variants.py REF.exr SPP "EXTRA KESTREL ARGS" NAME:SCENE.xml:INTEGRATOR ... [--seeds 3]
+        [--kestrel BIN ...]
 
 Renders each variant with seeds 1..N (2 threads; seed by seed, the variants
 alternated) and prints, per run, the wall time, relMSE against REF ((x - ref)^2 /
@@ -11,6 +12,8 @@ typical pixel), and time x median (lower is better: the time to reach a given ty
 error scales with it). Needs numpy and
 OpenEXR (`pip install numpy OpenEXR`). A variant that needs a scene parameter the
 scene does not declare (e.g. `light_sampling`) takes a copy of the scene with it.
+With `--kestrel` given several times (two builds, say), every variant runs under
+every build, alternated too, each row named `variant@build` (the binary's file name).
 """
 import argparse, os, subprocess, sys, tempfile, time
 
@@ -32,19 +35,24 @@ def main():
     ap.add_argument("extra", help="more kestrel arguments, one string (e.g. \"-D res=128\")")
     ap.add_argument("variants", nargs="+", help="NAME:SCENE:INTEGRATOR")
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--kestrel", default=os.path.join(os.path.dirname(__file__), "..", "target", "release", "kestrel"))
+    ap.add_argument("--kestrel", action="append", help="kestrel binary (default target/release/kestrel); repeat to compare builds")
     a = ap.parse_args()
+    builds = a.kestrel or [os.path.join(os.path.dirname(__file__), "..", "target", "release", "kestrel")]
     ref = read(a.reference)
     den = ref * ref + 1e-4
     variants = [spec.rsplit(":", 2) for spec in a.variants]
-    rows = {name: [] for name, _, _ in variants}
+    if len(builds) > 1:
+        variants = [(f"{name}@{os.path.basename(b)}", scene, i, b) for name, scene, i in variants for b in builds]
+    else:
+        variants = [(name, scene, i, builds[0]) for name, scene, i in variants]
+    rows = {v[0]: [] for v in variants}
     with tempfile.TemporaryDirectory() as d:
         out = os.path.join(d, "v.exr")
         # Seed by seed, each variant in turn: the machine's speed drifts over minutes,
         # so alternated runs keep the drift out of the comparison.
         for seed in range(1, a.seeds + 1):
-            for name, scene, integrator in variants:
-                cmd = [a.kestrel, scene, "-o", out, "-s", a.spp, "--seed", str(seed), "-t", "2", "-i", integrator]
+            for name, scene, integrator, kestrel in variants:
+                cmd = [kestrel, scene, "-o", out, "-s", a.spp, "--seed", str(seed), "-t", "2", "-i", integrator]
                 cmd += a.extra.split()
                 t = time.time()
                 subprocess.run(cmd, check=True, capture_output=True)
