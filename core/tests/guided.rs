@@ -328,3 +328,45 @@ fn guided_defaults_are_the_documented_ones() {
     let off = load(&scene(r#"<integrator type="guided"><boolean name="splitting" value="false"/></integrator>"#), None);
     assert!(!off.splitting);
 }
+
+/// What a guided vertex records is what its continuation added to the image: a small
+/// lamp that next-event estimation finds is learned only through the continuation's
+/// small MIS weight, while the same lamp behind a glass pane (light sampling cannot
+/// see through it; a continuation reaches it after a delta vertex, at full weight) is
+/// learned in full. So the guide spends its samples on light that light sampling
+/// misses. Counting every emitter reached in full (the rule before) fails it: the
+/// lamp in sight was then learned 2.4x as much as behind the pane (1.07 against 0.44).
+#[test]
+fn guided_records_what_light_sampling_misses() {
+    let mean_record = |pane: bool| {
+        let pane = if pane {
+            r#"<shape type="rectangle"><transform name="to_world"><scale value="3"/><rotate x="1" angle="90"/>
+               <translate y="0.8"/></transform><bsdf type="dielectric"/></shape>"#
+        } else {
+            ""
+        };
+        let xml = format!(
+            r#"<scene version="3.0.0"><integrator type="guided"/>
+            <sensor type="perspective"><float name="fov" value="50"/>
+              <transform name="to_world"><lookat origin="0, 0.5, 2" target="0, 0, 0" up="0, 1, 0"/></transform>
+              <film type="hdrfilm"><integer name="width" value="32"/><integer name="height" value="32"/></film></sensor>
+            <shape type="rectangle"><transform name="to_world"><scale value="3"/><rotate x="1" angle="-90"/></transform>
+              <bsdf type="diffuse"/></shape>
+            <shape type="sphere"><point name="center" x="0" y="1.2" z="0"/><float name="radius" value="0.1"/>
+              <emitter type="area"><rgb name="radiance" value="50"/></emitter></shape>
+            {pane}</scene>"#
+        );
+        let scene = loader::load_str(&xml, Path::new("lamp.xml"), &opts(&[], None, 16, 7)).unwrap();
+        let integ = integrator::create(&scene);
+        let image = kestrel_core::film::Rect { x0: 0, y0: 0, w: 32, h: 32 };
+        render::render_rect(&scene, integ.as_ref(), image, 0..16, scene.seed, &|_| {});
+        let stats = integ.recorded().unwrap();
+        let sum: f64 = stats.sums.iter().map(|&s| s as f64 / 2f64.powi(32)).sum();
+        (sum / stats.records() as f64, stats.records())
+    };
+    let ((open, n_open), (behind, n_behind)) = (mean_record(false), mean_record(true));
+    println!("mean record: lamp in sight {open:.3e} ({n_open} records), behind glass {behind:.3e} ({n_behind})");
+    assert!(n_open > 1000 && n_behind > 1000, "too few records: {n_open}, {n_behind}");
+    assert!(open > 0.0, "the lamp in sight should still be learned a little");
+    assert!(behind > 20.0 * open, "learned behind glass {behind:.3e} against in sight {open:.3e}");
+}

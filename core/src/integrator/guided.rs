@@ -32,8 +32,11 @@
 //! It learns in rounds (see [`crate::guiding`]): a render of N samples per pixel runs
 //! rounds of 1, 2, 4, ... samples, each guided by what the rounds before it recorded,
 //! and every sample of every round is kept in the image. Each vertex of a path that
-//! could be guided records the radiance its continuation brought back (the emitter it
-//! reached counted in full, not MIS-weighted) over the density it was drawn with.
+//! could be guided records what its continuation added to the image, over the density
+//! it was drawn with: an emitter it reached counts MIS-weighted, as in the image, so
+//! light that next-event estimation already finds is not learned again and the guide
+//! spends its samples on what light sampling misses (measured against counting the
+//! emitter in full: the typical pixel's relMSE up to 10% lower, see the README).
 //!
 //! ```xml
 //! <integrator type="guided">
@@ -82,8 +85,6 @@ struct Vertex {
     beta: Spectrum,
     /// The path's radiance when the vertex was made (what came before is not its).
     before: Spectrum,
-    /// What MIS took off the emitter its continuation reached, given back to learning.
-    extra: Spectrum,
 }
 
 /// A vertex splits when it is expected to bring back this many times the path's share.
@@ -163,7 +164,7 @@ impl GuidedIntegrator {
 
     fn commit(&self, verts: &[Vertex], radiance: Spectrum) {
         for v in verts {
-            let l = radiance - v.before + v.extra;
+            let l = radiance - v.before;
             let inv = Spectrum::select(v.beta.cmpgt(Spectrum::ZERO), v.beta.recip(), Spectrum::ZERO);
             let incident = (l * inv).max(Spectrum::ZERO);
             let value = (incident.x + incident.y + incident.z) / 3.0 / v.pdf;
@@ -186,25 +187,16 @@ impl GuidedIntegrator {
         let Branch { mut ray, mut beta, mut depth, mut last } = from;
         let mut verts = [Vertex::default(); MAX_RECORDED];
         let mut nv = 0usize;
-        // Whether the last scattering made a vertex (so the light its continuation
-        // reaches is given back to it in full).
-        let mut recording = false;
         if let Some(v) = vertex {
             verts[0] = v;
             nv = 1;
-            recording = true;
         }
         loop {
             let hit = super::next_hit(scene, &ray, depth == 0, self.hide_emitters, c);
             let hidden = self.hide_emitters && depth == 0;
             let Some(hit) = hit else {
                 if !hidden {
-                    let le = last.environment(scene, ray.d, beta);
-                    sample.radiance += le;
-                    if recording {
-                        let full = LastScatter { delta: true, ..last }.environment(scene, ray.d, beta);
-                        verts[nv - 1].extra += full - le;
-                    }
+                    sample.radiance += last.environment(scene, ray.d, beta);
                 }
                 break;
             };
@@ -214,14 +206,8 @@ impl GuidedIntegrator {
                     true => scene.all_lights.prob_at(&scene.emitters, last.p, e),
                     false => scene.area_lights.prob[e as usize],
                 };
-                let le = last.emitted_picked(scene, &hit, ray.d, beta, selection);
-                sample.radiance += le;
-                if recording && !is_black(le) {
-                    let full = LastScatter { delta: true, ..last }.emitted(scene, &hit, ray.d, beta);
-                    verts[nv - 1].extra += full - le;
-                }
+                sample.radiance += last.emitted_picked(scene, &hit, ray.d, beta, selection);
             }
-            recording = false;
             if depth + 1 >= self.max_depth {
                 sample.valid |= !self.hide_emitters && scene.emitter_of(&hit).is_some();
                 break;
@@ -261,7 +247,6 @@ impl GuidedIntegrator {
             if let Some(v) = v {
                 verts[nv] = v;
                 nv += 1;
-                recording = true;
             }
             let Some(next) = next else { break };
             Branch { ray, beta, depth, last } = next;
@@ -350,7 +335,7 @@ impl GuidedIntegrator {
             if sample.records < MAX_RECORDED {
                 sample.records += 1;
                 let before = sample.radiance;
-                vertex = Some(Vertex { leaf: l, slot: found.slot, pdf, beta, before, extra: Spectrum::ZERO });
+                vertex = Some(Vertex { leaf: l, slot: found.slot, pdf, beta, before });
             }
         }
         let (p, ng) = (sp.hit.p, sp.hit.ng);
