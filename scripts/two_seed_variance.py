@@ -17,14 +17,8 @@ the variants is the part the replaced text causes. Needs numpy and OpenEXR.
 import argparse, os, subprocess, sys, tempfile, time
 
 import numpy as np
-import OpenEXR
 
-
-def read(path):
-    c = OpenEXR.File(path).channels()
-    if "RGB" in c:
-        return np.array(c["RGB"].pixels, dtype=np.float64)
-    return np.stack([c[k].pixels for k in "RGB"], -1).astype(np.float64)
+from compare_variants import read  # scripts/ is on the path when run as a script
 
 
 def blur5(x):
