@@ -22,31 +22,47 @@ fn flip(v: Vec3) -> Vec3 {
 }
 
 impl TwoSided {
-    pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
+    /// The side facing `wi`, with both directions mirrored onto its front if it is the
+    /// back.
+    #[inline(always)]
+    fn facing(&self, wi: Vec3, wo: Vec3) -> (&Bsdf, Vec3, Vec3) {
         if wi.z > 0.0 {
-            self.sides[0].eval(ctx, wi, wo)
+            (&self.sides[0], wi, wo)
         } else {
-            self.sides[1].eval(ctx, flip(wi), flip(wo))
+            (&self.sides[1], flip(wi), flip(wo))
+        }
+    }
+
+    // A diffuse side (most twosided BSDFs) is called directly: through `Bsdf`'s dispatch
+    // the call recurses and cannot be inlined (measured: ~2% of the instructions of a
+    // render of the shared Cornell box, whose every surface is a twosided diffuse).
+    pub fn eval(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> Spectrum {
+        match self.facing(wi, wo) {
+            (Bsdf::Diffuse(d), wi, wo) => d.eval(ctx, wi, wo),
+            (b, wi, wo) => b.eval(ctx, wi, wo),
         }
     }
     pub fn pdf(&self, ctx: &ShadingCtx, wi: Vec3, wo: Vec3) -> f32 {
-        if wi.z > 0.0 {
-            self.sides[0].pdf(ctx, wi, wo)
-        } else {
-            self.sides[1].pdf(ctx, flip(wi), flip(wo))
+        match self.facing(wi, wo) {
+            (Bsdf::Diffuse(d), wi, wo) => d.pdf(ctx, wi, wo),
+            (b, wi, wo) => b.pdf(ctx, wi, wo),
         }
     }
     pub fn sample(&self, ctx: &ShadingCtx, wi: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
-        if wi.z > 0.0 {
-            self.sides[0].sample(ctx, wi, u1, u2)
-        } else {
-            let mut s = self.sides[1].sample(ctx, flip(wi), u1, u2)?;
-            s.wo = flip(s.wo);
-            Some(s)
-        }
+        let front = wi.z > 0.0;
+        let (side, wi, _) = self.facing(wi, Vec3::ZERO);
+        let s = match side {
+            Bsdf::Diffuse(d) => d.sample(ctx, wi, u1, u2),
+            b => b.sample(ctx, wi, u1, u2),
+        }?;
+        Some(if front { s } else { BsdfSample { wo: flip(s.wo), ..s } })
     }
     pub fn has_smooth(&self) -> bool {
-        self.sides[0].has_smooth() || self.sides[1].has_smooth()
+        let smooth = |b: &Bsdf| match b {
+            Bsdf::Diffuse(_) => true,
+            b => b.has_smooth(),
+        };
+        smooth(&self.sides[0]) || smooth(&self.sides[1])
     }
 }
 
