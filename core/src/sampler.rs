@@ -214,10 +214,21 @@ impl SampleStream {
         self.cache[1] = to_unit(laine_karras(sobol1_reversed(index), h2 as u32).reverse_bits());
         self.group = group;
     }
-    #[inline]
+    /// Two numbers (dimensions `d` and `d + 1`). The independent sampler takes both from
+    /// one hash (its 64 bits hold two 24-bit numbers), half the work of two draws.
+    #[inline(always)]
     pub fn next_2d(&mut self) -> Vec2 {
-        let a = self.next_1d();
-        Vec2::new(a, self.next_1d())
+        match self.kind {
+            SamplerKind::Independent => {
+                self.dim += 2;
+                let h = mix64(self.key ^ self.dim.wrapping_mul(0xd1b5_4a32_d192_ed03));
+                Vec2::new(to_unit((h >> 32) as u32), to_unit(h as u32))
+            }
+            SamplerKind::Sobol => {
+                let a = self.next_1d();
+                Vec2::new(a, self.next_1d())
+            }
+        }
     }
 }
 
@@ -312,5 +323,33 @@ mod tests {
         let var = s2 / n as f64 - mean * mean;
         assert!((mean - 0.5).abs() < 5.0 * (1.0f64 / 12.0 / n as f64).sqrt(), "{mean}");
         assert!((var - 1.0 / 12.0).abs() < 0.002, "{var}");
+    }
+
+    /// The independent sampler's pairs, two numbers from one hash, are uniform over the
+    /// square (chi-square over 16 x 16 cells) and differ from pair to pair within a
+    /// stream, so neither coordinate leans on the other.
+    #[test]
+    fn independent_pairs_are_uniform_over_the_square() {
+        const CELLS: usize = 16;
+        let n = 256_000;
+        let mut counts = vec![0u32; CELLS * CELLS];
+        let (mut sx, mut sy, mut sxy) = (0.0f64, 0.0f64, 0.0f64);
+        for i in 0..n / 4 {
+            let mut s = SampleStream::new(3, i / 8, i % 8);
+            for _ in 0..4 {
+                let p = s.next_2d();
+                assert!((0.0..1.0).contains(&p.x) && (0.0..1.0).contains(&p.y));
+                counts[(p.y * CELLS as f32) as usize * CELLS + (p.x * CELLS as f32) as usize] += 1;
+                (sx, sy, sxy) = (sx + p.x as f64, sy + p.y as f64, sxy + (p.x * p.y) as f64);
+            }
+        }
+        let expected = n as f64 / (CELLS * CELLS) as f64;
+        let chi2: f64 = counts.iter().map(|&c| (c as f64 - expected).powi(2) / expected).sum();
+        // 255 degrees of freedom: mean 255, sd ~22.6; 380 is beyond 5 sd.
+        assert!(chi2 < 380.0, "chi-square {chi2}");
+        let cov = sxy / n as f64 - (sx / n as f64) * (sy / n as f64);
+        assert!(cov.abs() < 5.0 / 12.0 / (n as f64).sqrt(), "covariance {cov}");
+        let mut s = SampleStream::new(3, 0, 0);
+        assert_ne!(s.next_2d(), s.next_2d());
     }
 }

@@ -336,7 +336,10 @@ fn textured_lights_are_sampled_by_their_radiance() {
                 if i % 50 == 0 && v > 0.0 {
                     let hit = s.geometry.intersect(&Ray::new(r, ls.wi)).expect("the ray meets the light");
                     let pdf = emitter.pdf_hit(&s.geometry, r, &hit);
-                    if (pdf - ls.pdf).abs() > 1e-3 * ls.pdf {
+                    // 1%: the point a ray finds again on a curved light differs from the
+                    // sampled one by float error (~1e-5 of the distance), which a grazing
+                    // view turns into up to ~1% of the density.
+                    if (pdf - ls.pdf).abs() > 1e-2 * ls.pdf {
                         mismatches += 1;
                     }
                 }

@@ -52,8 +52,9 @@ fn comparison_is_calibrated_for_these_scenes() {
     let cornell =
         std::fs::read_to_string(workspace().join("data/scenes/cornell/cornell.xml")).unwrap().replace("$res", "48");
     // At 16 spp (what the Sobol test below once used) a 3% bias went unseen (global z
-    // 2.5 of 4.5): that test now renders 64.
-    calibrate(&cornell, None, 64, 9.0);
+    // 2.5 of 4.5), and at 64 it was seen by luck of the seeds (z 4.75 with one sampler
+    // stream, 3.79 with another): that test now renders 128.
+    calibrate(&cornell, None, 128, 9.0);
 }
 
 #[test]
@@ -123,8 +124,8 @@ fn sobol_sampler_is_unbiased_and_converges_faster() {
         std::fs::read_to_string(workspace().join("data/scenes/cornell/cornell.xml")).unwrap().replace("$res", "48");
     let sobol = cornell.replace(r#"<sampler type="independent">"#, r#"<sampler type="ldsampler">"#);
     assert_ne!(sobol, cornell);
-    let independent = runs_str(&cornell, None, 64, 8, 1);
-    let sobol = runs_str(&sobol, None, 64, 8, 2);
+    let independent = runs_str(&cornell, None, 128, 8, 1);
+    let sobol = runs_str(&sobol, None, 128, 8, 2);
     let cmp = compare_runs(&sobol, &independent, 0.01, 9.0);
     println!("sobol vs independent: {cmp}");
     assert!(cmp.passed(), "{cmp}");
@@ -132,7 +133,7 @@ fn sobol_sampler_is_unbiased_and_converges_faster() {
         v.data.iter().map(|p| p.as_dvec3().element_sum()).sum::<f64>() / v.data.len() as f64
     };
     let (var_i, var_s) = (mean_var(&independent.var), mean_var(&sobol.var));
-    println!("mean per-pixel variance at 64 spp: independent {var_i:.3e}, sobol {var_s:.3e} ({:.2}x)", var_i / var_s);
+    println!("mean per-pixel variance at 128 spp: independent {var_i:.3e}, sobol {var_s:.3e} ({:.2}x)", var_i / var_s);
     assert!(var_s < var_i, "sobol {var_s} vs independent {var_i}");
 }
 
@@ -204,7 +205,9 @@ fn refusal(xml: &str) -> String {
 fn vertex_coloured_lights_agree_by_light_and_by_bsdf_sampling() {
     let xml = vertex_coloured_light_scene();
     let light = runs_str(&xml, Some("direct"), 64, 8, 31);
-    let bsdf = runs_str(&xml, Some("direct_bsdf"), 1024, 8, 32);
+    // 4096 spp: at 1024, floor pixels at the image's edge, which BSDF sampling lights
+    // by rare hits, failed for two of three seeds (their 8 runs all but missed).
+    let bsdf = runs_str(&xml, Some("direct_bsdf"), 4096, 8, 32);
     let cmp = compare_runs(&light, &bsdf, 0.01, 1.0);
     println!("direct vs direct_bsdf: {cmp}");
     assert!(cmp.passed(), "{cmp}");

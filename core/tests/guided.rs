@@ -34,14 +34,15 @@ fn assert_guided_agrees_with_path(name: &str, xml: &str, spp: u32, footprint: f6
 
 #[test]
 fn the_comparison_sees_a_small_bias_of_guided_renders() {
-    calibrate(&scene_text("data/scenes/cornell/cornell.xml", &[("res", "48")]), Some("guided"), 64, 9.0);
+    // 128 spp: at 64 a 3% bias was seen by luck of the seeds (global z 4.5 against 3.5).
+    calibrate(&scene_text("data/scenes/cornell/cornell.xml", &[("res", "48")]), Some("guided"), 128, 9.0);
 }
 
 #[test]
 fn guided_agrees_with_path_on_several_scenes() {
     assert_guided_agrees_with_path("gap", &gap(24), 64, 1.0, (200, 201));
     let cornell = scene_text("data/scenes/cornell/cornell.xml", &[("res", "48")]);
-    assert_guided_agrees_with_path("cornell box", &cornell, 64, 9.0, (202, 203));
+    assert_guided_agrees_with_path("cornell box", &cornell, 128, 9.0, (202, 203));
     // Glass, rough and smooth metal, plastic (a delta and a smooth lobe), textures.
     let materials = workspace().join("data/scenes/materials/materials.xml");
     let defines = [("resx", "48"), ("resy", "24")];

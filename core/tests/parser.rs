@@ -295,8 +295,19 @@ fn meshes_from_files() {
     let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap();
     let ShapeGeom::Mesh(m) = &s.geometry.shapes[0].geom else { panic!() };
     assert_eq!(m.indices.len(), 2, "the quad is fanned into two triangles");
-    assert!(m.normals.is_some(), "smooth normals are computed when the file has none");
+    // Its smooth normals (computed, as the file has none) repeat the flat quad's face
+    // normal, so they are dropped (`Mesh::drop_flat_normals`); a bent mesh keeps them.
+    assert!(m.normals.is_none(), "a flat quad's computed normals are its face normal's");
     assert_eq!(m.uvs.as_ref().unwrap()[0], glam::Vec2::new(0.0, 1.0), "v is flipped");
+    std::fs::write(dir.path().join("bent.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0.5\nf 1 2 4 3\n").unwrap();
+    std::fs::write(
+        dir.path().join("s.xml"),
+        scene(r#"<shape type="obj"><string name="filename" value="bent.obj"/></shape>"#),
+    )
+    .unwrap();
+    let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap();
+    let ShapeGeom::Mesh(m) = &s.geometry.shapes[0].geom else { panic!() };
+    assert!(m.normals.is_some(), "smooth normals are computed when the file has none");
     std::fs::write(dir.path().join("bad.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
     std::fs::write(
         dir.path().join("s.xml"),

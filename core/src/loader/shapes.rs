@@ -77,6 +77,7 @@ pub fn finish_file_mesh(p: &Plugin, mut mesh: Mesh, path: &Path) -> Result<Shape
     if p.bool_or("flip_normals", false)? {
         mesh.flip_normals();
     }
+    mesh.drop_flat_normals();
     Ok(ShapeGeom::Mesh(mesh))
 }
 
@@ -89,6 +90,7 @@ pub fn builtin_mesh(p: &Plugin, mut mesh: Mesh) -> Result<ShapeGeom> {
     if mesh.drop_degenerate() > 0 {
         return Err(p.err("to_world collapses the shape (zero area or not finite)"));
     }
+    mesh.drop_flat_normals();
     Ok(ShapeGeom::Mesh(mesh))
 }
 
