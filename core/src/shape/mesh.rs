@@ -187,7 +187,8 @@ impl Mesh {
     /// Drop vertex normals that only repeat every triangle's face normal (a flat-shaded
     /// mesh: rectangles, cubes, exports with split vertices): the shading normal is then
     /// the face normal itself, and hits and light samples skip interpolating and
-    /// normalising it (~1.5% of a render of the shared Cornell box). Kept if any corner
+    /// normalising it (4% of the instructions of a render of the shared Cornell box,
+    /// whose rectangles and cubes carry such normals). Kept if any corner
     /// of any triangle differs by more than 1e-5 (or points against the winding, which
     /// the vertex normals then orient).
     pub fn drop_flat_normals(&mut self) {
