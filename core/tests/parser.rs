@@ -306,8 +306,7 @@ fn meshes_from_files() {
     )
     .unwrap();
     let s = load_file(&dir.path().join("s.xml"), &LoadOptions::default()).unwrap();
-    let ShapeGeom::Mesh(m) = &s.geometry.shapes[0].geom else { panic!() };
-    assert!(m.normals.is_some(), "smooth normals are computed when the file has none");
+    assert!(mesh(&s, 0).normals.is_some(), "smooth normals are computed when the file has none");
     std::fs::write(dir.path().join("bad.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
     std::fs::write(
         dir.path().join("s.xml"),

@@ -193,14 +193,9 @@ impl Mesh {
     /// the vertex normals then orient).
     pub fn drop_flat_normals(&mut self) {
         let Some(ns) = &self.normals else { return };
-        let pos = &self.positions;
-        let flat = self.indices.par_iter().with_min_len(1 << 12).all(|&[a, b, c]| {
-            let (pa, pb, pc) = (pos[a as usize], pos[b as usize], pos[c as usize]);
-            let face = (pb - pa).cross(pc - pa).normalize_or_zero();
-            [a, b, c].iter().all(|&v| {
-                let n = ns[v as usize].normalize_or_zero();
-                (n - face).abs().max_element() <= 1e-5
-            })
+        let flat = (0..self.indices.len()).into_par_iter().with_min_len(1 << 12).all(|i| {
+            let face = self.face_normal(i);
+            self.indices[i].iter().all(|&v| (ns[v as usize].normalize_or_zero() - face).abs().max_element() <= 1e-5)
         });
         if flat {
             self.normals = None;
