@@ -34,7 +34,8 @@ fn assert_guided_agrees_with_path(name: &str, xml: &str, spp: u32, footprint: f6
 
 #[test]
 fn the_comparison_sees_a_small_bias_of_guided_renders() {
-    // 128 spp: at 64 a 3% bias was seen by luck of the seeds (global z 4.5 against 3.5).
+    // 128 spp: at 64, with the pair-per-hash sampler's numbers, a 3% bias went unseen
+    // (global z 3.5 against the limit of 4.5); it had passed with the old numbers.
     calibrate(&scene_text("data/scenes/cornell/cornell.xml", &[("res", "48")]), Some("guided"), 128, 9.0);
 }
 
