@@ -217,17 +217,51 @@ fn round_to_integer(x: f64) -> f64 {
     }
 }
 
+/// `x` rounded to nearest, ties to even, as an i64 in one instruction (`cvtsd2si`
+/// rounds in the current mode, which Rust never changes from nearest-even), or None
+/// where that instruction gives up: beyond the i64 range or NaN (and at -2^63 itself).
+#[inline(always)]
+fn round_to_i64(x: f64) -> Option<i64> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cvtsd_si64, _mm_set_sd};
+        // SAFETY: SSE2 is part of every x86_64 CPU.
+        let i = unsafe { _mm_cvtsd_si64(_mm_set_sd(x)) };
+        (i != i64::MIN).then_some(i)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let r = round_to_integer(x);
+        (r.abs() < 9.0e18).then_some(r as i64)
+    }
+}
+
 /// A value in the film's fixed point, rounded to nearest. Hot (several per splat): the
-/// common case converts through i64 in one instruction instead of the generic f64 ->
-/// i128 routine.
+/// common case converts in one instruction instead of the generic f64 -> i128 routine.
 #[inline]
 pub fn to_fixed(v: f64) -> i128 {
-    let x = round_to_integer(v.clamp(-MAX_SPLAT, MAX_SPLAT) * FIXED_SCALE);
-    if x.abs() < 9.0e18 {
-        x as i64 as i128
-    } else {
-        x as i128
+    let x = v.clamp(-MAX_SPLAT, MAX_SPLAT) * FIXED_SCALE;
+    match round_to_i64(x) {
+        Some(i) => i as i128,
+        None => round_to_integer(x) as i128,
     }
+}
+
+/// A non-negative `x` rounded to nearest, ties away from zero (as `f64::round`), as an
+/// integer: truncated in one instruction, then up if the dropped fraction (exact below
+/// 2^52, zero above) is at least a half.
+#[inline]
+fn round_half_up(x: f64) -> i128 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cvttsd_si64, _mm_set_sd};
+        // SAFETY: as in `round_to_i64`.
+        let i = unsafe { _mm_cvttsd_si64(_mm_set_sd(x)) };
+        if i != i64::MIN {
+            return i as i128 + (x - i as f64 >= 0.5) as i128;
+        }
+    }
+    x.round() as i128
 }
 
 #[inline]
@@ -357,7 +391,7 @@ impl Block {
         let px = &mut self.data[i];
         px[N] += 1;
         px[SUM_Y] += to_fixed(l);
-        px[SUM_YY] += ((l * l) * SQUARE_SCALE).round() as i128;
+        px[SUM_YY] += round_half_up((l * l) * SQUARE_SCALE);
     }
 
     /// Splat one sample at continuous image position `pos` (pixel centres at +0.5).
@@ -582,9 +616,32 @@ mod tests {
             }
             x *= 1.9;
         }
+        // Where the one-instruction conversion gives up (|x| reaching 2^63), and NaN.
+        let edge = 8.0;
+        for v in [edge, -edge, edge * (1.0 - f64::EPSILON), -edge * (1.0 - f64::EPSILON), edge * (1.0 + f64::EPSILON)] {
+            assert_eq!(to_fixed(v), reference(v), "{v:e}");
+        }
+        assert_eq!(to_fixed(f64::NAN), 0);
         assert_eq!(to_fixed(0.0), 0);
         assert_eq!(to_fixed(f64::INFINITY), reference(MAX_SPLAT));
         assert_eq!(from_fixed(to_fixed(0.25)), 0.25);
+    }
+
+    /// The moments' rounding is `f64::round`'s (ties away from zero), on halves, just
+    /// below them, across 2^52 and 2^63, and for the largest squared luminance.
+    #[test]
+    fn moment_rounding_is_f64_round() {
+        let mut x = 1e-3f64;
+        while x < 1e31 {
+            let below_half = 0.5 - f64::EPSILON / 4.0;
+            for v in [x, x * 1.37, x.floor() + 0.5, x.floor() + below_half, x * (1.0 + f64::EPSILON)] {
+                assert_eq!(round_half_up(v), v.round() as i128, "{v:e}");
+            }
+            x *= 1.7;
+        }
+        let top = MAX_MOMENT * MAX_MOMENT * SQUARE_SCALE;
+        assert_eq!(round_half_up(top), top.round() as i128);
+        assert_eq!(round_half_up(0.0), 0);
     }
 
     #[test]
