@@ -17,6 +17,8 @@ pub mod rectangle;
 pub mod serialized;
 pub mod sphere;
 mod traverse;
+#[cfg(target_arch = "x86_64")]
+mod triangle_group;
 
 use crate::math::{warp, Vec2, Vec3, Vec3A};
 use cylinder::Cylinder;
@@ -193,6 +195,13 @@ pub struct Hit {
 /// `Hit::inner` of a hit that is not inside an instance.
 pub const NO_SHAPE: u32 = u32::MAX;
 
+/// Zero triangles after the last in `Geometry::tri_verts`, for the grouped test's
+/// windows.
+#[cfg(target_arch = "x86_64")]
+const TRI_PADDING: usize = triangle_group::PADDING;
+#[cfg(not(target_arch = "x86_64"))]
+const TRI_PADDING: usize = 0;
+
 /// `PrimRef::index` of an analytic primitive (sphere, disk, cylinder, instance).
 const ANALYTIC: u32 = u32::MAX;
 
@@ -208,8 +217,11 @@ pub struct Geometry {
     /// reports), beside `tri_verts`.
     prims: Vec<PrimRef>,
     /// Triangle corners by primitive (zero for analytic ones), for cache-friendly tests:
-    /// 36 bytes; a big mesh's largest array.
+    /// 36 bytes; a big mesh's largest array. [`TRI_PADDING`] zero ones follow the last.
     tri_verts: Vec<[Vec3; 3]>,
+    /// One bit per primitive (tree order), set for analytic ones, which the grouped
+    /// triangle test leaves to the scalar one; empty when there are none.
+    analytic_bits: Vec<u64>,
     bvh: CwBvh,
     pub bounds_min: Vec3,
     pub bounds_max: Vec3,
@@ -412,7 +424,7 @@ impl Geometry {
         // list, which is dropped. Sized exactly (the largest arrays a big mesh makes) and
         // made after the tree, so they do not add to the build's peak.
         let mut prims = huge_pages::vec_with_capacity(n);
-        let mut tri_verts = huge_pages::vec_with_capacity(n);
+        let mut tri_verts = huge_pages::vec_with_capacity(n + TRI_PADDING);
         bvh.primitive_indices
             .par_iter()
             .with_min_len(1 << 12)
@@ -424,11 +436,22 @@ impl Geometry {
                 }
             })
             .unzip_into_vecs(&mut prims, &mut tri_verts);
+        tri_verts.extend([[Vec3::ZERO; 3]; TRI_PADDING]);
         bvh.primitive_indices = Vec::new();
+        let mut analytic_bits = Vec::new();
+        if prims.iter().any(|p: &PrimRef| p.index == ANALYTIC) {
+            analytic_bits = vec![0u64; n.div_ceil(64)];
+            for (id, p) in prims.iter().enumerate() {
+                if p.index == ANALYTIC {
+                    analytic_bits[id / 64] |= 1 << (id % 64);
+                }
+            }
+        }
         Geometry {
             shapes,
             prims,
             tri_verts,
+            analytic_bits,
             bvh,
             bounds_min: bmin,
             bounds_max: bmax,
@@ -486,24 +509,45 @@ impl Geometry {
     /// barycentrics (b1, b2), kept from the test that found it so that the hit record
     /// need not test the triangle again.
     pub fn closest(&self, ray: &Ray) -> Option<(f32, usize, Vec2)> {
+        self.closest_by(ray, traverse::grouped())
+    }
+
+    /// [`Self::closest`], testing a node's triangles four at a time if `grouped` (which
+    /// needs AVX2) or one by one: the same answer, to the bit.
+    fn closest_by(&self, ray: &Ray, grouped: bool) -> Option<(f32, usize, Vec2)> {
         if self.prims.is_empty() {
             return None;
         }
         match dominant_axis(ray.d) {
-            0 => self.closest_along::<0>(ray),
-            1 => self.closest_along::<1>(ray),
-            _ => self.closest_along::<2>(ray),
+            0 => self.closest_along::<0>(ray, grouped),
+            1 => self.closest_along::<1>(ray, grouped),
+            _ => self.closest_along::<2>(ray, grouped),
         }
     }
 
-    /// [`Self::closest`] for a ray whose direction is largest along axis `KZ`.
-    fn closest_along<const KZ: usize>(&self, ray: &Ray) -> Option<(f32, usize, Vec2)> {
+    /// [`Self::closest_by`] for a ray whose direction is largest along axis `KZ`.
+    fn closest_along<const KZ: usize>(&self, ray: &Ray, grouped: bool) -> Option<(f32, usize, Vec2)> {
         let k = self.bvh_scale;
         let r = self.obvhs_ray(ray);
         let mut hit = RayHit::none();
         let pr = PrimRay::<KZ>::new(ray.o, ray.d, ray.tmin);
         // Primitives are tested in world space; obvhs compares distances in its own.
         let mut bary = Vec2::ZERO;
+        #[cfg(target_arch = "x86_64")]
+        if grouped && traverse::grouped() {
+            // SAFETY: `grouped` said the CPU has AVX2.
+            let found = unsafe {
+                traverse::closest_grouped(&self.bvh, r, &mut hit, |rr, base, mask| {
+                    let g = self.group_nearest::<KZ, false>(base, mask, &pr, rr.tmax / k);
+                    let t = g.t * k;
+                    if t < rr.tmax {
+                        bary = g.bary;
+                    }
+                    (t, base + g.local)
+                })
+            };
+            return found.then(|| (hit.t / k, hit.primitive_id as usize, bary));
+        }
         let found = traverse::closest(&self.bvh, r, &mut hit, |rr, id| {
             let (t, b) = self.prim_hit(id, &pr, rr.tmax / k);
             let t = t * k;
@@ -519,23 +563,89 @@ impl Geometry {
         Some((hit.t / k, hit.primitive_id as usize, bary))
     }
 
+    /// The analytic primitives among `base + i` for the bits `i` of `mask`.
+    #[inline(always)]
+    fn analytic_in(&self, base: u32, mask: u32) -> u32 {
+        if self.analytic_bits.is_empty() {
+            return 0;
+        }
+        let (word, off) = ((base / 64) as usize, base % 64);
+        let mut bits = self.analytic_bits[word] >> off;
+        if off > 0 && word + 1 < self.analytic_bits.len() {
+            bits |= self.analytic_bits[word + 1] << (64 - off);
+        }
+        bits as u32 & mask
+    }
+
+    /// The nearest hit among the primitives `base + i` for the bits `i` of `mask`
+    /// inside (tmin, `tmax`): triangles four at a time, the lanes that test leaves
+    /// undecided and analytic primitives one by one; among equal distances the highest
+    /// `i`, as the one-by-one traversal finds. With `ANY`, some hit, found sooner.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn group_nearest<const KZ: usize, const ANY: bool>(
+        &self,
+        base: u32,
+        mask: u32,
+        r: &PrimRay<KZ>,
+        tmax: f32,
+    ) -> triangle_group::GroupHit {
+        let analytic = self.analytic_in(base, mask);
+        // SAFETY: AVX2 as required; the traversal's groups index the tree's primitives.
+        let mut g =
+            unsafe { triangle_group::nearest::<KZ, ANY>(&self.tri_verts, base as usize, mask & !analytic, r, tmax) };
+        if ANY && g.t < f32::INFINITY {
+            return g;
+        }
+        let mut rest = g.undecided | analytic;
+        while rest != 0 {
+            let i = 31 - rest.leading_zeros();
+            rest &= !(1 << i);
+            let (t, b) = self.prim_hit((base + i) as usize, r, tmax);
+            if t < g.t || (t == g.t && t < f32::INFINITY && i > g.local) {
+                (g.t, g.local, g.bary) = (t, i, b);
+                if ANY {
+                    break;
+                }
+            }
+        }
+        g
+    }
+
     /// True if anything blocks the ray inside (tmin, tmax).
     pub fn occluded(&self, ray: &Ray) -> bool {
+        self.occluded_by(ray, traverse::grouped())
+    }
+
+    /// [`Self::occluded`], grouped or one by one as for [`Self::closest_by`].
+    fn occluded_by(&self, ray: &Ray, grouped: bool) -> bool {
         if self.prims.is_empty() {
             return false;
         }
         match dominant_axis(ray.d) {
-            0 => self.occluded_along::<0>(ray),
-            1 => self.occluded_along::<1>(ray),
-            _ => self.occluded_along::<2>(ray),
+            0 => self.occluded_along::<0>(ray, grouped),
+            1 => self.occluded_along::<1>(ray, grouped),
+            _ => self.occluded_along::<2>(ray, grouped),
         }
     }
 
-    /// [`Self::occluded`] for a ray whose direction is largest along axis `KZ`.
-    fn occluded_along<const KZ: usize>(&self, ray: &Ray) -> bool {
+    /// [`Self::occluded_by`] for a ray whose direction is largest along axis `KZ`.
+    fn occluded_along<const KZ: usize>(&self, ray: &Ray, grouped: bool) -> bool {
         let k = self.bvh_scale;
         let r = self.obvhs_ray(ray);
         let pr = PrimRay::<KZ>::new(ray.o, ray.d, ray.tmin);
+        #[cfg(target_arch = "x86_64")]
+        if grouped && traverse::grouped() {
+            // SAFETY: as in `closest_along`.
+            return unsafe {
+                traverse::any_hit_grouped(&self.bvh, r, |_, base, mask| {
+                    self.group_nearest::<KZ, true>(base, mask, &pr, ray.tmax).t < f32::INFINITY
+                })
+            };
+        }
         // As in `intersect`: obvhs compares the distance with its own, scaled, tmax.
         traverse::any_hit(&self.bvh, r, |_, id| self.prim_hit(id, &pr, ray.tmax).0 * k)
     }
@@ -662,5 +772,105 @@ impl Geometry {
         let d = t - o;
         let dist = d.length();
         Ray { o, d: d / dist, tmin: 0.0, tmax: dist * (1.0 - 1e-5) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(state: &mut u64) -> f32 {
+        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*state >> 40) as f32 / (1u64 << 24) as f32
+    }
+
+    /// The grouped test (triangles four at a time) and the one-by-one test find the
+    /// same hit, distance, primitive and barycentrics to the bit, and the same
+    /// occlusion, on a scene made to reach every case the grouped one hands back or
+    /// breaks ties in: random triangles (some flat on an axis, some tiny), each fifth
+    /// one duplicated (equal distances: the same one must win), a fan grid whose shared
+    /// vertices and edges rays are aimed at (edge functions exactly zero), and spheres
+    /// and a disk in the same tree (analytic primitives in a triangle group).
+    #[test]
+    fn grouped_triangle_test_finds_what_the_one_by_one_test_finds() {
+        if !traverse::grouped() {
+            return;
+        }
+        let mut s = 11u64;
+        let (mut positions, mut indices) = (Vec::new(), Vec::new());
+        for i in 0..2000u32 {
+            let c = Vec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 50.0;
+            let size = if i % 3 == 0 { 0.01 } else { 3.0 };
+            let mut corner = || c + Vec3::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5, lcg(&mut s) - 0.5) * size;
+            let mut t = [corner(), corner(), corner()];
+            if i % 4 == 0 {
+                (t[1].y, t[2].y) = (t[0].y, t[0].y);
+            }
+            let at = positions.len() as u32;
+            positions.extend(t);
+            indices.push([at, at + 1, at + 2]);
+            if i % 5 == 0 {
+                indices.push([at, at + 1, at + 2]);
+            }
+        }
+        // A grid of unit squares in z = 25, alternating diagonals.
+        let grid_at = positions.len() as u32;
+        let n = 20u32;
+        positions.extend((0..=n).flat_map(|j| (0..=n).map(move |i| Vec3::new(i as f32, j as f32, 25.0))));
+        let v = |i: u32, j: u32| grid_at + j * (n + 1) + i;
+        for j in 0..n {
+            for i in 0..n {
+                indices.extend([[v(i, j), v(i + 1, j), v(i + 1, j + 1)], [v(i, j), v(i + 1, j + 1), v(i, j + 1)]]);
+            }
+        }
+        let mesh = Mesh { positions, normals: None, uvs: None, indices, attributes: Vec::new() };
+        let mut shapes = vec![Shape::new(ShapeGeom::Mesh(mesh), 0, None)];
+        for k in 0..30 {
+            let center = Vec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 50.0;
+            let radius = if k % 2 == 0 { 0.5 } else { 2.0 };
+            let sphere = Sphere { center, radius, flip: false, frame: glam::Mat3::IDENTITY };
+            shapes.push(Shape::new(ShapeGeom::Sphere(sphere), 0, None));
+        }
+        let disk =
+            glam::Mat4::from_scale_rotation_translation(Vec3::splat(3.0), glam::Quat::IDENTITY, Vec3::splat(20.0));
+        shapes.push(Shape::new(ShapeGeom::Disk(Disk::new(disk, false)), 0, None));
+        let geometry = Geometry::build(shapes);
+        let (mut hits, mut analytic_hits, mut grid_hits, mut blocked) = (0, 0, 0, 0);
+        for i in 0..40000 {
+            let (o, d) = if i % 4 == 0 {
+                // At a grid vertex or the middle of an edge, from above at a slant.
+                let (gx, gy) = ((lcg(&mut s) * n as f32).floor(), (lcg(&mut s) * n as f32).floor());
+                let target = Vec3::new(gx + if i % 8 == 0 { 0.5 } else { 0.0 }, gy, 25.0);
+                let o = target + Vec3::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5, 1.0) * 10.0;
+                (o, (target - o).normalize())
+            } else {
+                let o = Vec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 60.0 - 5.0;
+                let mut d = Vec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 2.0 - 1.0;
+                if i % 7 == 0 {
+                    d = Vec3::new(0.0, if i % 2 == 0 { 1.0 } else { -1.0 }, 0.0);
+                }
+                (o, d.normalize())
+            };
+            let tmax = if i % 3 == 0 { 20.0 } else { f32::INFINITY };
+            let ray = Ray { o, d, tmin: 1e-4, tmax };
+            let grouped = geometry.closest_by(&ray, true);
+            let single = geometry.closest_by(&ray, false);
+            let bits =
+                |h: Option<(f32, usize, Vec2)>| h.map(|(t, id, b)| (t.to_bits(), id, b.x.to_bits(), b.y.to_bits()));
+            assert_eq!(bits(grouped), bits(single), "ray {i}");
+            let occluded = geometry.occluded_by(&ray, true);
+            assert_eq!(occluded, geometry.occluded_by(&ray, false), "ray {i}");
+            assert_eq!(occluded, grouped.is_some(), "ray {i}");
+            if let Some((_, id, _)) = grouped {
+                hits += 1;
+                blocked += occluded as u32;
+                let pr = geometry.prims[id];
+                analytic_hits += (pr.index == ANALYTIC) as u32;
+                grid_hits += (pr.index >= 2400) as u32;
+            }
+        }
+        // Every kind of hit, in number.
+        assert!(hits > 10000 && analytic_hits > 100 && grid_hits > 5000, "{hits} {analytic_hits} {grid_hits}");
+        assert_eq!(blocked, hits);
     }
 }

@@ -40,6 +40,47 @@ pub(super) fn any_hit(bvh: &CwBvh, ray: Ray, hit_t: impl FnMut(&Ray, usize) -> f
     !bvh.ray_traverse_miss(ray, hit_t)
 }
 
+/// Whether the grouped traversals below may run (the CPU has AVX2).
+#[inline(always)]
+pub(super) fn grouped() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// [`closest`] handing out each node's primitives at once: `group_t(ray, base, mask)`
+/// is the nearest of the primitives `base + i` for the bits `i` of `mask` inside the
+/// ray's (tmin, tmax) as (distance, primitive), the distance infinite if none; among
+/// equal distances it must give the highest `i` (the one [`closest`], testing from the
+/// highest bit down, keeps), so that both find the same hit.
+///
+/// # Safety
+/// Only where [`grouped`] is true.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(super) unsafe fn closest_grouped(
+    bvh: &CwBvh,
+    ray: Ray,
+    hit: &mut RayHit,
+    group_t: impl FnMut(&Ray, u32, u32) -> (f32, u32),
+) -> bool {
+    // SAFETY: the caller checked `grouped`.
+    unsafe { avx2::closest_grouped(bvh, ray, hit, group_t) }
+}
+
+/// [`any_hit`] by groups: `group_hit(ray, base, mask)` tells whether any primitive of
+/// the group (as for [`closest_grouped`]) lies along the ray.
+///
+/// # Safety
+/// Only where [`grouped`] is true.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(super) unsafe fn any_hit_grouped(bvh: &CwBvh, ray: Ray, group_hit: impl FnMut(&Ray, u32, u32) -> bool) -> bool {
+    // SAFETY: the caller checked `grouped`.
+    unsafe { avx2::any_hit_grouped(bvh, ray, group_hit) }
+}
+
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use glam::{UVec2, Vec3A};
@@ -80,15 +121,17 @@ mod avx2 {
         let tmax = _mm256_min_ps(tmax_x, _mm256_min_ps(tmax_y, tmax_z));
         let tmin = _mm256_max_ps(tmin, _mm256_set1_ps(NODE_TMIN));
         let tmax = _mm256_min_ps(tmax, _mm256_set1_ps(ray.tmax));
-        let mut entered = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OS>(tmin, tmax)) as u32;
+        let entered = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OS>(tmin, tmax));
+        // Each entered child's bits (a byte each) shifted to its place in the mask and
+        // ORed together, for all eight at once: a loop over the entered children costs
+        // a mispredicted branch or two per node.
         let (child_bits, bit_index) = node.get_child_and_index_bits(oct_inv4);
-        let mut hits = 0;
-        while entered != 0 {
-            let shift = entered.trailing_zeros() * 8;
-            entered &= entered - 1;
-            hits |= (((child_bits >> shift) as u32) & 0xff) << (((bit_index >> shift) as u32) & 0xff);
-        }
-        hits
+        let widen = |bytes: u64| _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bytes as i64));
+        let placed = _mm256_and_si256(_mm256_sllv_epi32(widen(child_bits), widen(bit_index)), entered);
+        let x = _mm_or_si128(_mm256_castsi256_si128(placed), _mm256_extracti128_si256::<1>(placed));
+        let x = _mm_or_si128(x, _mm_shuffle_epi32::<0b01_00_11_10>(x));
+        let x = _mm_or_si128(x, _mm_shuffle_epi32::<0b10_11_00_01>(x));
+        _mm_cvtsi128_si32(x) as u32
     }
 
     #[target_feature(enable = "avx2")]
@@ -110,6 +153,61 @@ mod avx2 {
             }
         });
         hit.t < ray.tmax
+    }
+
+    /// The group of primitives the traversal is about to test one by one, taken whole:
+    /// the one it was given (`primitive_id`) and the bits still set, which are cleared so
+    /// that the traversal moves on.
+    macro_rules! take_group {
+        ($state:expr) => {{
+            let base = $state.primitive_group.x;
+            let mask = $state.primitive_group.y | (1u32 << ($state.primitive_id - base));
+            $state.primitive_group.y = 0;
+            (base, mask)
+        }};
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn closest_grouped(
+        bvh: &CwBvh,
+        ray: Ray,
+        hit: &mut RayHit,
+        mut group_t: impl FnMut(&Ray, u32, u32) -> (f32, u32),
+    ) -> bool {
+        let mut traverse_ray = ray;
+        let mut state = bvh.new_traversal(ray.direction);
+        let mut node;
+        obvhs::traverse!(bvh, node, state, unsafe { node_hits(node, &traverse_ray, state.oct_inv4) }, {
+            let (base, mask) = take_group!(state);
+            let (t, id) = group_t(&traverse_ray, base, mask);
+            if t < traverse_ray.tmax {
+                hit.primitive_id = id;
+                hit.t = t;
+                traverse_ray.tmax = t;
+            }
+        });
+        hit.t < ray.tmax
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn any_hit_grouped(
+        bvh: &CwBvh,
+        ray: Ray,
+        mut group_hit: impl FnMut(&Ray, u32, u32) -> bool,
+    ) -> bool {
+        let mut state = bvh.new_traversal(ray.direction);
+        let mut node;
+        let mut found = false;
+        'outer: {
+            obvhs::traverse!(bvh, node, state, unsafe { node_hits(node, &ray, state.oct_inv4) }, {
+                let (base, mask) = take_group!(state);
+                if group_hit(&ray, base, mask) {
+                    found = true;
+                    break 'outer;
+                }
+            });
+        }
+        found
     }
 
     #[target_feature(enable = "avx2")]
