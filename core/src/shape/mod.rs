@@ -777,12 +777,8 @@ impl Geometry {
 
 #[cfg(test)]
 mod tests {
+    use super::traverse::tests::lcg;
     use super::*;
-
-    fn lcg(state: &mut u64) -> f32 {
-        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (*state >> 40) as f32 / (1u64 << 24) as f32
-    }
 
     /// The grouped test (triangles four at a time) and the one-by-one test find the
     /// same hit, distance, primitive and barycentrics to the bit, and the same

@@ -228,12 +228,13 @@ mod avx2 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::math::Vec3A;
     use obvhs::{aabb::Aabb, cwbvh::builder::build_cwbvh, triangle::Triangle, BvhBuildParams};
 
-    fn lcg(state: &mut u64) -> f32 {
+    /// Uniform numbers in [0, 1) from a seed, for the shape module's tests.
+    pub(in crate::shape) fn lcg(state: &mut u64) -> f32 {
         *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (*state >> 40) as f32 / (1u64 << 24) as f32
     }
