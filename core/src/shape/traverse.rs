@@ -9,6 +9,9 @@
 //! same way): the same children are entered, the same primitives tested in the same
 //! order, and every hit is the one obvhs's traversal reports, to the bit
 //! (`traversal_matches_obvhs`). Without AVX2 it is obvhs's traversal.
+//!
+//! The grouped variants visit the same nodes but hand each node's primitives to the
+//! caller at once, for the four-wide triangle test of `triangle_group.rs`.
 
 use obvhs::{
     cwbvh::CwBvh,

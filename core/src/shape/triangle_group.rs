@@ -8,10 +8,9 @@
 //! same order of sums and the same ordered comparisons), so every distance and
 //! barycentric is the scalar test's to the bit.
 //!
-//! Lanes the vector test cannot decide are handed back for the scalar test: a lane
-//! with an edge function exactly zero (the scalar test then decides in double
-//! precision) and analytic primitives (stored as three zero corners, whose edge
-//! functions are all exactly zero, and also named by the caller's mask).
+//! Lanes with an edge function exactly zero are handed back undecided: the scalar test
+//! decides those in double precision. Analytic primitives never reach the vector test:
+//! the caller takes them out of the mask and tests them one by one.
 
 use super::{rotated, PrimRay};
 use crate::math::{Vec2, Vec3};
