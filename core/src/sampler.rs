@@ -144,6 +144,12 @@ fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The hash of counter `n` under `key` (a dimension of a sample, a Sobol group).
+#[inline(always)]
+fn keyed(key: u64, n: u64) -> u64 {
+    mix64(key ^ n.wrapping_mul(0xd1b5_4a32_d192_ed03))
+}
+
 /// The random stream of one sample.
 #[derive(Debug, Clone)]
 pub struct SampleStream {
@@ -188,7 +194,7 @@ impl SampleStream {
         self.dim += 1;
         match self.kind {
             SamplerKind::Independent => {
-                let h = mix64(self.key ^ self.dim.wrapping_mul(0xd1b5_4a32_d192_ed03));
+                let h = keyed(self.key, self.dim);
                 to_unit((h >> 32) as u32)
             }
             SamplerKind::Sobol => {
@@ -205,7 +211,7 @@ impl SampleStream {
     /// The two coordinates of this sample's point in dimension pair `group`.
     fn fill_group(&mut self, group: u64) {
         // Three independent 32-bit seeds (index shuffle, two coordinates) from two mixes.
-        let h = mix64(self.pixel_key ^ (group + 1).wrapping_mul(0xd1b5_4a32_d192_ed03));
+        let h = keyed(self.pixel_key, group + 1);
         let h2 = mix64(h);
         // The point is owen(sobol_d(owen(sample))) per coordinate; written so that bits are
         // reversed as few times as possible (dimension 0's matrix is the reversal itself).
@@ -221,7 +227,7 @@ impl SampleStream {
         match self.kind {
             SamplerKind::Independent => {
                 self.dim += 2;
-                let h = mix64(self.key ^ self.dim.wrapping_mul(0xd1b5_4a32_d192_ed03));
+                let h = keyed(self.key, self.dim);
                 Vec2::new(to_unit((h >> 32) as u32), to_unit(h as u32))
             }
             SamplerKind::Sobol => {
@@ -244,7 +250,7 @@ mod tests {
             let mut s = SampleStream::with_kind(SamplerKind::Sobol, 42, 777, sample);
             for group in 0..4u64 {
                 let (a, b) = (s.next_1d(), s.next_1d());
-                let h = mix64(s.pixel_key ^ (group + 1).wrapping_mul(0xd1b5_4a32_d192_ed03));
+                let h = keyed(s.pixel_key, group + 1);
                 let h2 = mix64(h);
                 let index = owen_scramble(sample as u32, h as u32);
                 assert_eq!(a, to_unit(owen_scramble(sobol(index, 0), (h >> 32) as u32)));

@@ -263,10 +263,16 @@ fn dominant_axis(d: Vec3) -> usize {
 /// kx = (kz + 1) % 3, ky = (kz + 2) % 3.
 #[inline(always)]
 fn rotated<const KZ: usize>(v: Vec3) -> (f32, f32, f32) {
+    rotate::<KZ, f32>(v.x, v.y, v.z)
+}
+
+/// [`rotated`] for coordinates of any kind (the grouped test's vectors of four).
+#[inline(always)]
+fn rotate<const KZ: usize, T>(x: T, y: T, z: T) -> (T, T, T) {
     match KZ {
-        0 => (v.y, v.z, v.x),
-        1 => (v.z, v.x, v.y),
-        _ => (v.x, v.y, v.z),
+        0 => (y, z, x),
+        1 => (z, x, y),
+        _ => (x, y, z),
     }
 }
 
@@ -810,7 +816,7 @@ mod tests {
             }
         }
         // A grid of unit squares in z = 25, alternating diagonals.
-        let grid_at = positions.len() as u32;
+        let (grid_at, grid_first) = (positions.len() as u32, indices.len() as u32);
         let n = 20u32;
         positions.extend((0..=n).flat_map(|j| (0..=n).map(move |i| Vec3::new(i as f32, j as f32, 25.0))));
         let v = |i: u32, j: u32| grid_at + j * (n + 1) + i;
@@ -862,7 +868,7 @@ mod tests {
                 blocked += occluded as u32;
                 let pr = geometry.prims[id];
                 analytic_hits += (pr.index == ANALYTIC) as u32;
-                grid_hits += (pr.index >= 2400) as u32;
+                grid_hits += (pr.index >= grid_first) as u32;
             }
         }
         // Every kind of hit, in number.

@@ -12,7 +12,7 @@
 //! decides those in double precision. Analytic primitives never reach the vector test:
 //! the caller takes them out of the mask and tests them one by one.
 
-use super::{rotated, PrimRay};
+use super::{rotate, rotated, PrimRay};
 use crate::math::{Vec2, Vec3};
 use std::arch::x86_64::*;
 
@@ -59,12 +59,12 @@ pub(super) unsafe fn nearest<const KZ: usize, const ANY: bool>(
         // SAFETY: AVX2, and the window's primitives are inside `verts` with its padding.
         let pass = unsafe { four::<KZ, ANY>(verts, base + lo as usize, lanes, r, tmax) };
         best.undecided |= pass.undecided << lo;
-        if ANY && pass.t < f32::INFINITY {
-            return GroupHit { t: pass.t, local: pass.local + lo, bary: pass.bary, undecided: best.undecided };
-        }
         // Later windows hold higher indices: an equal distance replaces.
-        if pass.t <= best.t && pass.t < f32::INFINITY {
+        if pass.t < f32::INFINITY && (ANY || pass.t <= best.t) {
             best = GroupHit { t: pass.t, local: pass.local + lo, bary: pass.bary, undecided: best.undecided };
+            if ANY {
+                break;
+            }
         }
     }
     best
@@ -106,11 +106,7 @@ unsafe fn four<const KZ: usize, const ANY: bool>(
     let [x1, y1, z1, _] = transpose([a[1], b[1], c[1], d[1]]);
     let [_, x2, y2, z2] = transpose([a[2], b[2], c[2], d[2]]);
     // The scalar test's axis order: (kx, ky, kz) = rotated::<KZ>.
-    let rot = |x, y, z| match KZ {
-        0 => (y, z, x),
-        1 => (z, x, y),
-        _ => (x, y, z),
-    };
+    let rot = rotate::<KZ, __m128>;
     let (ox, oy, oz) = rotated::<KZ>(r.o);
     let (ox, oy, oz) = (_mm_set1_ps(ox), _mm_set1_ps(oy), _mm_set1_ps(oz));
     let (sx, sy) = (_mm_set1_ps(r.shear.x), _mm_set1_ps(r.shear.y));
