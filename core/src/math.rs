@@ -100,6 +100,40 @@ pub fn reflect(wi: Vec3) -> Vec3 {
     Vec3::new(-wi.x, -wi.y, wi.z)
 }
 
+/// How many entries of the ascending `sorted` are at most `x`: what
+/// `sorted.partition_point(|&c| c <= x)` gives, found without a branch on the data.
+/// Samplers look up running sums by a uniform number, so each step of a branching search
+/// is a coin toss the CPU mispredicts about every other time (one mispredict per light
+/// sample on the shared Cornell box, whose light is two triangles).
+#[inline]
+pub fn count_at_most<T: Copy + PartialOrd>(sorted: &[T], x: T) -> usize {
+    if sorted.is_empty() {
+        return 0;
+    }
+    // `base` is 0 or an entry known to be at most `x`; the loop's trip count depends
+    // only on the length.
+    let (mut base, mut size) = (0, sorted.len());
+    while size > 1 {
+        let half = size / 2;
+        let mid = base + half;
+        base = if sorted[mid] <= x { mid } else { base };
+        size -= half;
+    }
+    base + (sorted[base] <= x) as usize
+}
+
+/// The running sum before entry `i` of `sums` (zero before the first), read without a
+/// branch.
+#[inline]
+pub fn sum_before<T: Copy + Default>(sums: &[T], i: usize) -> T {
+    let before = sums[i.saturating_sub(1)];
+    if i == 0 {
+        T::default()
+    } else {
+        before
+    }
+}
+
 /// Sampling warps, with the same mappings as Mitsuba's `warp::` namespace.
 pub mod warp {
     use super::*;
@@ -110,8 +144,12 @@ pub mod warp {
         if r1 == 0.0 && r2 == 0.0 {
             return Vec2::ZERO;
         }
-        let (r, phi) =
-            if r1 * r1 > r2 * r2 { (r1, (PI / 4.0) * (r2 / r1)) } else { (r2, (PI / 2.0) - (PI / 4.0) * (r1 / r2)) };
+        // Wide (|r1| > |r2|): r = r1, phi = pi/4 r2/r1; else r = r2, phi = pi/2 - pi/4 r1/r2.
+        // Written as selects, not branches: which one holds is a coin toss per sample.
+        let wide = r1 * r1 > r2 * r2;
+        let (r, other) = if wide { (r1, r2) } else { (r2, r1) };
+        let q = (PI / 4.0) * (other / r);
+        let phi = if wide { q } else { (PI / 2.0) - q };
         let (s, c) = phi.sin_cos();
         Vec2::new(r * c, r * s)
     }
@@ -151,5 +189,49 @@ pub mod warp {
     pub fn square_to_uniform_triangle(u: Vec2) -> Vec2 {
         let t = safe_sqrt(1.0 - u.x);
         Vec2::new(1.0 - t, t * u.y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The branchless search agrees with the standard library's everywhere: runs of
+        /// equal sums (zero-area triangles, dark texels), values before, between, on
+        /// and past the entries, and every length including none.
+        #[test]
+        fn count_at_most_is_partition_point(steps in prop::collection::vec(0u8..4, 0..40), xs in prop::collection::vec(-1.0f32..45.0, 1..20)) {
+            let mut sum = 0.0f32;
+            let sorted: Vec<f32> = steps.iter().map(|&s| { sum += s as f32; sum }).collect();
+            for x in xs.iter().copied().chain(sorted.iter().copied()) {
+                prop_assert_eq!(count_at_most(&sorted, x), sorted.partition_point(|&c| c <= x));
+                let wide: Vec<f64> = sorted.iter().map(|&c| c as f64).collect();
+                prop_assert_eq!(count_at_most(&wide, x as f64), wide.partition_point(|&c| c <= x as f64));
+            }
+            for i in 0..sorted.len() {
+                prop_assert_eq!(sum_before(&sorted, i), if i == 0 { 0.0 } else { sorted[i - 1] });
+            }
+        }
+
+        /// The concentric map written with selects is the branching formula, bit for bit.
+        #[test]
+        fn concentric_disk_is_the_branching_formula(x in 0.0f32..1.0, y in 0.0f32..1.0) {
+            let (r1, r2) = (2.0 * x - 1.0, 2.0 * y - 1.0);
+            let expected = if r1 == 0.0 && r2 == 0.0 {
+                Vec2::ZERO
+            } else {
+                let (r, phi) = if r1 * r1 > r2 * r2 {
+                    (r1, (PI / 4.0) * (r2 / r1))
+                } else {
+                    (r2, (PI / 2.0) - (PI / 4.0) * (r1 / r2))
+                };
+                let (s, c) = phi.sin_cos();
+                Vec2::new(r * c, r * s)
+            };
+            let got = warp::square_to_uniform_disk_concentric(Vec2::new(x, y));
+            prop_assert_eq!((got.x.to_bits(), got.y.to_bits()), (expected.x.to_bits(), expected.y.to_bits()));
+        }
     }
 }

@@ -17,20 +17,21 @@ pub struct TwoSided {
     pub sides: Box<[Bsdf; 2]>,
 }
 
-fn flip(v: Vec3) -> Vec3 {
-    Vec3::new(v.x, v.y, -v.z)
+/// `v` mirrored through the surface (z negated, exactly as `-z`) if `mirror`.
+#[inline(always)]
+fn mirror_if(v: Vec3, mirror: bool) -> Vec3 {
+    Vec3::new(v.x, v.y, f32::from_bits(v.z.to_bits() ^ ((mirror as u32) << 31)))
 }
 
 impl TwoSided {
     /// The side facing `wi`, with both directions mirrored onto its front if it is the
-    /// back.
+    /// back. Chosen without a branch: rays meet either side of a twosided surface about
+    /// equally often (the shared Cornell box's walls), and a branch mispredicted every
+    /// other call.
     #[inline(always)]
     fn facing(&self, wi: Vec3, wo: Vec3) -> (&Bsdf, Vec3, Vec3) {
-        if wi.z > 0.0 {
-            (&self.sides[0], wi, wo)
-        } else {
-            (&self.sides[1], flip(wi), flip(wo))
-        }
+        let back = !(wi.z > 0.0);
+        (&self.sides[back as usize], mirror_if(wi, back), mirror_if(wo, back))
     }
 
     // A diffuse side (most twosided BSDFs) is called directly: through `Bsdf`'s dispatch
@@ -55,7 +56,7 @@ impl TwoSided {
             Bsdf::Diffuse(d) => d.sample(ctx, wi, u1, u2),
             b => b.sample(ctx, wi, u1, u2),
         }?;
-        Some(if front { s } else { BsdfSample { wo: flip(s.wo), ..s } })
+        Some(BsdfSample { wo: mirror_if(s.wo, !front), ..s })
     }
     pub fn has_smooth(&self) -> bool {
         let smooth = |b: &Bsdf| match b {

@@ -228,8 +228,8 @@ impl EmissionPieces {
             return None;
         }
         let target = u.x as f64 * self.total;
-        let p = self.cdf.partition_point(|&c| c <= target).min(self.cdf.len() - 1);
-        let lo = if p == 0 { 0.0 } else { self.cdf[p - 1] };
+        let p = crate::math::count_at_most(&self.cdf, target).min(self.cdf.len() - 1);
+        let lo = crate::math::sum_before(&self.cdf, p);
         let w = self.cdf[p] - lo;
         if !(w > 0.0) {
             return None;

@@ -114,14 +114,14 @@ impl Envmap {
         let w = self.width();
         let h = self.image.height;
         let ty = u.y as f64 * self.total;
-        let j = self.row_cdf.partition_point(|&c| c <= ty).min(h - 2);
-        let row_lo = if j == 0 { 0.0 } else { self.row_cdf[j - 1] };
+        let j = crate::math::count_at_most(&self.row_cdf, ty).min(h - 2);
+        let row_lo = crate::math::sum_before(&self.row_cdf, j);
         let row_w = self.row_cdf[j] - row_lo;
         let fy = if row_w > 0.0 { ((ty - row_lo) / row_w).clamp(0.0, 1.0) } else { 0.5 };
         let cols = &self.col_cdf[j * w..(j + 1) * w];
         let tx = u.x as f64 * cols[w - 1];
-        let i = cols.partition_point(|&c| c <= tx).min(w - 1);
-        let col_lo = if i == 0 { 0.0 } else { cols[i - 1] };
+        let i = crate::math::count_at_most(cols, tx).min(w - 1);
+        let col_lo = crate::math::sum_before(cols, i);
         let col_w = cols[i] - col_lo;
         let fx = if col_w > 0.0 { ((tx - col_lo) / col_w).clamp(0.0, 1.0) } else { 0.5 };
         // Inside the patch the density is uniform: reuse the residuals of both picks.

@@ -143,7 +143,7 @@ impl LightPicker {
             return self.pick(u);
         }
         let cdf = self.cdf_at(emitters, p);
-        let k = (cdf[..=n].partition_point(|&c| c <= u).max(1) - 1).min(n - 1);
+        let k = (crate::math::count_at_most(&cdf[..=n], u).max(1) - 1).min(n - 1);
         Some((self.lights[k], cdf[k + 1] - cdf[k]))
     }
 
@@ -168,7 +168,7 @@ impl LightPicker {
         if n == 0 {
             return None;
         }
-        let k = (self.cdf.partition_point(|&c| c <= u).max(1) - 1).min(n - 1);
+        let k = (crate::math::count_at_most(&self.cdf, u).max(1) - 1).min(n - 1);
         let e = self.lights[k];
         Some((e, self.prob[e as usize]))
     }

@@ -116,8 +116,8 @@ impl Shape {
             ShapeGeom::Mesh(m) => {
                 let total = *self.area_cdf.last()?;
                 let target = u.x * total;
-                let i = self.area_cdf.partition_point(|&c| c <= target).min(self.area_cdf.len() - 1);
-                let lo = if i == 0 { 0.0 } else { self.area_cdf[i - 1] };
+                let i = crate::math::count_at_most(&self.area_cdf, target).min(self.area_cdf.len() - 1);
+                let lo = crate::math::sum_before(&self.area_cdf, i);
                 let w = self.area_cdf[i] - lo;
                 let ux = if w > 0.0 { ((target - lo) / w).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.5 };
                 let b = warp::square_to_uniform_triangle(Vec2::new(ux, u.y));

@@ -110,11 +110,16 @@ mod avx2 {
             _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(bytes.as_ptr().cast())))
         };
         // Distances to the near and far planes along one axis (near and far swap when
-        // the ray runs backwards along it).
+        // the ray runs backwards along it). Both planes' distances are worked out and
+        // the swap is a blend, not a branch on the direction's sign: that branch
+        // mispredicted on about every other node (a sixth of all mispredicts of a
+        // Cornell box render).
         let slab = |lo: &[u8; 8], hi: &[u8; 8], negative: bool, dir_inv: f32, origin: f32| {
-            let (near, far) = if negative { (hi, lo) } else { (lo, hi) };
             let (k, o) = (_mm256_set1_ps(dir_inv), _mm256_set1_ps(origin));
-            (_mm256_add_ps(_mm256_mul_ps(planes(near), k), o), _mm256_add_ps(_mm256_mul_ps(planes(far), k), o))
+            let at_lo = _mm256_add_ps(_mm256_mul_ps(planes(lo), k), o);
+            let at_hi = _mm256_add_ps(_mm256_mul_ps(planes(hi), k), o);
+            let swap = _mm256_castsi256_ps(_mm256_set1_epi32(-(negative as i32)));
+            (_mm256_blendv_ps(at_lo, at_hi, swap), _mm256_blendv_ps(at_hi, at_lo, swap))
         };
         let d = ray.direction;
         let (tmin_x, tmax_x) = slab(&node.child_min_x, &node.child_max_x, d.x < 0.0, dir_inv.x, origin.x);
