@@ -126,12 +126,7 @@ pub fn count_at_most<T: Copy + PartialOrd>(sorted: &[T], x: T) -> usize {
 /// branch.
 #[inline]
 pub fn sum_before<T: Copy + Default>(sums: &[T], i: usize) -> T {
-    let before = sums[i.saturating_sub(1)];
-    if i == 0 {
-        T::default()
-    } else {
-        before
-    }
+    std::hint::select_unpredictable(i == 0, T::default(), sums[i.saturating_sub(1)])
 }
 
 /// Sampling warps, with the same mappings as Mitsuba's `warp::` namespace.
@@ -147,9 +142,9 @@ pub mod warp {
         // Wide (|r1| > |r2|): r = r1, phi = pi/4 r2/r1; else r = r2, phi = pi/2 - pi/4 r1/r2.
         // Written as selects, not branches: which one holds is a coin toss per sample.
         let wide = r1 * r1 > r2 * r2;
-        let (r, other) = if wide { (r1, r2) } else { (r2, r1) };
+        let (r, other) = std::hint::select_unpredictable(wide, (r1, r2), (r2, r1));
         let q = (PI / 4.0) * (other / r);
-        let phi = if wide { q } else { (PI / 2.0) - q };
+        let phi = std::hint::select_unpredictable(wide, q, (PI / 2.0) - q);
         let (s, c) = phi.sin_cos();
         Vec2::new(r * c, r * s)
     }

@@ -246,6 +246,15 @@ struct PrimRay<const KZ: usize> {
     shear: Vec3,
 }
 
+/// The offset `eps` signed to the side of the surface a direction leaves by (`cos` its
+/// cosine with the geometric normal; the back side unless it is at least 0). A select,
+/// not a branch: a light sample or a bounce leaves by either side of a twosided
+/// surface about as often.
+#[inline(always)]
+fn toward_side(cos: f32, eps: f32) -> f32 {
+    std::hint::select_unpredictable(cos >= 0.0, eps, -eps)
+}
+
 /// The axis of `d`'s largest component (the first of equals but the last axis, as the
 /// comparisons fall).
 fn dominant_axis(d: Vec3) -> usize {
@@ -757,17 +766,17 @@ impl Geometry {
     }
 
     /// A ray leaving surface point `p` (geometric normal `ng`) in direction `d`.
+    #[inline]
     pub fn spawn_ray(&self, p: Vec3, ng: Vec3, d: Vec3) -> Ray {
         let eps = self.offset_eps(p);
-        let off = if d.dot(ng) >= 0.0 { ng * eps } else { -ng * eps };
-        Ray::new(p + off, d)
+        Ray::new(p + ng * toward_side(d.dot(ng), eps), d)
     }
 
     /// A shadow ray between two surface points, offset at both ends.
     pub fn spawn_ray_to(&self, p: Vec3, ng: Vec3, target: Vec3, target_n: Option<Vec3>) -> Ray {
         let d0 = target - p;
         let eps = self.offset_eps(p);
-        let o = p + if d0.dot(ng) >= 0.0 { ng * eps } else { -ng * eps };
+        let o = p + ng * toward_side(d0.dot(ng), eps);
         let t = match target_n {
             Some(n) => {
                 let e = self.offset_eps(target);
