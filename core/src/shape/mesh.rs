@@ -77,10 +77,15 @@ impl Mesh {
     /// untextured lights pay nothing for it).
     #[inline]
     pub fn surface_at<const UV: bool>(&self, i: usize, b: Vec2) -> (Vec3, Vec3, Vec2) {
+        self.surface_at_facing::<UV>(i, b, self.face_normal(i))
+    }
+
+    /// [`Self::surface_at`] given triangle `i`'s [`Self::face_normal`] `ng`.
+    #[inline]
+    pub fn surface_at_facing<const UV: bool>(&self, i: usize, b: Vec2, ng: Vec3) -> (Vec3, Vec3, Vec2) {
         let [a, bb, c] = self.tri(i);
         let w = 1.0 - b.x - b.y;
         let p = a * w + bb * b.x + c * b.y;
-        let ng = (bb - a).cross(c - a).normalize_or_zero();
         let [ia, ib, ic] = self.indices[i].map(|k| k as usize);
         let n = match &self.normals {
             Some(ns) => {

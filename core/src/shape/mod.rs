@@ -46,6 +46,10 @@ pub struct Shape {
     pub emitter: Option<u32>,
     /// Cumulative triangle areas, only for mesh emitters (sampling by area).
     pub area_cdf: Vec<f32>,
+    /// Each triangle's unit normal by its winding, only for mesh emitters: worked out
+    /// once (as [`Mesh::face_normal`] does) rather than for every light sample, where
+    /// its square root and division sat on the sample's chain of dependent operations.
+    face_normals: Vec<Vec3>,
     pub area: f32,
     /// The `id` the scene file gave it, for naming image regions.
     pub id: Option<String>,
@@ -57,8 +61,17 @@ pub struct Shape {
 
 impl Shape {
     pub fn new(geom: ShapeGeom, bsdf: u32, emitter: Option<u32>) -> Self {
-        let mut s =
-            Shape { geom, bsdf, emitter, area_cdf: Vec::new(), area: 0.0, id: None, interior: None, exterior: None };
+        let mut s = Shape {
+            geom,
+            bsdf,
+            emitter,
+            area_cdf: Vec::new(),
+            face_normals: Vec::new(),
+            area: 0.0,
+            id: None,
+            interior: None,
+            exterior: None,
+        };
         s.area = match &s.geom {
             ShapeGeom::Mesh(m) => {
                 let mut sum = 0.0f64;
@@ -78,12 +91,15 @@ impl Shape {
                     acc += a as f64;
                     s.area_cdf.push(acc as f32)
                 });
+                s.face_normals =
+                    (0..m.indices.len()).into_par_iter().with_min_len(1 << 12).map(|i| m.face_normal(i)).collect();
             }
         }
         s
     }
 
     /// Sample a point on the shape for a receiver at `r`: (point, normal, solid-angle pdf).
+    #[inline]
     pub fn sample_direction(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32)> {
         self.sample_point::<false>(r, u).map(|(p, n, pdf, _)| (p, n, pdf))
     }
@@ -121,7 +137,7 @@ impl Shape {
                 let w = self.area_cdf[i] - lo;
                 let ux = if w > 0.0 { ((target - lo) / w).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.5 };
                 let b = warp::square_to_uniform_triangle(Vec2::new(ux, u.y));
-                let (p, n, uv) = m.surface_at::<UV>(i, b);
+                let (p, n, uv) = m.surface_at_facing::<UV>(i, b, self.face_normals[i]);
                 (p, n, uv)
             }
         };
