@@ -796,7 +796,7 @@ impl Geometry {
         let t = match target_n {
             Some(n) => {
                 let e = self.offset_eps(target);
-                target + if (o - target).dot(n) >= 0.0 { n * e } else { -n * e }
+                target + n * toward_side((o - target).dot(n), e)
             }
             None => target,
         };
