@@ -129,6 +129,19 @@ pub fn sum_before<T: Copy + Default>(sums: &[T], i: usize) -> T {
     std::hint::select_unpredictable(i == 0, T::default(), sums[i.saturating_sub(1)])
 }
 
+/// (sin x, cos x) for |x| <= pi/4, within one ulp (checked against f64 by
+/// `sin_cos_quarter_is_within_an_ulp`): the polynomials of Cephes's `sinf` and `cosf`
+/// for that interval, without their range reduction. libm's `sin_cos` reduces any angle
+/// first; for the concentric disk map, whose angle never leaves this interval, that was
+/// most of its cost (2% of a Cornell box render).
+#[inline]
+pub fn sin_cos_quarter(x: f32) -> (f32, f32) {
+    let z = x * x;
+    let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * x + x;
+    let c = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
+    (s, c)
+}
+
 /// Sampling warps, with the same mappings as Mitsuba's `warp::` namespace.
 pub mod warp {
     use super::*;
@@ -139,13 +152,15 @@ pub mod warp {
         if r1 == 0.0 && r2 == 0.0 {
             return Vec2::ZERO;
         }
-        // Wide (|r1| > |r2|): r = r1, phi = pi/4 r2/r1; else r = r2, phi = pi/2 - pi/4 r1/r2.
-        // Written as selects, not branches: which one holds is a coin toss per sample.
+        // Wide (|r1| > |r2|): r = r1, phi = pi/4 r2/r1; else r = r2, phi = pi/2 - pi/4 r1/r2,
+        // whose cosine and sine are the sine and cosine of q = pi/4 r1/r2: so the angle
+        // stays within pi/4 either way. Written as selects, not branches: which one holds
+        // is a coin toss per sample.
         let wide = r1 * r1 > r2 * r2;
         let (r, other) = std::hint::select_unpredictable(wide, (r1, r2), (r2, r1));
         let q = (PI / 4.0) * (other / r);
-        let phi = std::hint::select_unpredictable(wide, q, (PI / 2.0) - q);
-        let (s, c) = phi.sin_cos();
+        let (sq, cq) = sin_cos_quarter(q);
+        let (c, s) = std::hint::select_unpredictable(wide, (cq, sq), (sq, cq));
         Vec2::new(r * c, r * s)
     }
 
@@ -192,6 +207,37 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// How many f32 steps `got` lies from the f64 value `exact` rounded to f32.
+    fn ulps(got: f32, exact: f64) -> u32 {
+        let ordered = |v: f32| {
+            let b = v.to_bits() as i32;
+            if b < 0 {
+                i32::MIN - b
+            } else {
+                b
+            }
+        };
+        ordered(got).abs_diff(ordered(exact as f32))
+    }
+
+    /// A million evenly spaced angles across [-pi/4, pi/4] (the ends and zero
+    /// included) and tiny ones: sine and cosine within one ulp of the f64 values, as
+    /// libm's are. (A sine coefficient off in its second digit is 47 ulps out.)
+    #[test]
+    fn sin_cos_quarter_is_within_an_ulp() {
+        let quarter = std::f32::consts::FRAC_PI_4;
+        let n = 1 << 20;
+        let sweep = (0..=n).map(|i| -quarter + 2.0 * quarter * (i as f32 / n as f32));
+        let tiny = [0.0, -0.0, f32::MIN_POSITIVE, 1e-30, -1e-20, 3e-4, -quarter, quarter];
+        let (mut worst_sin, mut worst_cos) = (0, 0);
+        for x in sweep.chain(tiny) {
+            let (s, c) = sin_cos_quarter(x);
+            worst_sin = worst_sin.max(ulps(s, (x as f64).sin()));
+            worst_cos = worst_cos.max(ulps(c, (x as f64).cos()));
+        }
+        assert!(worst_sin <= 1 && worst_cos <= 1, "sine {worst_sin} ulps, cosine {worst_cos} ulps");
+    }
+
     proptest! {
         /// The branchless search agrees with the standard library's everywhere: runs of
         /// equal sums (zero-area triangles, dark texels), values before, between, on
@@ -217,16 +263,27 @@ mod tests {
             let expected = if r1 == 0.0 && r2 == 0.0 {
                 Vec2::ZERO
             } else {
-                let (r, phi) = if r1 * r1 > r2 * r2 {
-                    (r1, (PI / 4.0) * (r2 / r1))
+                let (r, c, s) = if r1 * r1 > r2 * r2 {
+                    let (s, c) = sin_cos_quarter((PI / 4.0) * (r2 / r1));
+                    (r1, c, s)
                 } else {
-                    (r2, (PI / 2.0) - (PI / 4.0) * (r1 / r2))
+                    // cos and sin of pi/2 - q.
+                    let (s, c) = sin_cos_quarter((PI / 4.0) * (r1 / r2));
+                    (r2, s, c)
                 };
-                let (s, c) = phi.sin_cos();
                 Vec2::new(r * c, r * s)
             };
             let got = warp::square_to_uniform_disk_concentric(Vec2::new(x, y));
             prop_assert_eq!((got.x.to_bits(), got.y.to_bits()), (expected.x.to_bits(), expected.y.to_bits()));
+            // And it is Shirley and Chiu's map, worked out in f64, to f32 precision.
+            let (r1, r2) = (r1 as f64, r2 as f64);
+            let (r, phi) = if r1 * r1 > r2 * r2 {
+                (r1, std::f64::consts::FRAC_PI_4 * (r2 / r1))
+            } else {
+                (r2, std::f64::consts::FRAC_PI_2 - std::f64::consts::FRAC_PI_4 * (r1 / r2))
+            };
+            let exact = if r == 0.0 { (0.0, 0.0) } else { (r * phi.cos(), r * phi.sin()) };
+            prop_assert!((got.x as f64 - exact.0).abs() < 4e-7 && (got.y as f64 - exact.1).abs() < 4e-7, "{got:?} against {exact:?}");
         }
     }
 }
