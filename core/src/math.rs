@@ -131,9 +131,10 @@ pub fn sum_before<T: Copy + Default>(sums: &[T], i: usize) -> T {
 
 /// (sin x, cos x) for |x| <= pi/4, within one ulp (checked against f64 by
 /// `sin_cos_quarter_is_within_an_ulp`): the polynomials of Cephes's `sinf` and `cosf`
-/// for that interval, without their range reduction. libm's `sin_cos` reduces any angle
-/// first; for the concentric disk map, whose angle never leaves this interval, that was
-/// most of its cost (2% of a Cornell box render).
+/// for that interval, inlined, without a range check. libm's `sin_cos` is an out-of-line
+/// call that handles any angle (it tests the range and works in double); the concentric
+/// disk map's angle never leaves this interval, and that call was 2% of a Cornell box
+/// render.
 #[inline]
 pub fn sin_cos_quarter(x: f32) -> (f32, f32) {
     let z = x * x;
