@@ -41,9 +41,20 @@ pub const MIN_ALPHA: f32 = 1e-4;
 
 const INV_SQRT_PI: f64 = 0.564_189_583_547_756_3;
 
-/// Inverse error function: Giles' single-precision approximation refined by Newton
-/// steps on `libm::erf`, so that sampling and pdf agree to ~1e-12.
+/// Inverse error function: Giles' single-precision approximation refined by one Newton
+/// step on `libm::erf` (its error squared: ~1e-14), so that sampling and pdf agree.
 fn erfinv(y: f64) -> f64 {
+    let x = erfinv_approx(y);
+    let d = 2.0 * INV_SQRT_PI * (-x * x).exp();
+    if !(d > 0.0) {
+        return x;
+    }
+    x - (libm::erf(x) - y) / d
+}
+
+/// Giles' single-precision approximation of the inverse error function (about 1e-7
+/// relative), infinite at -1 and 1.
+fn erfinv_approx(y: f64) -> f64 {
     if y <= -1.0 {
         return f64::NEG_INFINITY;
     }
@@ -51,7 +62,7 @@ fn erfinv(y: f64) -> f64 {
         return f64::INFINITY;
     }
     let w = -((1.0 - y) * (1.0 + y)).ln();
-    let mut x = if w < 5.0 {
+    if w < 5.0 {
         let w = w - 2.5;
         let mut p = 2.810_226_36e-08;
         for c in [
@@ -83,12 +94,45 @@ fn erfinv(y: f64) -> f64 {
             p = c + p * w;
         }
         p * y
-    };
-    for _ in 0..2 {
-        let err = libm::erf(x) - y;
-        let d = 2.0 * INV_SQRT_PI * (-x * x).exp();
-        if d > 0.0 {
-            x -= err / d;
+    }
+}
+
+/// The slope `x` at which the CDF of visible Beckmann slopes along the incident plane,
+/// for unit roughness and incidence `cos_i`, equals `u`:
+/// F(x) = (1 + erf(x) + tan_i exp(-x^2) / sqrt(pi)) / (1 + erf(cot_i) + tan_i exp(-cot_i^2) / sqrt(pi))
+/// on (-inf, cot_i], to 1e-10 in F. Newton on x itself from Mitsuba's fitted first
+/// guess, kept inside a shrinking bracket (bisection where a step leaves it). Each step
+/// costs one erfc and one exp; Newton on erf(x), as Mitsuba iterates, would need an
+/// inverse error function at every step.
+fn beckmann_slope_x(u: f64, cos_i: f64, tan_i: f64, cot_i: f64) -> f64 {
+    let c = INV_SQRT_PI * tan_i;
+    // cot_i >= 0, so 1 + erf(cot_i) keeps its digits.
+    let maxval = libm::erf(cot_i);
+    let norm = 1.0 / (1.0 + maxval + c * (-cot_i * cot_i).exp());
+    // Mitsuba's fit of the CDF in erf space gives the first guess.
+    let theta_i = cos_i.acos();
+    let fit = 1.0 + theta_i * (-0.876 + theta_i * (0.4265 - 0.0594 * theta_i));
+    let b = maxval - (1.0 + maxval) * (1.0 - u).powf(fit);
+    // F is below 1e-300 under -26: the bracket's floor holds every u an f32 can be.
+    let (mut lo, mut hi) = (-27.0f64, cot_i);
+    let mut x = erfinv_approx(b).clamp(lo, hi);
+    for _ in 0..100 {
+        let e = (-x * x).exp();
+        // 1 + erf(x) as erfc(-x), which keeps its digits where x is very negative.
+        let value = norm * (libm::erfc(-x) + c * e) - u;
+        if value.abs() < 1e-10 {
+            break;
+        }
+        if value > 0.0 {
+            hi = x;
+        } else {
+            lo = x;
+        }
+        let deriv = norm * 2.0 * INV_SQRT_PI * e * (1.0 - x * tan_i);
+        let next = x - value / deriv;
+        x = if next > lo && next < hi { next } else { 0.5 * (lo + hi) };
+        if hi - lo <= 1e-15 * hi.abs().max(1.0) {
+            break;
         }
     }
     x
@@ -226,30 +270,7 @@ impl Microfacet {
                 }
                 let tan_i = (1.0 - ci * ci).max(0.0).sqrt() / ci;
                 let cot_i = 1.0 / tan_i;
-                let mut maxval = libm::erf(cot_i);
-                let mut minval = -1.0f64;
-                let theta_i = ci.acos();
-                let fit = 1.0 + theta_i * (-0.876 + theta_i * (0.4265 - 0.0594 * theta_i));
-                let mut b = maxval - (1.0 + maxval) * (1.0 - ux).powf(fit);
-                let norm = 1.0 / (1.0 + maxval + INV_SQRT_PI * tan_i * (-cot_i * cot_i).exp());
-                for _ in 0..100 {
-                    if !(b >= minval && b <= maxval) {
-                        b = 0.5 * (minval + maxval);
-                    }
-                    let ie = erfinv(b);
-                    let value = norm * (1.0 + b + INV_SQRT_PI * tan_i * (-ie * ie).exp()) - ux;
-                    let deriv = norm * (1.0 - ie * tan_i);
-                    if value.abs() < 1e-10 {
-                        break;
-                    }
-                    if value > 0.0 {
-                        maxval = b;
-                    } else {
-                        minval = b;
-                    }
-                    b -= value / deriv;
-                }
-                let sx = erfinv(b);
+                let sx = beckmann_slope_x(ux, ci, tan_i, cot_i);
                 let sy = erfinv(2.0 * uy - 1.0);
                 Vec2::new(sx as f32, sy as f32)
             }
@@ -263,8 +284,50 @@ mod tests {
 
     #[test]
     fn erfinv_inverts_erf() {
-        for y in [-0.999999, -0.9, -0.3, 0.0, 0.2, 0.77, 0.99999] {
+        for y in [-0.999999, -0.9, -0.3, 0.0, 1e-9, 0.2, 0.77, 0.99999, 1.0 - 1e-12] {
             assert!((libm::erf(erfinv(y)) - y).abs() < 1e-12, "{y}");
+        }
+        // Against bisection on erf, over the range a sample number maps to.
+        for i in 1..2000 {
+            let y = -1.0 + i as f64 / 1000.0;
+            let (mut lo, mut hi) = (-6.0f64, 6.0f64);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if libm::erf(mid) < y {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            let x = erfinv(y);
+            assert!((x - lo).abs() <= 1e-12 * lo.abs().max(1.0), "{y}: {x} against {lo}");
+        }
+    }
+
+    /// The sampled slope inverts the CDF of visible slopes, from grazing to nearly
+    /// normal incidence and out to the ends of the unit interval, and grows with u.
+    #[test]
+    fn beckmann_slope_inverts_its_cdf() {
+        let cdf = |x: f64, tan_i: f64, cot_i: f64| {
+            let c = INV_SQRT_PI * tan_i;
+            let g = |x: f64| libm::erfc(-x) + c * (-x * x).exp();
+            g(x) / g(cot_i)
+        };
+        let mut us: Vec<f64> = vec![0.0, 1e-30, 1e-12, 1e-6, (1.0 - f32::EPSILON / 2.0) as f64, 1.0 - 1e-7];
+        us.extend((1..200).map(|i| i as f64 / 200.0));
+        us.sort_by(f64::total_cmp);
+        for cos_i in [1e-7, 1e-4, 0.02, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99, 0.99998] {
+            let tan_i = (1.0f64 - cos_i * cos_i).sqrt() / cos_i;
+            let cot_i = 1.0 / tan_i;
+            let mut last = f64::NEG_INFINITY;
+            for &u in &us {
+                let x = beckmann_slope_x(u, cos_i, tan_i, cot_i);
+                assert!(x.is_finite() && x <= cot_i, "cos {cos_i} u {u}: {x}");
+                let err = (cdf(x, tan_i, cot_i) - u).abs();
+                assert!(err < 1e-9, "cos {cos_i} u {u}: x {x}, F(x) off by {err}");
+                assert!(x >= last, "cos {cos_i} u {u}: {x} below {last}");
+                last = x;
+            }
         }
     }
 
