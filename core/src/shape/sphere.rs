@@ -9,7 +9,7 @@
 //! </shape>
 //! ```
 
-use crate::math::{warp, Frame, Vec2, Vec3, PI};
+use crate::math::{safe_sqrt, warp, Frame, Vec2, Vec3, PI};
 
 #[derive(Debug, Clone)]
 pub struct Sphere {
@@ -106,20 +106,30 @@ impl Sphere {
         let r2 = self.radius * self.radius;
         if dist2 > r2 * (1.0 + 1e-4) {
             let dist = dist2.sqrt();
-            let sin2 = r2 / dist2;
+            let sin2_max = r2 / dist2;
             // 1 - cos via the identity 1 - sqrt(1 - x) = x / (1 + sqrt(1 - x)), exact for tiny cones.
-            let one_minus_cos = sin2 / (1.0 + (1.0 - sin2).sqrt());
-            let cos_max = 1.0 - one_minus_cos;
-            let local = warp::square_to_uniform_cone(u, cos_max);
+            let one_minus_cos_max = sin2_max / (1.0 + (1.0 - sin2_max).sqrt());
+            // The cone's direction at angle theta from the axis, as warp::square_to_uniform_cone.
+            let one_minus_cos = u.y * one_minus_cos_max;
+            let cos_t = 1.0 - one_minus_cos;
+            let sin2_t = one_minus_cos * (2.0 - one_minus_cos);
+            // Where it meets the sphere, as the angle alpha at the centre between the
+            // reference point and the hit (law of sines in the triangle they make with
+            // the centre: beta = theta + alpha, sin beta = sin theta / sin theta_max):
+            // no ray to intersect and no normalisation, and neither sine nor cosine of
+            // alpha loses digits for tiny cones or at the cone's axis.
+            let inv_sin_max = dist / self.radius;
+            let cos_b = safe_sqrt(1.0 - sin2_t / sin2_max);
+            let cos_a = sin2_t * inv_sin_max + cos_t * cos_b;
+            let sin_a = safe_sqrt(sin2_t) * (cos_t * inv_sin_max - cos_b).max(0.0);
+            let (s, c) = (2.0 * PI * u.x).sin_cos();
             let frame = Frame::from_normal(dc / dist);
-            let d = frame.to_world(local).normalize();
-            // Where the sampled direction meets the sphere (clamped to the tangent point).
-            let b = dc.dot(d);
-            let l2 = (dc - d * b).length_squared();
-            let t = b - (r2 - l2).max(0.0).sqrt();
-            let p = r + d * t;
-            let pdf = 1.0 / (2.0 * PI * one_minus_cos);
-            Some((p, self.normal_at(p), pdf))
+            // The outward normal at the hit: back towards the reference point by cos
+            // alpha, out to the side the direction leans to by sin alpha.
+            let n = frame.to_world(Vec3::new(sin_a * c, sin_a * s, -cos_a));
+            let p = self.center + n * self.radius;
+            let pdf = 1.0 / (2.0 * PI * one_minus_cos_max);
+            Some((p, if self.flip { -n } else { n }, pdf))
         } else {
             let n = warp::square_to_uniform_sphere(u);
             let p = self.center + n * self.radius;
@@ -176,4 +186,63 @@ pub fn load<'a>(
     // Orthogonal (a mirror included), so its transpose maps world to local.
     let frame = (m3 * (1.0 / sx)).as_mat3();
     Ok(super::ShapeGeom::Sphere(Sphere { center: c.as_vec3(), radius: (radius as f64 * sx) as f32, flip, frame }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cone sample's point is where the sampled direction meets the sphere: against
+    /// that ray cast in f64, for cones from tiny to nearly a hemisphere, out to the limb.
+    /// (The ray cast in f32 that this replaced lost tiny cones: 1 - cos_max rounded in
+    /// f32 is 0 below a radius of ~3e-4 of the distance, and every sample went to the
+    /// cap's centre.)
+    #[test]
+    fn cone_sample_lies_where_its_direction_meets_the_sphere() {
+        let frame = glam::Mat3::IDENTITY;
+        for (radius, dist) in [(1.0f32, 1.0003f32), (1.0, 1.01), (1.0, 1.5), (0.5, 4.0), (1e-3, 10.0), (1e-4, 1e3)] {
+            for flip in [false, true] {
+                let sphere = Sphere { center: Vec3::new(0.3, -0.2, 0.1), radius, flip, frame };
+                let r = sphere.center + Vec3::new(0.48, -0.6, 0.64) * dist;
+                for i in 0..64 {
+                    for j in 0..64 {
+                        let mut u = Vec2::new((i as f32 + 0.5) / 64.0, (j as f32 + 0.5) / 64.0);
+                        if j == 63 {
+                            u.y = 1.0 - f32::EPSILON / 2.0;
+                        }
+                        let (p, n, pdf) = sphere.sample_direction(r, u).expect("outside the sphere");
+                        // The same cone direction, cast at the sphere in f64.
+                        let dc = (sphere.center - r).as_dvec3();
+                        let w = (sphere.center - r) / (sphere.center - r).length();
+                        let sin2_max = (radius as f64 / dc.length()).powi(2);
+                        let one_minus = u.y as f64 * sin2_max / (1.0 + (1.0 - sin2_max).sqrt());
+                        let sin_t = (one_minus * (2.0 - one_minus)).sqrt();
+                        let phi = std::f64::consts::TAU * u.x as f64;
+                        let local = glam::DVec3::new(sin_t * phi.cos(), sin_t * phi.sin(), 1.0 - one_minus);
+                        let f = Frame::from_normal(w);
+                        let d = (f.s.as_dvec3() * local.x + f.t.as_dvec3() * local.y + f.n.as_dvec3() * local.z)
+                            .normalize();
+                        let b = dc.dot(d);
+                        let l2 = (dc - d * b).length_squared();
+                        let t = b - (radius as f64 * radius as f64 - l2).max(0.0).sqrt();
+                        let want = r.as_dvec3() + d * t;
+                        let err = (p.as_dvec3() - want).length() / radius as f64;
+                        // The limb is ill-conditioned for either construction, and an f32
+                        // direction is good to a few 1e-8 radians, times the distance.
+                        let tol = if j == 63 { 2e-2 } else { 2e-4 } + 4.0 * (f32::EPSILON * dist / radius) as f64;
+                        assert!(err < tol, "r {radius} d {dist} u {u}: {p} against {want}, off {err:e} radii");
+                        let outward = (p - sphere.center) / radius;
+                        let want_n = if flip { -outward } else { outward };
+                        // p's own rounding, against the radius, bounds the reference normal.
+                        let tol_n = 1e-5 + 8.0 * f32::EPSILON * (p.abs().max_element() / radius);
+                        assert!(
+                            (n - want_n).length() < tol_n && (n.length() - 1.0).abs() < 1e-6,
+                            "{n} against {want_n}"
+                        );
+                        assert_eq!(pdf, sphere.pdf_direction(r, p, n));
+                    }
+                }
+            }
+        }
+    }
 }
