@@ -187,15 +187,6 @@ pub mod warp {
         Vec3::new(r * c, r * s, z)
     }
 
-    /// Uniform direction in the cone around +z with cos(half angle) = `cos_max`.
-    pub fn square_to_uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
-        // 1 - cos computed from the sample directly keeps precision for tiny cones.
-        let one_minus = 1.0 - cos_max;
-        let sin_t = safe_sqrt((u.y * one_minus) * (2.0 - u.y * one_minus));
-        let (s, c) = (2.0 * PI * u.x).sin_cos();
-        Vec3::new(sin_t * c, sin_t * s, 1.0 - u.y * one_minus)
-    }
-
     /// Barycentrics (b1, b2) uniform over a triangle.
     pub fn square_to_uniform_triangle(u: Vec2) -> Vec2 {
         let t = safe_sqrt(1.0 - u.x);

@@ -109,7 +109,8 @@ impl Sphere {
             let sin2_max = r2 / dist2;
             // 1 - cos via the identity 1 - sqrt(1 - x) = x / (1 + sqrt(1 - x)), exact for tiny cones.
             let one_minus_cos_max = sin2_max / (1.0 + (1.0 - sin2_max).sqrt());
-            // The cone's direction at angle theta from the axis, as warp::square_to_uniform_cone.
+            // The cone's direction at angle theta from the axis (cos theta uniform in
+            // [cos theta_max, 1]), from 1 - cos theta so that tiny cones keep it.
             let one_minus_cos = u.y * one_minus_cos_max;
             let cos_t = 1.0 - one_minus_cos;
             let sin2_t = one_minus_cos * (2.0 - one_minus_cos);
