@@ -100,10 +100,10 @@ fn erfinv_approx(y: f64) -> f64 {
 /// The slope `x` at which the CDF of visible Beckmann slopes along the incident plane,
 /// for unit roughness and incidence `cos_i`, equals `u`:
 /// F(x) = (1 + erf(x) + tan_i exp(-x^2) / sqrt(pi)) / (1 + erf(cot_i) + tan_i exp(-cot_i^2) / sqrt(pi))
-/// on (-inf, cot_i], to 1e-10 in F. Newton on x itself from Mitsuba's fitted first
-/// guess, kept inside a shrinking bracket (bisection where a step leaves it). Each step
-/// costs one erfc and one exp; Newton on erf(x), as Mitsuba iterates, would need an
-/// inverse error function at every step.
+/// on (-inf, cot_i], to 1e-10 in F. Halley's method on x itself from Mitsuba's fitted
+/// first guess, kept inside a shrinking bracket (bisection where a step leaves it).
+/// Each step costs one erfc and one exp; Newton on erf(x), as Mitsuba iterates, would
+/// need an inverse error function at every step.
 fn beckmann_slope_x(u: f64, cos_i: f64, tan_i: f64, cot_i: f64) -> f64 {
     let c = INV_SQRT_PI * tan_i;
     // cot_i >= 0, so 1 + erf(cot_i) keeps its digits.
@@ -128,8 +128,12 @@ fn beckmann_slope_x(u: f64, cos_i: f64, tan_i: f64, cot_i: f64) -> f64 {
         } else {
             lo = x;
         }
-        let deriv = norm * 2.0 * INV_SQRT_PI * e * (1.0 - x * tan_i);
-        let next = x - value / deriv;
+        // Halley's step (F' and F'' share exp(-x^2)): cubic, so two steps from the
+        // fitted guess usually reach 1e-10 where Newton's took three.
+        let k = norm * 2.0 * INV_SQRT_PI * e;
+        let d1 = k * (1.0 - x * tan_i);
+        let d2 = k * (-2.0 * x * (1.0 - x * tan_i) - tan_i);
+        let next = x - 2.0 * value * d1 / (2.0 * d1 * d1 - value * d2);
         x = if next > lo && next < hi { next } else { 0.5 * (lo + hi) };
         if hi - lo <= 1e-15 * hi.abs().max(1.0) {
             break;
