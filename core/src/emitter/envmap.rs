@@ -128,13 +128,21 @@ impl Envmap {
         let x = (i as f64 + fx) / w as f64 + 0.5 / w as f64;
         let y = (j as f64 + fy) / (h - 1) as f64;
         let (theta, phi) = (y * PI as f64, x * 2.0 * PI as f64);
-        let local = Vec3::new((phi.sin() * theta.sin()) as f32, theta.cos() as f32, (-phi.cos() * theta.sin()) as f32);
-        let pdf = self.pdf_local(local);
+        let (sin_t, cos_t) = theta.sin_cos();
+        let (sin_p, cos_p) = phi.sin_cos();
+        let local = Vec3::new((sin_p * sin_t) as f32, cos_t as f32, (-cos_p * sin_t) as f32);
+        // The picked texel's density and the radiance at the sampled (x, y), as Mitsuba
+        // does: what `pdf_local` and `eval` would find from the direction (up to
+        // rounding at a texel's edge), without an atan2 and an acos to get back there.
+        if !(sin_t > 0.0) {
+            return None;
+        }
+        let pdf = (col_w / self.total * (w * (h - 1)) as f64 / (2.0 * PI as f64 * PI as f64 * sin_t)) as f32;
         if !(pdf > 0.0) || !pdf.is_finite() {
             return None;
         }
         let wi = self.to_world.transform_vector3(local).normalize();
-        let value = self.eval_uv(Self::dir_to_uv(local));
+        let value = self.eval_uv(Vec2::new(x as f32, y as f32));
         Some(LightSample { p: wi, n: None, wi, dist: f32::INFINITY, value, pdf, delta: false })
     }
 }
