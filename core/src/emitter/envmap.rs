@@ -82,13 +82,24 @@ impl Envmap {
         self.eval_uv(Self::dir_to_uv(local))
     }
 
+    /// [`Self::eval`] and [`Self::pdf`] of one direction, mapped to the texels once.
+    pub fn eval_and_pdf(&self, d: Vec3) -> (Spectrum, f32) {
+        let local = self.to_local.transform_vector3(d).normalize_or_zero();
+        let uv = Self::dir_to_uv(local);
+        (self.eval_uv(uv), self.pdf_at(local, uv))
+    }
+
     /// Density in (x, y) patch space times its Jacobian to solid angle.
     fn pdf_local(&self, local: Vec3) -> f32 {
+        self.pdf_at(local, Self::dir_to_uv(local))
+    }
+
+    /// [`Self::pdf_local`] with the direction's lat-long coordinates `uv` known.
+    fn pdf_at(&self, local: Vec3, uv: Vec2) -> f32 {
         if !(self.total > 0.0) {
             return 0.0;
         }
         let (w, h) = (self.image.width, self.image.height);
-        let uv = Self::dir_to_uv(local);
         let mut u = uv.x - 0.5 / w as f32;
         u -= u.floor();
         let (i, j) = (((u * w as f32) as usize).min(w - 1), ((uv.y * (h - 1) as f32) as usize).min(h - 2));
@@ -209,6 +220,7 @@ mod tests {
             let p = e.pdf(ls.wi);
             assert!((p - ls.pdf).abs() <= 1e-3 * p.max(ls.pdf), "{p} vs {}", ls.pdf);
             assert!((e.eval(ls.wi) - ls.value).abs().max_element() <= 1e-3 * ls.value.max_element());
+            assert_eq!(e.eval_and_pdf(ls.wi), (e.eval(ls.wi), p));
         }
     }
 

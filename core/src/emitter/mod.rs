@@ -96,6 +96,14 @@ impl Emitter {
             _ => 0.0,
         }
     }
+    /// [`Self::eval_env`] and [`Self::pdf_env`] together, the same values: an envmap
+    /// maps the direction to its texels once for both.
+    pub fn eval_and_pdf_env(&self, d: Vec3) -> (Spectrum, f32) {
+        match self {
+            Emitter::Envmap(e) => e.eval_and_pdf(d),
+            _ => (self.eval_env(d), self.pdf_env(d)),
+        }
+    }
     pub fn is_delta(&self) -> bool {
         matches!(self, Emitter::Point(_) | Emitter::Spot(_) | Emitter::Directional(_) | Emitter::Projector(_))
     }

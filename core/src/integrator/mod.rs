@@ -146,9 +146,11 @@ impl LastScatter {
     /// `beta` times the environment's radiance along `d`, weighted.
     pub fn environment(&self, scene: &Scene, d: Vec3, beta: Spectrum) -> Spectrum {
         let Some(env) = scene.environment.map(|e| &scene.emitters[e as usize]) else { return Spectrum::ZERO };
-        let le = env.eval_env(d);
-        let w = if self.delta { 1.0 } else { crate::math::power_heuristic(self.pdf, env.pdf_env(d)) };
-        beta * le * w
+        if self.delta {
+            return beta * env.eval_env(d);
+        }
+        let (le, pdf) = env.eval_and_pdf_env(d);
+        beta * le * crate::math::power_heuristic(self.pdf, pdf)
     }
 }
 
