@@ -104,7 +104,9 @@ fn erfinv_approx(y: f64) -> f64 {
 /// first guess, kept inside a shrinking bracket (bisection where a step leaves it).
 /// Each step costs one erfc and one exp; Newton on erf(x), as Mitsuba iterates, would
 /// need an inverse error function at every step.
-fn beckmann_slope_x(u: f64, cos_i: f64, tan_i: f64, cot_i: f64) -> f64 {
+fn beckmann_slope_x(u: f64, cos_i: f64) -> f64 {
+    let tan_i = (1.0 - cos_i * cos_i).max(0.0).sqrt() / cos_i;
+    let cot_i = 1.0 / tan_i;
     let c = INV_SQRT_PI * tan_i;
     // cot_i >= 0, so 1 + erf(cot_i) keeps its digits.
     let maxval = libm::erf(cot_i);
@@ -272,9 +274,7 @@ impl Microfacet {
                     let phi = 2.0 * std::f64::consts::PI * uy;
                     return Vec2::new((r * phi.cos()) as f32, (r * phi.sin()) as f32);
                 }
-                let tan_i = (1.0 - ci * ci).max(0.0).sqrt() / ci;
-                let cot_i = 1.0 / tan_i;
-                let sx = beckmann_slope_x(ux, ci, tan_i, cot_i);
+                let sx = beckmann_slope_x(ux, ci);
                 let sy = erfinv(2.0 * uy - 1.0);
                 Vec2::new(sx as f32, sy as f32)
             }
@@ -325,7 +325,7 @@ mod tests {
             let cot_i = 1.0 / tan_i;
             let mut last = f64::NEG_INFINITY;
             for &u in &us {
-                let x = beckmann_slope_x(u, cos_i, tan_i, cot_i);
+                let x = beckmann_slope_x(u, cos_i);
                 assert!(x.is_finite() && x <= cot_i, "cos {cos_i} u {u}: {x}");
                 let err = (cdf(x, tan_i, cot_i) - u).abs();
                 assert!(err < 1e-9, "cos {cos_i} u {u}: x {x}, F(x) off by {err}");

@@ -109,9 +109,15 @@ impl Envmap {
         if sin_t <= 0.0 {
             return 0.0;
         }
-        // p(x, y) = weight / total over unit patches; (x, y) -> (u, v) -> solid angle.
-        let p_xy = weight / self.total;
-        (p_xy * (w * (h - 1)) as f64 / (2.0 * PI as f64 * PI as f64 * sin_t as f64)) as f32
+        self.solid_angle_pdf(weight, sin_t as f64)
+    }
+
+    /// The density per solid angle of a direction in a texel of sampling weight
+    /// `weight`, at sin theta `sin_t`: p(x, y) = weight / total over unit patches, and
+    /// the Jacobian (x, y) -> (u, v) -> solid angle.
+    fn solid_angle_pdf(&self, weight: f64, sin_t: f64) -> f32 {
+        let (w, h) = (self.image.width, self.image.height);
+        (weight / self.total * (w * (h - 1)) as f64 / (2.0 * PI as f64 * PI as f64 * sin_t)) as f32
     }
 
     pub fn pdf(&self, d: Vec3) -> f32 {
@@ -148,7 +154,7 @@ impl Envmap {
         if !(sin_t > 0.0) {
             return None;
         }
-        let pdf = (col_w / self.total * (w * (h - 1)) as f64 / (2.0 * PI as f64 * PI as f64 * sin_t)) as f32;
+        let pdf = self.solid_angle_pdf(col_w, sin_t);
         if !(pdf > 0.0) || !pdf.is_finite() {
             return None;
         }

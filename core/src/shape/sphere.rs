@@ -98,17 +98,26 @@ impl Sphere {
         (p, n, Vec2::new(uu, cos_t.acos() / PI))
     }
 
+    /// The cone the sphere subtends from a point at squared distance `dist2` from its
+    /// centre, as (sin^2 theta_max, 1 - cos theta_max), if the point is outside (by a
+    /// margin; on or inside it is sampled by area). 1 - cos comes from the identity
+    /// 1 - sqrt(1 - x) = x / (1 + sqrt(1 - x)), exact for tiny cones.
+    fn cone_from(&self, dist2: f32) -> Option<(f32, f32)> {
+        let r2 = self.radius * self.radius;
+        if !(dist2 > r2 * (1.0 + 1e-4)) {
+            return None;
+        }
+        let sin2_max = r2 / dist2;
+        Some((sin2_max, sin2_max / (1.0 + (1.0 - sin2_max).sqrt())))
+    }
+
     /// Sample a point as seen from `r`: uniform in the subtended cone when outside,
     /// uniform by area when inside. Returns (point, normal, solid-angle pdf).
     pub fn sample_direction(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32)> {
         let dc = self.center - r;
         let dist2 = dc.length_squared();
-        let r2 = self.radius * self.radius;
-        if dist2 > r2 * (1.0 + 1e-4) {
+        if let Some((sin2_max, one_minus_cos_max)) = self.cone_from(dist2) {
             let dist = dist2.sqrt();
-            let sin2_max = r2 / dist2;
-            // 1 - cos via the identity 1 - sqrt(1 - x) = x / (1 + sqrt(1 - x)), exact for tiny cones.
-            let one_minus_cos_max = sin2_max / (1.0 + (1.0 - sin2_max).sqrt());
             // The cone's direction at angle theta from the axis (cos theta uniform in
             // [cos theta_max, 1]), from 1 - cos theta so that tiny cones keep it.
             let one_minus_cos = u.y * one_minus_cos_max;
@@ -146,13 +155,8 @@ impl Sphere {
     }
 
     pub fn pdf_direction(&self, r: Vec3, p: Vec3, n: Vec3) -> f32 {
-        let dc = self.center - r;
-        let dist2 = dc.length_squared();
-        let r2 = self.radius * self.radius;
-        if dist2 > r2 * (1.0 + 1e-4) {
-            let sin2 = r2 / dist2;
-            let one_minus_cos = sin2 / (1.0 + (1.0 - sin2).sqrt());
-            1.0 / (2.0 * PI * one_minus_cos)
+        if let Some((_, one_minus_cos_max)) = self.cone_from((self.center - r).length_squared()) {
+            1.0 / (2.0 * PI * one_minus_cos_max)
         } else {
             let to = p - r;
             let cos = to.normalize_or_zero().dot(n).abs();
@@ -196,7 +200,7 @@ mod tests {
     /// The cone sample's point is where the sampled direction meets the sphere: against
     /// that ray cast in f64, for cones from tiny to nearly a hemisphere, out to the limb.
     /// (The ray cast in f32 that this replaced lost tiny cones: 1 - cos_max rounded in
-    /// f32 is 0 below a radius of ~3e-4 of the distance, and every sample went to the
+    /// f32 is 0 below a radius of ~2.4e-4 of the distance, and every sample went to the
     /// cap's centre.)
     #[test]
     fn cone_sample_lies_where_its_direction_meets_the_sphere() {
