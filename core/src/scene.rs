@@ -70,6 +70,10 @@ pub struct IntegratorSpec {
     /// `guided`: `<boolean name="splitting" value="true|false"/>` (default true): split a path where
     /// it is expected to bring back more than its share (adjoint-driven splitting).
     pub splitting: bool,
+    /// `guided`: `<boolean name="caustics" value="true|false"/>` (default false): also find
+    /// light through smooth glass spheres from the light's side
+    /// ([`crate::integrator::caustics`]).
+    pub caustics: bool,
 }
 
 pub struct Scene {

@@ -179,6 +179,43 @@ fn guided_splitting_splits_and_agrees_with_path() {
     assert!(cmp.passed(), "gap, path vs guided without splitting: {cmp}");
 }
 
+/// Caustic sampling through the glass sphere (`caustics`): with the room's ceiling
+/// panel its only light (its point and spot lights and its lamp removed), so that the
+/// panel's image through the sphere is much of the noise, `guided` with it agrees with
+/// `path`, and leaves less variance than `guided` without it from the same samples per
+/// pixel (its chains do find that light).
+#[test]
+fn guided_caustics_agree_with_path_and_lower_the_noise_through_glass() {
+    let xml = scene_text("data/scenes/lights/several_kinds.xml", &[("res", "64"), ("max_depth", "6")])
+        .replace("<!-- Point lights of different colours and strengths, and a spot light. -->", "<!--")
+        .replace("</scene>", " --></scene>")
+        .replace(r#"<emitter type="area"><rgb name="radiance" value="60, 40, 20"/></emitter>"#, "");
+    let with = |on: bool| {
+        xml.replace(
+            r#"<integer name="max_depth" value="6"/>"#,
+            &format!(r#"<integer name="max_depth" value="6"/><boolean name="caustics" value="{on}"/>"#),
+        )
+    };
+    assert_ne!(with(true), xml);
+    let p = runs_str(&xml, Some("path"), 64, 8, 240);
+    let on = runs_str(&with(true), Some("guided"), 64, 8, 241);
+    let off = runs_str(&with(false), Some("guided"), 64, 8, 242);
+    let cmp = compare_runs(&p, &on, 0.01, 9.0);
+    println!("panel through glass, path vs guided with caustics: {cmp}");
+    assert!(cmp.passed(), "panel through glass, path vs guided with caustics: {cmp}");
+    // The mean over pixels of the variance relative to path's image: fireflies are
+    // what caustic sampling removes (the typical pixel it leaves as it was).
+    let lum = |c: Spectrum| (c.x + c.y + c.z) as f64 / 3.0;
+    let eps = (0.1 * p.mean.data.iter().map(|&c| lum(c)).sum::<f64>() / p.mean.data.len() as f64).powi(2);
+    let relative = |r: &Runs| {
+        r.var.data.iter().zip(&p.mean.data).map(|(&v, &m)| lum(v) / (lum(m).powi(2) + eps)).sum::<f64>()
+            / r.var.data.len() as f64
+    };
+    let (v_on, v_off) = (relative(&on), relative(&off));
+    println!("relative variance of the mean: with caustics {v_on:.4e}, without {v_off:.4e}");
+    assert!(v_on < 0.8 * v_off, "caustic sampling should lower the variance: {v_on:.4e} against {v_off:.4e}");
+}
+
 /// The same bits on one thread and on three, and through the banded writer's path.
 #[test]
 fn a_guided_render_is_the_same_bits_on_any_number_of_threads() {

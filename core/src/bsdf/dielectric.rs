@@ -34,19 +34,43 @@ impl Dielectric {
     pub fn sample(&self, ctx: &ShadingCtx, wi: Vec3, u1: f32, _u2: Vec2) -> Option<BsdfSample> {
         let (r, cos_t, eta_it, eta_ti) = fresnel_dielectric(wi.z, self.eta);
         if u1 <= r {
-            Some(BsdfSample {
-                wo: reflect(wi),
-                weight: self.specular_reflectance.eval(ctx),
-                pdf: r,
-                eta: 1.0,
-                delta: true,
-                null: false,
-            })
+            let (wo, weight) = self.reflected(ctx, wi);
+            Some(BsdfSample { wo, weight, pdf: r, eta: 1.0, delta: true, null: false })
         } else {
-            let wo = Vec3::new(-eta_ti * wi.x, -eta_ti * wi.y, cos_t);
-            let weight = self.specular_transmittance.eval(ctx) * (eta_ti * eta_ti);
+            let (wo, weight) = self.refracted(ctx, wi, cos_t, eta_ti);
             Some(BsdfSample { wo, weight, pdf: 1.0 - r, eta: eta_it, delta: true, null: false })
         }
+    }
+
+    /// The refraction of `wi`: its direction, its weight (as [`Self::sample`] gives it)
+    /// and its probability there (1 - Fresnel reflectance), or None where all is
+    /// reflected.
+    pub fn transmit(&self, ctx: &ShadingCtx, wi: Vec3) -> Option<(Vec3, Spectrum, f32)> {
+        let (r, cos_t, _, eta_ti) = fresnel_dielectric(wi.z, self.eta);
+        if !(r < 1.0) {
+            return None;
+        }
+        let (wo, weight) = self.refracted(ctx, wi, cos_t, eta_ti);
+        Some((wo, weight, 1.0 - r))
+    }
+
+    /// The reflection of `wi`: its direction, weight and probability (the Fresnel
+    /// reflectance), or None where nothing is reflected.
+    pub fn reflect(&self, ctx: &ShadingCtx, wi: Vec3) -> Option<(Vec3, Spectrum, f32)> {
+        let (r, ..) = fresnel_dielectric(wi.z, self.eta);
+        let (wo, weight) = self.reflected(ctx, wi);
+        (r > 0.0).then_some((wo, weight, r))
+    }
+
+    #[inline]
+    fn reflected(&self, ctx: &ShadingCtx, wi: Vec3) -> (Vec3, Spectrum) {
+        (reflect(wi), self.specular_reflectance.eval(ctx))
+    }
+
+    #[inline]
+    fn refracted(&self, ctx: &ShadingCtx, wi: Vec3, cos_t: f32, eta_ti: f32) -> (Vec3, Spectrum) {
+        let wo = Vec3::new(-eta_ti * wi.x, -eta_ti * wi.y, cos_t);
+        (wo, self.specular_transmittance.eval(ctx) * (eta_ti * eta_ti))
     }
     pub fn has_smooth(&self) -> bool {
         false

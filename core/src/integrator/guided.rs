@@ -38,6 +38,13 @@
 //! spends its samples on what light sampling misses (measured against counting the
 //! emitter in full: the typical pixel's relMSE up to 10% lower, see the README).
 //!
+//! Caustics (`caustics`, off by default: measured, it lowers the noise a sample leaves
+//! but costs more time than that saves, see the README; a scene without smooth glass
+//! spheres and area lights pays nothing for it): each vertex with a non-delta lobe also connects to a point on
+//! an area light through a glass sphere, refracted in and out, by the chains
+//! [`super::caustics`] solves for; a continuation that took such a chain to the light
+//! is weighed against that sample (power heuristic).
+//!
 //! ```xml
 //! <integrator type="guided">
 //!     <integer name="max_depth" value="-1"/>       <!-- as path -->
@@ -47,13 +54,17 @@
 //!     <float name="bsdf_fraction" value="0.5"/>    <!-- share of BSDF sampling once guided, in (0, 1] -->
 //!     <string name="light_sampling" value="one"/>  <!-- or "each", path's rule -->
 //!     <boolean name="splitting" value="true"/>     <!-- split where more is expected -->
+//!     <boolean name="caustics" value="false"/>     <!-- light through glass spheres -->
 //! </integrator>
 //! ```
 
+use super::caustics::{self, GlassSpheres};
 use super::path::{light_samples, picked_and_environment};
 use super::{Counters, Integrator, LastScatter, ShadingPoint};
+use crate::bsdf::Bsdf;
+use crate::emitter::Emitter;
 use crate::guiding::{Guide, Lookup, Recorder};
-use crate::math::{is_black, luminance, max_component, Spectrum, Vec3};
+use crate::math::{is_black, luminance, max_component, power_heuristic, Spectrum, Vec3};
 use crate::sampler::SampleStream;
 use crate::scene::Scene;
 use crate::shape::Ray;
@@ -69,6 +80,9 @@ pub struct GuidedIntegrator {
     pub bsdf_fraction: f32,
     pub one_light_sample: bool,
     pub splitting: bool,
+    /// The glass spheres caustics are sampled through (None with `caustics` off, or
+    /// where the scene has no such sphere or no area light to sample).
+    pub caustics: Option<Arc<GlassSpheres>>,
     pub guide: Arc<Guide>,
     pub recorder: Recorder,
 }
@@ -115,6 +129,34 @@ struct Branch {
     beta: Spectrum,
     depth: u32,
     last: LastScatter,
+    chain: Option<ChainSoFar>,
+}
+
+/// A continuation that may be on its way through a glass sphere to a light, as caustic
+/// sampling connects (so that reaching the light is weighed against it): where it left
+/// its last non-delta vertex, and the refractions since.
+#[derive(Debug, Clone, Copy)]
+struct ChainSoFar {
+    x: Vec3,
+    /// The density of the direction it left x along, per solid angle.
+    pdf: f32,
+    d0: Vec3,
+    /// The sphere (index into the glass spheres) once it met one.
+    sphere: u32,
+    stage: Stage,
+    /// The probability of choosing what it did at the sphere.
+    prob: f32,
+}
+
+/// How far a [`ChainSoFar`] is through its sphere.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stage {
+    /// Not at a sphere yet.
+    Leaving,
+    /// Inside, after this many reflections there.
+    Inside(u8),
+    /// Away from the sphere again, a chain of this kind ([`caustics::KINDS`]).
+    Away(i8),
 }
 
 /// A vertex being scattered from, with the guide's leaf there if it is guided.
@@ -124,6 +166,8 @@ struct Scatter<'a, 'b> {
     /// The share of BSDF sampling here: 1 where the vertex is not guided.
     alpha: f32,
     depth: u32,
+    /// The chain the path arriving here is on, if any.
+    chain: Option<ChainSoFar>,
 }
 
 impl Scatter<'_, '_> {
@@ -145,6 +189,9 @@ impl Scatter<'_, '_> {
 impl GuidedIntegrator {
     pub fn new(scene: &Scene, guide: Arc<Guide>) -> Self {
         let spec = &scene.integrator;
+        let spheres = GlassSpheres::of(scene);
+        let lights = (0..scene.emitters.len() as u32).any(|e| caustics::light_area_pdf(scene, &spheres, e) > 0.0);
+        let caustics = (spec.caustics && !spheres.is_empty() && lights).then(|| Arc::new(spheres));
         GuidedIntegrator {
             max_depth: spec.max_depth,
             rr_depth: spec.rr_depth,
@@ -152,6 +199,7 @@ impl GuidedIntegrator {
             bsdf_fraction: spec.bsdf_fraction,
             one_light_sample: spec.one_light_sample,
             splitting: spec.splitting,
+            caustics,
             recorder: Recorder::new(&guide),
             guide,
         }
@@ -159,7 +207,7 @@ impl GuidedIntegrator {
 
     /// The same integrator guided by `guide`, with an empty recorder.
     pub fn with_guide(&self, guide: Arc<Guide>) -> Self {
-        GuidedIntegrator { recorder: Recorder::new(&guide), guide, ..*self }
+        GuidedIntegrator { recorder: Recorder::new(&guide), guide, caustics: self.caustics.clone(), ..*self }
     }
 
     fn commit(&self, verts: &[Vertex], radiance: Spectrum) {
@@ -184,7 +232,7 @@ impl GuidedIntegrator {
         c: &mut Counters,
         sample: &mut CameraSample,
     ) {
-        let Branch { mut ray, mut beta, mut depth, mut last } = from;
+        let Branch { mut ray, mut beta, mut depth, mut last, mut chain } = from;
         let mut verts = [Vertex::default(); MAX_RECORDED];
         let mut nv = 0usize;
         if let Some(v) = vertex {
@@ -206,7 +254,13 @@ impl GuidedIntegrator {
                     true => scene.all_lights.prob_at(&scene.emitters, last.p, e),
                     false => scene.area_lights.prob[e as usize],
                 };
-                sample.radiance += last.emitted_picked(scene, &hit, ray.d, beta, selection);
+                let le = last.emitted_picked(scene, &hit, ray.d, beta, selection);
+                sample.radiance += match chain {
+                    Some(ch @ ChainSoFar { stage: Stage::Away(kind), .. }) if !is_black(le) => {
+                        le * self.chain_weight(scene, &ch, kind, &hit)
+                    }
+                    _ => le,
+                };
             }
             if depth + 1 >= self.max_depth {
                 sample.valid |= !self.hide_emitters && scene.emitter_of(&hit).is_some();
@@ -218,7 +272,7 @@ impl GuidedIntegrator {
             let facing = if sp.wi.z < 0.0 { -sp.frame.n } else { sp.frame.n };
             let guided = smooth.then(|| self.guide.leaf_of(hit.p, facing));
             let alpha = if guided.is_some() { self.bsdf_fraction } else { 1.0 };
-            let at = Scatter { sp: &sp, guided, alpha, depth };
+            let at = Scatter { sp: &sp, guided, alpha, depth, chain };
 
             if smooth && self.one_light_sample {
                 let pick = |u| scene.all_lights.pick_at(&scene.emitters, hit.p, u);
@@ -226,6 +280,12 @@ impl GuidedIntegrator {
                 sample.radiance += beta * picked_and_environment(Spectrum::ZERO, scene, &sp, s, c, pick, &mixture_pdf);
             } else if smooth {
                 sample.radiance += beta * light_samples(scene, &sp, s, c, |wo: Vec3| at.mixture_pdf(self, wo));
+            }
+            if let (true, Some(spheres)) = (smooth, &self.caustics) {
+                // Only where the path through the sphere to the light would still count.
+                if depth + 3 < self.max_depth {
+                    sample.radiance += beta * self.caustic_light(scene, &at, spheres, s, c);
+                }
             }
 
             let n = self.split_count(&at, beta, sample);
@@ -249,7 +309,7 @@ impl GuidedIntegrator {
                 nv += 1;
             }
             let Some(next) = next else { break };
-            Branch { ray, beta, depth, last } = next;
+            Branch { ray, beta, depth, last, chain } = next;
         }
         self.commit(&verts[..nv], sample.radiance);
     }
@@ -342,6 +402,18 @@ impl GuidedIntegrator {
         let last = LastScatter { p, pdf, delta };
         let ray = scene.geometry.spawn_ray(p, ng, wo);
         let depth = at.depth + 1;
+        let chain = match (&self.caustics, delta) {
+            (None, _) => None,
+            (Some(_), false) => (at.depth + 3 < self.max_depth).then_some(ChainSoFar {
+                x: p,
+                pdf,
+                d0: wo,
+                sphere: u32::MAX,
+                stage: Stage::Leaving,
+                prob: 1.0,
+            }),
+            (Some(spheres), true) => at.chain.and_then(|ch| Self::refracted(spheres, at, ch, wo, pdf)),
+        };
 
         if depth >= self.rr_depth {
             // Russian roulette that also weighs the contribution expected from here
@@ -367,8 +439,179 @@ impl GuidedIntegrator {
             }
             beta /= q;
         }
-        (vertex, Some(Branch { ray, beta, depth, last }))
+        (vertex, Some(Branch { ray, beta, depth, last, chain }))
     }
+
+    /// The chain `ch` after the delta vertex `at` sent it on along `wo` with probability
+    /// `prob`: on, if that was a step of a chain caustic sampling connects (a reflection
+    /// off a glass sphere; a refraction into one, a reflection inside, a refraction out).
+    fn refracted(spheres: &GlassSpheres, at: &Scatter, mut ch: ChainSoFar, wo: Vec3, prob: f32) -> Option<ChainSoFar> {
+        let sphere = spheres.of_shape(at.sp.hit.shape)?;
+        let (outside, out_after) = (at.sp.wi.z > 0.0, at.sp.frame.to_local(wo).z > 0.0);
+        ch.stage = match (ch.stage, outside, out_after) {
+            (Stage::Leaving, true, true) => Stage::Away(-1),
+            (Stage::Leaving, true, false) => Stage::Inside(0),
+            (Stage::Inside(k), false, false) if k < 1 && ch.sphere == sphere => Stage::Inside(k + 1),
+            (Stage::Inside(k), false, true) if ch.sphere == sphere => Stage::Away(k as i8),
+            _ => return None,
+        };
+        ch.sphere = sphere;
+        ch.prob *= prob;
+        Some(ch)
+    }
+
+    /// The weight of a continuation that went through a glass sphere to the light at
+    /// `hit` against caustic sampling finding the same path (power heuristic): 1 where
+    /// that sampling would not have found it (a light it does not sample, or a chain its
+    /// search misses from the path's own two ends).
+    fn chain_weight(&self, scene: &Scene, ch: &ChainSoFar, kind: i8, hit: &crate::shape::Hit) -> f32 {
+        let (Some(spheres), Some(e)) = (&self.caustics, scene.geometry.shapes[hit.shape as usize].emitter) else {
+            return 1.0;
+        };
+        let pdf_light = caustics::light_area_pdf(scene, spheres, e);
+        if !caustics::SAMPLED.contains(&kind) {
+            return 1.0;
+        }
+        let sphere = &spheres.spheres[ch.sphere as usize];
+        let (x, y) = (ch.x.as_dvec3(), hit.p.as_dvec3());
+        let (Some(phi), true) = (caustics::phi_of(x, y, ch.d0.as_dvec3(), sphere), pdf_light > 0.0) else {
+            return 1.0;
+        };
+        let (n, found) = caustics::chains(x, y, hit.ng.as_dvec3(), sphere, kind);
+        let Some(chain) = caustics::matching(&found[..n], phi) else { return 1.0 };
+        let pdf_bsdf = ch.pdf as f64 * ch.prob as f64 * chain.jacobian;
+        power_heuristic(pdf_bsdf as f32, pdf_light as f32)
+    }
+
+    /// Light from an area light through a glass sphere to the vertex `at`: one point on
+    /// a light (picked as `path` picks its area light, uniform by area) and one sphere,
+    /// connected through every chain between them, each weighed against BSDF sampling.
+    fn caustic_light(
+        &self,
+        scene: &Scene,
+        at: &Scatter,
+        spheres: &GlassSpheres,
+        s: &mut SampleStream,
+        c: &mut Counters,
+    ) -> Spectrum {
+        let u_sphere = s.next_1d();
+        let u_light = s.next_1d();
+        let u = s.next_2d();
+        let k = ((u_sphere * spheres.spheres.len() as f32) as usize).min(spheres.spheres.len() - 1);
+        let sphere = &spheres.spheres[k];
+        let Some((e, _)) = scene.pick_area_light(u_light) else { return Spectrum::ZERO };
+        let pdf_light = caustics::light_area_pdf(scene, spheres, e);
+        let (Emitter::Area(light), true) = (&scene.emitters[e as usize], pdf_light > 0.0) else {
+            return Spectrum::ZERO;
+        };
+        let Some((y, ny)) = scene.geometry.shapes[light.shape as usize].sample_area(u) else {
+            return Spectrum::ZERO;
+        };
+        // Light leaves along the normal's side only: none reaches a sphere behind it.
+        let (yd, nyd) = (y.as_dvec3(), ny.as_dvec3());
+        if nyd.dot(sphere.center - yd) <= -sphere.radius {
+            return Spectrum::ZERO;
+        }
+        let sp = at.sp;
+        let mut sum = Spectrum::ZERO;
+        for &kind in caustics::SAMPLED {
+            let (n, found) = caustics::chains(sp.hit.p.as_dvec3(), yd, nyd, sphere, kind);
+            for chain in &found[..n] {
+                sum += self.connect(scene, at, chain, kind, sphere.shape, (y, ny), pdf_light, c) * light.radiance;
+            }
+        }
+        sum
+    }
+
+    /// What the chain `chain` of `kind` by sphere `shape` brings to the vertex `at` from
+    /// the light's point `y` (normal `ny`, picked with density `pdf_light` per area), per
+    /// unit radiance, weighed against BSDF sampling.
+    #[allow(clippy::too_many_arguments)]
+    fn connect(
+        &self,
+        scene: &Scene,
+        at: &Scatter,
+        chain: &caustics::Chain,
+        kind: i8,
+        shape: u32,
+        (y, ny): (Vec3, Vec3),
+        pdf_light: f64,
+        c: &mut Counters,
+    ) -> Spectrum {
+        let sp = at.sp;
+        let d0 = chain.d0.as_vec3();
+        let wo = sp.frame.to_local(d0);
+        let f = sp.bsdf.eval(&sp.ctx, sp.wi, wo);
+        if is_black(f) {
+            return Spectrum::ZERO;
+        }
+        {
+            let Some((through, prob, exit)) = by_sphere(scene, sp, d0, shape, kind, c) else {
+                return Spectrum::ZERO;
+            };
+            let to = y - exit.p;
+            let dist = to.length();
+            let dir = to / dist;
+            // The traced chain must agree with the solved one (it does to f32 rounding).
+            if !(dir.dot(exit.d) > 0.9999) || !(ny.dot(-dir) > 0.0) {
+                return Spectrum::ZERO;
+            }
+            c.shadow_rays += 1;
+            if scene.geometry.occluded(&scene.geometry.spawn_ray_to(exit.p, exit.ng, y, Some(ny))) {
+                return Spectrum::ZERO;
+            }
+            let pdf_bsdf = at.mixture_pdf(self, wo) as f64 * prob as f64 * chain.jacobian;
+            let w = power_heuristic(pdf_light as f32, pdf_bsdf as f32);
+            f * through * ((chain.jacobian / pdf_light) as f32 * w)
+        }
+    }
+}
+
+/// Where a chain leaves its sphere: the point, its geometric normal, the direction.
+struct Exit {
+    p: Vec3,
+    ng: Vec3,
+    d: Vec3,
+}
+
+/// Trace from the vertex `sp` along `d0` by the glass sphere `shape` as a chain of
+/// `kind` goes (reflected off it, or in, `kind` reflections inside, out): the
+/// throughput (its steps' values), their probability under BSDF sampling, and where it
+/// leaves. None if something else is hit or the sphere does not send it on so.
+fn by_sphere(
+    scene: &Scene,
+    sp: &ShadingPoint,
+    d0: Vec3,
+    shape: u32,
+    kind: i8,
+    c: &mut Counters,
+) -> Option<(Spectrum, f32, Exit)> {
+    let mut ray = scene.geometry.spawn_ray(sp.hit.p, sp.hit.ng, d0);
+    let (mut through, mut prob) = (Spectrum::ONE, 1.0f32);
+    // Each step: does it meet the surface from outside, and does it go through?
+    let steps: &[(bool, bool)] = match kind {
+        -1 => &[(true, false)],
+        0 => &[(true, true), (false, true)],
+        _ => &[(true, true), (false, false), (false, true)],
+    };
+    for (i, &(outside, crossing)) in steps.iter().enumerate() {
+        c.rays += 1;
+        let hit = scene.intersect(&ray).filter(|h| h.shape == shape)?;
+        let at = ShadingPoint::new(scene, hit, ray.d);
+        let Bsdf::Dielectric(glass) = at.bsdf else { return None };
+        if (at.wi.z > 0.0) != outside {
+            return None;
+        }
+        let (wo, weight, p) = if crossing { glass.transmit(&at.ctx, at.wi)? } else { glass.reflect(&at.ctx, at.wi)? };
+        through *= weight * p;
+        prob *= p;
+        let d = at.frame.to_world(wo);
+        if i + 1 == steps.len() {
+            return Some((through, prob, Exit { p: hit.p, ng: hit.ng, d }));
+        }
+        ray = scene.geometry.spawn_ray(hit.p, hit.ng, d);
+    }
+    None
 }
 
 impl Integrator for GuidedIntegrator {
@@ -382,7 +625,7 @@ impl Integrator for GuidedIntegrator {
             branches: 1,
         };
         let last = LastScatter { p: ray.o, pdf: 0.0, delta: true };
-        let start = Branch { ray, beta: Spectrum::ONE, depth: 0, last };
+        let start = Branch { ray, beta: Spectrum::ONE, depth: 0, last, chain: None };
         self.walk(scene, start, None, s, c, &mut sample);
         c.valid = sample.valid;
         if sample.valid {

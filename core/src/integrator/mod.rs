@@ -2,6 +2,7 @@
 //!
 //! They are few and called once per camera sample, so a trait object is fine.
 
+pub mod caustics;
 pub mod direct;
 pub mod guided;
 pub mod path;

@@ -47,6 +47,7 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
         bsdf_fraction: 0.5,
         one_light_sample: true,
         splitting: false,
+        caustics: false,
     };
     match name.as_str() {
         "path" | "volpath" | "guided" => {
@@ -67,6 +68,7 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
                     o => return Err(p.err(format!("light_sampling '{o}' (use one or each)"))),
                 };
                 spec.splitting = p.bool_or("splitting", true)?;
+                spec.caustics = p.bool_or("caustics", false)?;
             }
             let md = p.int_or("max_depth", -1)?;
             if md < -1 {
@@ -122,7 +124,9 @@ pub fn spec(node: Option<&Node>, ids: &Ids, cli: Option<&str>, root_loc: &Loc) -
                     let path_like = ["max_depth", "rr_depth", "hide_emitters", "light_selection"].contains(&n);
                     let known = match name.as_str() {
                         "path" | "volpath" => path_like,
-                        "guided" => path_like || ["bsdf_fraction", "light_sampling", "splitting"].contains(&n),
+                        "guided" => {
+                            path_like || ["bsdf_fraction", "light_sampling", "splitting", "caustics"].contains(&n)
+                        }
                         _ => ["emitter_samples", "bsdf_samples", "shading_samples", "hide_emitters"].contains(&n),
                     };
                     if !known {

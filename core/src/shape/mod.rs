@@ -114,10 +114,34 @@ impl Shape {
     /// untextured lights pay nothing for it.
     #[inline]
     fn sample_point<const UV: bool>(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32, Vec2)> {
-        let (p, n, uv) = match &self.geom {
+        if let ShapeGeom::Sphere(s) = &self.geom {
+            let (p, n, pdf) = s.sample_direction(r, u)?;
+            return Some((p, n, pdf, if UV { s.uv_at(p).0 } else { Vec2::ZERO }));
+        }
+        let (p, n, uv) = self.position::<UV>(u)?;
+        let to = p - r;
+        let d2 = to.length_squared();
+        let cos = (to.dot(n)).abs() / d2.sqrt();
+        if !(cos > 0.0) || !(d2 > 0.0) {
+            return None;
+        }
+        Some((p, n, d2 / (cos * self.area), uv))
+    }
+
+    /// A point uniform by area over the whole shape (density 1 / `area`, also on a
+    /// sphere, which [`Self::sample_direction`] samples by its cone): (point, normal).
+    pub fn sample_area(&self, u: Vec2) -> Option<(Vec3, Vec3)> {
+        self.position::<false>(u).map(|(p, n, _)| (p, n))
+    }
+
+    /// A point uniform by area, its normal and (when `UV`) its uv.
+    #[inline]
+    fn position<const UV: bool>(&self, u: Vec2) -> Option<(Vec3, Vec3, Vec2)> {
+        Some(match &self.geom {
             ShapeGeom::Sphere(s) => {
-                let (p, n, pdf) = s.sample_direction(r, u)?;
-                return Some((p, n, pdf, if UV { s.uv_at(p).0 } else { Vec2::ZERO }));
+                let d = warp::square_to_uniform_sphere(u);
+                let p = s.center + d * s.radius;
+                (p, if s.flip { -d } else { d }, if UV { s.uv_at(p).0 } else { Vec2::ZERO })
             }
             ShapeGeom::Disk(d) => {
                 let p = d.sample_position(u);
@@ -137,17 +161,9 @@ impl Shape {
                 let w = self.area_cdf[i] - lo;
                 let ux = if w > 0.0 { ((target - lo) / w).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.5 };
                 let b = warp::square_to_uniform_triangle(Vec2::new(ux, u.y));
-                let (p, n, uv) = m.surface_at_facing::<UV>(i, b, self.face_normals[i]);
-                (p, n, uv)
+                m.surface_at_facing::<UV>(i, b, self.face_normals[i])
             }
-        };
-        let to = p - r;
-        let d2 = to.length_squared();
-        let cos = (to.dot(n)).abs() / d2.sqrt();
-        if !(cos > 0.0) || !(d2 > 0.0) {
-            return None;
-        }
-        Some((p, n, d2 / (cos * self.area), uv))
+        })
     }
 
     /// Solid-angle pdf of [`Self::sample_direction`] producing point `p` (normal `n`).
