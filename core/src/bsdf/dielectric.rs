@@ -54,6 +54,14 @@ impl Dielectric {
         Some((wo, weight, 1.0 - r))
     }
 
+    /// Its reflectance and transmittance where neither is textured.
+    pub fn constant_colours(&self) -> Option<(Spectrum, Spectrum)> {
+        match (&self.specular_reflectance, &self.specular_transmittance) {
+            (Texture::Constant(r), Texture::Constant(t)) => Some((*r, *t)),
+            _ => None,
+        }
+    }
+
     /// The reflection of `wi`: its direction, weight and probability (the Fresnel
     /// reflectance), or None where nothing is reflected.
     pub fn reflect(&self, ctx: &ShadingCtx, wi: Vec3) -> Option<(Vec3, Spectrum, f32)> {

@@ -84,6 +84,11 @@ pub struct Chain {
     pub phi: f64,
     /// d(omega at x) / d(area at y): the density of y per unit solid angle at x.
     pub jacobian: f64,
+    /// Where it meets the sphere, in order (the first `hits` of them).
+    pub at: [DVec3; 3],
+    pub hits: usize,
+    /// The cosine of its incidence at entry (and of the reflection off the outside).
+    pub cos_in: f64,
 }
 
 /// The plane of x, c, y: axis u from x towards c, v across it towards y.
@@ -198,19 +203,58 @@ impl Plane {
         Eval { g, dg_dphi, dg_dt: dg_dphi * self.r / (self.d * a.c_phi), s_psi, c_psi, a }
     }
 
-    /// Does y lie ahead of where the chain `e` leaves the sphere?
-    fn ahead(&self, e: &Eval) -> bool {
+    /// Whether y can lie ahead of a chain of this kind at all: a cheap test before the
+    /// search, for chains through glass (kind 0, eta > 1). Such a chain leaves at an angle
+    /// to the axis of at most asin(R / D) + 2 delta_max (the turn alpha - beta grows with
+    /// the incidence, to delta_max = pi / 2 - asin(1 / eta) at grazing), from a point on
+    /// the sphere, so y, at distance rho from the centre, lies within a further asin(R /
+    /// rho) of that. Summed as cosines: two square roots, no inverse sine.
+    fn may_reach(&self) -> bool {
+        if self.k != 0.0 || !(self.eta > 1.0) {
+            return true;
+        }
+        let rho2 = self.yu * self.yu + self.yv * self.yv;
+        let (s1, s2) = (self.r_over_d, self.r / rho2.sqrt());
+        let (c1, c2) = ((1.0 - s1 * s1).max(0.0).sqrt(), (1.0 - s2 * s2).max(0.0).sqrt());
+        let (cos_a, sin_a) = (c1 * c2 - s1 * s2, s1 * c2 + c1 * s2);
+        // cos and sin of 2 delta_max = pi - 2 asin(1 / eta).
+        let ie = self.inv_eta;
+        let (cos_m, sin_m) = (2.0 * ie * ie - 1.0, 2.0 * ie * (1.0 - ie * ie).max(0.0).sqrt());
+        if cos_a <= -cos_m {
+            return true; // the bound reaches past pi: every direction
+        }
+        let cos_bound = cos_a * cos_m - sin_a * sin_m;
+        // cos(theta_y) >= cos(bound), with cos(theta_y) = y_u / rho.
+        self.yu >= cos_bound * rho2.sqrt() * (1.0 - 1e-12)
+    }
+
+    /// Where the chain `e` meets the sphere, in the plane's coordinates about the
+    /// centre (the first `k + 2` points, at least one).
+    fn points(&self, e: &Eval) -> ([(f64, f64); 3], usize) {
         let a = &e.a;
         // The entry point's angle about the centre is pi + phi - alpha (x at (-D, 0));
         // each chord inside turns it back by pi - 2 beta.
         let s_pa = a.s_phi * a.ca - a.c_phi * a.sa;
         let c_pa = a.c_phi * a.ca + a.s_phi * a.sa;
         let (mut s_t, mut c_t) = (-s_pa, -c_pa);
-        for _ in 0..(self.k as i32 + 1) {
+        let hits = (self.k as i32 + 2) as usize;
+        let mut pts = [(self.r * c_t, self.r * s_t); 3];
+        for p in pts.iter_mut().take(hits).skip(1) {
             (s_t, c_t) = (s_t * a.c_chord - c_t * a.s_chord, c_t * a.c_chord + s_t * a.s_chord);
+            *p = (self.r * c_t, self.r * s_t);
         }
-        let p = (self.r * c_t, self.r * s_t);
+        (pts, hits)
+    }
+
+    /// Does y lie ahead of where the chain `e` leaves the sphere?
+    fn ahead(&self, e: &Eval) -> bool {
+        let (pts, hits) = self.points(e);
+        let p = pts[hits - 1];
         (self.yu - p.0) * e.c_psi + (self.yv - p.1) * e.s_psi > 0.0
+    }
+
+    fn world(&self, c: DVec3, (pu, pv): (f64, f64)) -> DVec3 {
+        c + self.u * pu + self.v * pv
     }
 }
 
@@ -265,9 +309,13 @@ impl GlassSpheres {
 /// Every chain of `kind` (see [`KINDS`]) from x by `sphere` to y (normal `ny`), as far
 /// as the grid finds them: their number and the chains.
 pub fn chains(x: DVec3, y: DVec3, ny: DVec3, sphere: &GlassSphere, kind: i8) -> (usize, [Chain; MAX_CHAINS]) {
-    let mut out = [Chain { d0: DVec3::ZERO, phi: 0.0, jacobian: 0.0 }; MAX_CHAINS];
+    let none = Chain { d0: DVec3::ZERO, phi: 0.0, jacobian: 0.0, at: [DVec3::ZERO; 3], hits: 0, cos_in: 0.0 };
+    let mut out = [none; MAX_CHAINS];
     let mut n = 0;
     let Some(plane) = Plane::new(x, y, sphere, kind) else { return (0, out) };
+    if !plane.may_reach() {
+        return (0, out);
+    }
     // Just inside the edge: there g' is unbounded (and the Fresnel transmission 0).
     let lim = plane.t_max() * (1.0 - 1e-7);
     let step = 2.0 * lim / GRID as f64;
@@ -288,7 +336,9 @@ pub fn chains(x: DVec3, y: DVec3, ny: DVec3, sphere: &GlassSphere, kind: i8) -> 
                 let jacobian = ny.dot(d2).abs() * s_phi.abs() / (e.dg_dphi.abs() * plane.yv);
                 if jacobian.is_finite() && jacobian > 0.0 {
                     let d0 = plane.u * c_phi + plane.v * s_phi;
-                    out[n] = Chain { d0, phi: s_phi.atan2(c_phi), jacobian };
+                    let (pts, hits) = plane.points(&e);
+                    let at = pts.map(|p| plane.world(sphere.center, p));
+                    out[n] = Chain { d0, phi: s_phi.atan2(c_phi), jacobian, at, hits, cos_in: e.a.ca };
                     n += 1;
                 }
             }
@@ -420,6 +470,7 @@ mod tests {
         let mut st = 7u64;
         let (mut found, mut pairs, mut missed_single) = (0, 0, 0);
         let mut hist = [0usize; MAX_CHAINS + 1];
+        let mut rejected = 0;
         for (eta, kind) in [1.5, 1.33, 2.4, 0.75].into_iter().flat_map(|e| KINDS.map(|k| (e, k))) {
             let s = sphere(eta);
             for _ in 0..1000 {
@@ -431,6 +482,8 @@ mod tests {
                     let off = (to - d2 * to.dot(d2)).length();
                     assert!(to.dot(d2) > 0.0, "y behind the exit");
                     assert!(off < 1e-8 * (1.0 + to.length()), "exit line misses y by {off}");
+                    let exit = c.at[c.hits - 1];
+                    assert!((exit - p2).length() < 1e-9, "exit point {exit} against {p2} traced");
                 }
                 found += n;
                 hist[n] += 1;
@@ -451,6 +504,8 @@ mod tests {
                     }
                     prev = e.g;
                 }
+                assert!(ahead.is_empty() || plane.may_reach(), "a reachable end point ruled out");
+                rejected += (!plane.may_reach()) as usize;
                 let cell = 2.0 * lim / GRID as f64;
                 for &(t, phi) in &ahead {
                     // A fine step in t is at most this much in phi.
@@ -467,6 +522,7 @@ mod tests {
             }
         }
         assert!(found > 2000, "too few chains found ({found}) for the test to mean anything");
+        println!("chains found {found} (per pair {hist:?}); missed beside another root {pairs}, alone {missed_single}; pairs ruled out at once {rejected}");
         // Alone, a root is missed only where the exit point lies between y and the
         // bracket's ends (see `chains`): rarely.
         assert!(missed_single * 1000 < found, "the grid missed {missed_single} lone roots against {found} found");

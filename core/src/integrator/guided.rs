@@ -517,13 +517,13 @@ impl GuidedIntegrator {
         for &kind in caustics::SAMPLED {
             let (n, found) = caustics::chains(sp.hit.p.as_dvec3(), yd, nyd, sphere, kind);
             for chain in &found[..n] {
-                sum += self.connect(scene, at, chain, kind, sphere.shape, (y, ny), pdf_light, c) * light.radiance;
+                sum += self.connect(scene, at, chain, kind, sphere, (y, ny), pdf_light, c) * light.radiance;
             }
         }
         sum
     }
 
-    /// What the chain `chain` of `kind` by sphere `shape` brings to the vertex `at` from
+    /// What the chain `chain` of `kind` by `sphere` brings to the vertex `at` from
     /// the light's point `y` (normal `ny`, picked with density `pdf_light` per area), per
     /// unit radiance, weighed against BSDF sampling.
     #[allow(clippy::too_many_arguments)]
@@ -533,7 +533,7 @@ impl GuidedIntegrator {
         at: &Scatter,
         chain: &caustics::Chain,
         kind: i8,
-        shape: u32,
+        sphere: &caustics::GlassSphere,
         (y, ny): (Vec3, Vec3),
         pdf_light: f64,
         c: &mut Counters,
@@ -545,26 +545,61 @@ impl GuidedIntegrator {
         if is_black(f) {
             return Spectrum::ZERO;
         }
-        {
-            let Some((through, prob, exit)) = by_sphere(scene, sp, d0, shape, kind, c) else {
-                return Spectrum::ZERO;
-            };
-            let to = y - exit.p;
-            let dist = to.length();
-            let dir = to / dist;
-            // The traced chain must agree with the solved one (it does to f32 rounding).
-            if !(dir.dot(exit.d) > 0.9999) || !(ny.dot(-dir) > 0.0) {
-                return Spectrum::ZERO;
+        let glass = scene.geometry.shapes[sphere.shape as usize].bsdf;
+        let Bsdf::Dielectric(glass) = &scene.bsdfs[glass as usize] else { return Spectrum::ZERO };
+        let (through, prob, exit) = match glass.constant_colours() {
+            // Untextured glass: the solved chain's points and angles say everything, so
+            // only its segments need testing for what blocks them.
+            Some(colours) => {
+                let Some(values) = chain_values(glass.eta, colours, kind, chain.cos_in as f32) else {
+                    return Spectrum::ZERO;
+                };
+                let (mut from, mut from_n) = (sp.hit.p, sp.hit.ng);
+                for p in &chain.at[..chain.hits] {
+                    let n = ((*p - sphere.center) / sphere.radius).as_vec3();
+                    let p = p.as_vec3();
+                    c.shadow_rays += 1;
+                    if scene.geometry.occluded(&scene.geometry.spawn_ray_to(from, from_n, p, Some(n))) {
+                        return Spectrum::ZERO;
+                    }
+                    (from, from_n) = (p, n);
+                }
+                (values.0, values.1, Exit { p: from, ng: from_n, d: (y - from).normalize() })
             }
-            c.shadow_rays += 1;
-            if scene.geometry.occluded(&scene.geometry.spawn_ray_to(exit.p, exit.ng, y, Some(ny))) {
-                return Spectrum::ZERO;
-            }
-            let pdf_bsdf = at.mixture_pdf(self, wo) as f64 * prob as f64 * chain.jacobian;
-            let w = power_heuristic(pdf_light as f32, pdf_bsdf as f32);
-            f * through * ((chain.jacobian / pdf_light) as f32 * w)
+            None => match by_sphere(scene, sp, d0, sphere.shape, kind, c) {
+                Some(traced) => traced,
+                None => return Spectrum::ZERO,
+            },
+        };
+        let to = y - exit.p;
+        let dir = to / to.length();
+        // A traced chain must agree with the solved one (it does to f32 rounding).
+        if !(dir.dot(exit.d) > 0.9999) || !(ny.dot(-dir) > 0.0) {
+            return Spectrum::ZERO;
         }
+        c.shadow_rays += 1;
+        if scene.geometry.occluded(&scene.geometry.spawn_ray_to(exit.p, exit.ng, y, Some(ny))) {
+            return Spectrum::ZERO;
+        }
+        let pdf_bsdf = at.mixture_pdf(self, wo) as f64 * prob as f64 * chain.jacobian;
+        let w = power_heuristic(pdf_light as f32, pdf_bsdf as f32);
+        f * through * ((chain.jacobian / pdf_light) as f32 * w)
     }
+}
+
+/// The throughput of a chain of `kind` by untextured glass of relative index `eta` and
+/// (reflectance, transmittance) `colours`, entering at incidence cosine `cos_in`, and
+/// its probability under BSDF sampling: as the glass's own sampling weighs each step
+/// (Fresnel's reflectance, the same inside by reciprocity; the 1 / eta^2 of entering
+/// and the eta^2 of leaving cancel).
+fn chain_values(eta: f32, (rs, ts): (Spectrum, Spectrum), kind: i8, cos_in: f32) -> Option<(Spectrum, f32)> {
+    let f = crate::bsdf::fresnel::fresnel_dielectric(cos_in, eta).0;
+    let (value, prob) = match kind {
+        -1 => (rs * f, f),
+        0 => (ts * ts * ((1.0 - f) * (1.0 - f)), (1.0 - f) * (1.0 - f)),
+        _ => (ts * ts * rs * ((1.0 - f) * (1.0 - f) * f), (1.0 - f) * (1.0 - f) * f),
+    };
+    (prob > 0.0).then_some((value, prob))
 }
 
 /// Where a chain leaves its sphere: the point, its geometric normal, the direction.
