@@ -40,10 +40,10 @@
 //!
 //! Caustics (`caustics`, off by default: measured, it lowers the noise a sample leaves
 //! but costs more time than that saves, see the README; a scene without smooth glass
-//! spheres and area lights pays nothing for it): each vertex with a non-delta lobe also connects to a point on
-//! an area light through a glass sphere, refracted in and out, by the chains
-//! [`super::caustics`] solves for; a continuation that took such a chain to the light
-//! is weighed against that sample (power heuristic).
+//! spheres and area lights pays nothing for it): each vertex with a non-delta lobe
+//! also connects to a point on an area light through a glass sphere, refracted in and
+//! out, by the chains [`super::caustics`] solves for; a continuation that took such a
+//! chain to the light is weighed against that sample (power heuristic).
 //!
 //! ```xml
 //! <integrator type="guided">
@@ -282,10 +282,7 @@ impl GuidedIntegrator {
                 sample.radiance += beta * light_samples(scene, &sp, s, c, |wo: Vec3| at.mixture_pdf(self, wo));
             }
             if let (true, Some(spheres)) = (smooth, &self.caustics) {
-                // Only where the path through the sphere to the light would still count.
-                if depth + 3 < self.max_depth {
-                    sample.radiance += beta * self.caustic_light(scene, &at, spheres, s, c);
-                }
+                sample.radiance += beta * self.caustic_light(scene, &at, spheres, s, c);
             }
 
             let n = self.split_count(&at, beta, sample);
@@ -404,14 +401,9 @@ impl GuidedIntegrator {
         let depth = at.depth + 1;
         let chain = match (&self.caustics, delta) {
             (None, _) => None,
-            (Some(_), false) => (at.depth + 3 < self.max_depth).then_some(ChainSoFar {
-                x: p,
-                pdf,
-                d0: wo,
-                sphere: u32::MAX,
-                stage: Stage::Leaving,
-                prob: 1.0,
-            }),
+            (Some(_), false) => {
+                Some(ChainSoFar { x: p, pdf, d0: wo, sphere: u32::MAX, stage: Stage::Leaving, prob: 1.0 })
+            }
             (Some(spheres), true) => at.chain.and_then(|ch| Self::refracted(spheres, at, ch, wo, pdf)),
         };
 
@@ -515,6 +507,12 @@ impl GuidedIntegrator {
         let sp = at.sp;
         let mut sum = Spectrum::ZERO;
         for &kind in caustics::SAMPLED {
+            // Only chains whose path, found by BSDF sampling, would still be counted
+            // (kind + 2 vertices at the sphere, then the light): so every path that
+            // chain_weight weighs was also sampled here.
+            if at.depth + (kind + 3) as u32 >= self.max_depth {
+                continue;
+            }
             let (n, found) = caustics::chains(sp.hit.p.as_dvec3(), yd, nyd, sphere, kind);
             for chain in &found[..n] {
                 sum += self.connect(scene, at, chain, kind, sphere, (y, ny), pdf_light, c) * light.radiance;
