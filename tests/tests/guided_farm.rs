@@ -114,3 +114,34 @@ fn a_guided_job_survives_a_coordinator_kill_between_rounds() {
     assert!((2..=3).contains(&after), "{after} guides learned after the restart:\n{restored}");
     same_pixels(&out, &single_process(dir.path())).unwrap();
 }
+
+/// `guided` with caustic sampling through a glass sphere (`caustics`) on the farm: its
+/// extra numbers per vertex come from the same sample streams, so two workers make
+/// `kestrel`'s image bit for bit.
+#[test]
+fn a_guided_job_with_caustics_on_two_workers_is_kestrels_image_bit_for_bit() {
+    let farm = Farm::start();
+    let (dir, url) = (farm.dir.path(), farm.url.as_str());
+    let room = std::fs::read_to_string(workspace().join("data/scenes/lights/several_kinds.xml")).unwrap();
+    let with = room.replace(
+        r#"<integer name="max_depth" value="$max_depth"/>"#,
+        r#"<integer name="max_depth" value="$max_depth"/><boolean name="caustics" value="true"/>"#,
+    );
+    assert_ne!(with, room);
+    let scene = dir.join("caustics.xml");
+    std::fs::write(&scene, with).unwrap();
+    let args = ["-i", "guided", "-s", "12", "-D", "res=32", "--seed", "5"];
+    let single = dir.join("single.exr");
+    run_ok(bin("kestrel").arg(&scene).arg("-o").arg(&single).args(args));
+    let out = dir.join("farm.exr");
+    let submit = spawn_submit(&scene, &out, &[&args[..], &["--tile", "16", "--spp-per-unit", "2"]].concat(), url);
+    let (ok, err) = finish_submit(submit);
+    assert!(ok, "submit failed: {err}");
+    same_pixels(&out, &single).unwrap();
+    // And the option is not ignored: without it the image differs.
+    let without = dir.join("without.exr");
+    run_ok(
+        bin("kestrel").arg(workspace().join("data/scenes/lights/several_kinds.xml")).arg("-o").arg(&without).args(args),
+    );
+    assert!(same_pixels(&without, &single).is_err(), "caustics on and off gave the same image");
+}
