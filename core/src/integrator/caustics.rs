@@ -69,6 +69,16 @@ pub const MAX_CHAINS: usize = 4;
 /// grazing angles, so the light's image in them is a caustic of its own.
 pub const KINDS: [i8; 3] = [-1, 0, 1];
 
+/// The steps of a chain of `kind` at its sphere, in order: whether each meets the
+/// surface from outside, and whether it crosses it (else it is reflected).
+pub fn steps(kind: i8) -> &'static [(bool, bool)] {
+    match kind {
+        -1 => &[(true, false)],
+        0 => &[(true, true), (false, true)],
+        _ => &[(true, true), (false, false), (false, true)],
+    }
+}
+
 /// The kinds `guided` samples. A reflection off the sphere exists for nearly every pair
 /// of points, so connecting through it costs two more rays a vertex for a few per cent
 /// of the light: measured on the room with several lights, it did not pay (see the
@@ -80,8 +90,6 @@ pub const SAMPLED: &[i8] = &[0];
 pub struct Chain {
     /// Unit direction leaving x, world space.
     pub d0: DVec3,
-    /// Its angle to the axis from x towards the centre, signed in the plane of x, c, y.
-    pub phi: f64,
     /// d(omega at x) / d(area at y): the density of y per unit solid angle at x.
     pub jacobian: f64,
     /// Where it meets the sphere, in order (the first `hits` of them).
@@ -309,7 +317,7 @@ impl GlassSpheres {
 /// Every chain of `kind` (see [`KINDS`]) from x by `sphere` to y (normal `ny`), as far
 /// as the grid finds them: their number and the chains.
 pub fn chains(x: DVec3, y: DVec3, ny: DVec3, sphere: &GlassSphere, kind: i8) -> (usize, [Chain; MAX_CHAINS]) {
-    let none = Chain { d0: DVec3::ZERO, phi: 0.0, jacobian: 0.0, at: [DVec3::ZERO; 3], hits: 0, cos_in: 0.0 };
+    let none = Chain { d0: DVec3::ZERO, jacobian: 0.0, at: [DVec3::ZERO; 3], hits: 0, cos_in: 0.0 };
     let mut out = [none; MAX_CHAINS];
     let mut n = 0;
     let Some(plane) = Plane::new(x, y, sphere, kind) else { return (0, out) };
@@ -338,7 +346,7 @@ pub fn chains(x: DVec3, y: DVec3, ny: DVec3, sphere: &GlassSphere, kind: i8) -> 
                     let d0 = plane.u * c_phi + plane.v * s_phi;
                     let (pts, hits) = plane.points(&e);
                     let at = pts.map(|p| plane.world(sphere.center, p));
-                    out[n] = Chain { d0, phi: s_phi.atan2(c_phi), jacobian, at, hits, cos_in: e.a.ca };
+                    out[n] = Chain { d0, jacobian, at, hits, cos_in: e.a.ca };
                     n += 1;
                 }
             }
@@ -377,17 +385,12 @@ fn refine(plane: &Plane, mut a: f64, mut b: f64, ga: f64, gb: f64) -> f64 {
     t
 }
 
-/// The signed angle of direction `d0` (from x) to the axis towards the sphere's centre,
-/// in the plane of x, c and y: what [`Chain::phi`] is for the chain a path took.
-pub fn phi_of(x: DVec3, y: DVec3, d0: DVec3, sphere: &GlassSphere) -> Option<f64> {
-    let plane = Plane::new(x, y, sphere, 0)?;
-    Some(d0.dot(plane.v).atan2(d0.dot(plane.u)))
-}
-
-/// The chain among `found` that a path leaving at angle `phi` took, if any (the same
-/// entry angle within what f32 tracing can tell apart).
-pub fn matching(found: &[Chain], phi: f64) -> Option<&Chain> {
-    found.iter().find(|c| (c.phi - phi).abs() < 1e-4)
+/// The chain among `found` that a path leaving x along `d0` took, if any: the same
+/// entry direction within 1e-4 radians (far more than f32 tracing blurs it, far less
+/// than chains lie apart).
+pub fn matching(found: &[Chain], d0: DVec3) -> Option<&Chain> {
+    let d0 = d0.normalize();
+    found.iter().find(|c| c.d0.dot(d0) > 0.0 && c.d0.cross(d0).length() < 1e-4)
 }
 
 /// The density per unit area with which caustic sampling picks a point on emitter
@@ -510,7 +513,8 @@ mod tests {
                 for &(t, phi) in &ahead {
                     // A fine step in t is at most this much in phi.
                     let tol = 4.0 * lim / m as f64 * plane.r / (plane.d * (1.0 - plane.r_over_d.powi(2)).sqrt());
-                    if !cs[..n].iter().any(|c| (c.phi - phi).abs() < tol) {
+                    let phi_of = |c: &Chain| c.d0.dot(plane.v).atan2(c.d0.dot(plane.u));
+                    if !cs[..n].iter().any(|c| (phi_of(c) - phi).abs() < tol) {
                         // Missed: fine if another sign change of g is within a grid cell.
                         if all.iter().any(|&q| q != t && (q - t).abs() < cell) {
                             pairs += 1;

@@ -189,9 +189,11 @@ impl Scatter<'_, '_> {
 impl GuidedIntegrator {
     pub fn new(scene: &Scene, guide: Arc<Guide>) -> Self {
         let spec = &scene.integrator;
-        let spheres = GlassSpheres::of(scene);
-        let lights = (0..scene.emitters.len() as u32).any(|e| caustics::light_area_pdf(scene, &spheres, e) > 0.0);
-        let caustics = (spec.caustics && !spheres.is_empty() && lights).then(|| Arc::new(spheres));
+        let caustics = spec.caustics.then(|| GlassSpheres::of(scene)).filter(|spheres| {
+            !spheres.is_empty()
+                && (0..scene.emitters.len() as u32).any(|e| caustics::light_area_pdf(scene, spheres, e) > 0.0)
+        });
+        let caustics = caustics.map(Arc::new);
         GuidedIntegrator {
             max_depth: spec.max_depth,
             rr_depth: spec.rr_depth,
@@ -460,17 +462,17 @@ impl GuidedIntegrator {
         let (Some(spheres), Some(e)) = (&self.caustics, scene.geometry.shapes[hit.shape as usize].emitter) else {
             return 1.0;
         };
-        let pdf_light = caustics::light_area_pdf(scene, spheres, e);
         if !caustics::SAMPLED.contains(&kind) {
+            return 1.0;
+        }
+        let pdf_light = caustics::light_area_pdf(scene, spheres, e);
+        if !(pdf_light > 0.0) {
             return 1.0;
         }
         let sphere = &spheres.spheres[ch.sphere as usize];
         let (x, y) = (ch.x.as_dvec3(), hit.p.as_dvec3());
-        let (Some(phi), true) = (caustics::phi_of(x, y, ch.d0.as_dvec3(), sphere), pdf_light > 0.0) else {
-            return 1.0;
-        };
         let (n, found) = caustics::chains(x, y, hit.ng.as_dvec3(), sphere, kind);
-        let Some(chain) = caustics::matching(&found[..n], phi) else { return 1.0 };
+        let Some(chain) = caustics::matching(&found[..n], ch.d0.as_dvec3()) else { return 1.0 };
         let pdf_bsdf = ch.pdf as f64 * ch.prob as f64 * chain.jacobian;
         power_heuristic(pdf_bsdf as f32, pdf_light as f32)
     }
@@ -545,7 +547,7 @@ impl GuidedIntegrator {
         }
         let glass = scene.geometry.shapes[sphere.shape as usize].bsdf;
         let Bsdf::Dielectric(glass) = &scene.bsdfs[glass as usize] else { return Spectrum::ZERO };
-        let (through, prob, exit) = match glass.constant_colours() {
+        let (through, prob, exit, exit_n) = match glass.constant_colours() {
             // Untextured glass: the solved chain's points and angles say everything, so
             // only its segments need testing for what blocks them.
             Some(colours) => {
@@ -562,21 +564,24 @@ impl GuidedIntegrator {
                     }
                     (from, from_n) = (p, n);
                 }
-                (values.0, values.1, Exit { p: from, ng: from_n, d: (y - from).normalize() })
+                (values.0, values.1, from, from_n)
             }
-            None => match by_sphere(scene, sp, d0, sphere.shape, kind, c) {
-                Some(traced) => traced,
-                None => return Spectrum::ZERO,
-            },
+            None => {
+                let Some((through, prob, exit)) = by_sphere(scene, sp, d0, sphere.shape, kind, c) else {
+                    return Spectrum::ZERO;
+                };
+                // A traced chain must agree with the solved one (it does to f32 rounding).
+                if !((y - exit.p).normalize().dot(exit.d) > 0.9999) {
+                    return Spectrum::ZERO;
+                }
+                (through, prob, exit.p, exit.ng)
+            }
         };
-        let to = y - exit.p;
-        let dir = to / to.length();
-        // A traced chain must agree with the solved one (it does to f32 rounding).
-        if !(dir.dot(exit.d) > 0.9999) || !(ny.dot(-dir) > 0.0) {
-            return Spectrum::ZERO;
+        if !(ny.dot(exit - y) > 0.0) {
+            return Spectrum::ZERO; // the light's back
         }
         c.shadow_rays += 1;
-        if scene.geometry.occluded(&scene.geometry.spawn_ray_to(exit.p, exit.ng, y, Some(ny))) {
+        if scene.geometry.occluded(&scene.geometry.spawn_ray_to(exit, exit_n, y, Some(ny))) {
             return Spectrum::ZERO;
         }
         let pdf_bsdf = at.mixture_pdf(self, wo) as f64 * prob as f64 * chain.jacobian;
@@ -592,15 +597,17 @@ impl GuidedIntegrator {
 /// and the eta^2 of leaving cancel).
 fn chain_values(eta: f32, (rs, ts): (Spectrum, Spectrum), kind: i8, cos_in: f32) -> Option<(Spectrum, f32)> {
     let f = crate::bsdf::fresnel::fresnel_dielectric(cos_in, eta).0;
-    let (value, prob) = match kind {
-        -1 => (rs * f, f),
-        0 => (ts * ts * ((1.0 - f) * (1.0 - f)), (1.0 - f) * (1.0 - f)),
-        _ => (ts * ts * rs * ((1.0 - f) * (1.0 - f) * f), (1.0 - f) * (1.0 - f) * f),
-    };
+    let (mut value, mut prob) = (Spectrum::ONE, 1.0f32);
+    for &(_, crossing) in caustics::steps(kind) {
+        let (colour, p) = if crossing { (ts, 1.0 - f) } else { (rs, f) };
+        value *= colour * p;
+        prob *= p;
+    }
     (prob > 0.0).then_some((value, prob))
 }
 
-/// Where a chain leaves its sphere: the point, its geometric normal, the direction.
+/// Where a traced chain leaves its sphere: the point, its geometric normal, the
+/// direction.
 struct Exit {
     p: Vec3,
     ng: Vec3,
@@ -621,12 +628,7 @@ fn by_sphere(
 ) -> Option<(Spectrum, f32, Exit)> {
     let mut ray = scene.geometry.spawn_ray(sp.hit.p, sp.hit.ng, d0);
     let (mut through, mut prob) = (Spectrum::ONE, 1.0f32);
-    // Each step: does it meet the surface from outside, and does it go through?
-    let steps: &[(bool, bool)] = match kind {
-        -1 => &[(true, false)],
-        0 => &[(true, true), (false, true)],
-        _ => &[(true, true), (false, false), (false, true)],
-    };
+    let steps = caustics::steps(kind);
     for (i, &(outside, crossing)) in steps.iter().enumerate() {
         c.rays += 1;
         let hit = scene.intersect(&ray).filter(|h| h.shape == shape)?;

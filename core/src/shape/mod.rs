@@ -139,9 +139,8 @@ impl Shape {
     fn position<const UV: bool>(&self, u: Vec2) -> Option<(Vec3, Vec3, Vec2)> {
         Some(match &self.geom {
             ShapeGeom::Sphere(s) => {
-                let d = warp::square_to_uniform_sphere(u);
-                let p = s.center + d * s.radius;
-                (p, if s.flip { -d } else { d }, if UV { s.uv_at(p).0 } else { Vec2::ZERO })
+                let (p, n) = s.sample_area(u);
+                (p, n, if UV { s.uv_at(p).0 } else { Vec2::ZERO })
             }
             ShapeGeom::Disk(d) => {
                 let p = d.sample_position(u);

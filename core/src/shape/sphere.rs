@@ -111,6 +111,12 @@ impl Sphere {
         Some((sin2_max, sin2_max / (1.0 + (1.0 - sin2_max).sqrt())))
     }
 
+    /// A point uniform by area (density 1 / area) and its normal.
+    pub fn sample_area(&self, u: Vec2) -> (Vec3, Vec3) {
+        let d = warp::square_to_uniform_sphere(u);
+        (self.center + d * self.radius, if self.flip { -d } else { d })
+    }
+
     /// Sample a point as seen from `r`: uniform in the subtended cone when outside,
     /// uniform by area when inside. Returns (point, normal, solid-angle pdf).
     pub fn sample_direction(&self, r: Vec3, u: Vec2) -> Option<(Vec3, Vec3, f32)> {
@@ -141,11 +147,9 @@ impl Sphere {
             let pdf = 1.0 / (2.0 * PI * one_minus_cos_max);
             Some((p, if self.flip { -n } else { n }, pdf))
         } else {
-            let n = warp::square_to_uniform_sphere(u);
-            let p = self.center + n * self.radius;
+            let (p, nn) = self.sample_area(u);
             let to = p - r;
             let d2 = to.length_squared();
-            let nn = if self.flip { -n } else { n };
             let cos = (to.normalize_or_zero().dot(nn)).abs();
             if cos <= 0.0 || d2 <= 0.0 {
                 return None;
